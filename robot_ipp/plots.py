@@ -1,0 +1,100 @@
+"""Pictures: top-down map renders. The only matplotlib importer (Agg backend, files only)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robot_ipp.errors import UserError  # noqa: E402
+from robot_ipp.floorplan import HEAVY, LIGHT  # noqa: E402
+from robot_ipp.world import World  # noqa: E402
+
+
+def map_grid(world: World, n_points: int = 20000) -> tuple[np.ndarray, tuple[int, int], tuple[float, ...]]:
+    """A regular grid over the floor plan: points (N, 2) [m], (rows, cols), extent."""
+    xmin, xmax, ymin, ymax = world.floorplan.extent
+    step = np.sqrt((xmax - xmin) * (ymax - ymin) / n_points)
+    xs = np.arange(xmin + step / 2, xmax, step)
+    ys = np.arange(ymin + step / 2, ymax, step)
+    gx, gy = np.meshgrid(xs, ys)
+    return np.stack([gx.ravel(), gy.ravel()], axis=1), gx.shape, (xmin, xmax, ymin, ymax)
+
+
+def _walls_rgba(world: World) -> np.ndarray:
+    lab = world.floorplan.labels
+    rgba = np.zeros(lab.shape + (4,))
+    rgba[lab == LIGHT] = (0.45, 0.45, 0.45, 1.0)
+    rgba[lab == HEAVY] = (0.05, 0.05, 0.05, 1.0)
+    return rgba
+
+
+def render_map(
+    world: World,
+    out: str | Path,
+    layer: np.ndarray | None = None,
+    layer_label: str = "",
+    title: str = "",
+    path: list[int] | None = None,
+    points: np.ndarray | None = None,
+    cmap: str = "viridis",
+    ids: bool = True,
+) -> Path:
+    """Draw walls, graph (with ids), access points, pilot locations, and optionally a colour layer.
+
+    layer: values on ``map_grid(world)`` (flattened), drawn over free space only.
+    path: a walk to draw on top; points: (N, 2) extra points (e.g. samples) to mark.
+    """
+    out = Path(out)
+    plan = world.floorplan
+    xmin, xmax, ymin, ymax = plan.extent
+    width = 11.0
+    height = max(4.0, width * (ymax - ymin) / (xmax - xmin) * 0.9 + 1.0)
+    fig, ax = plt.subplots(figsize=(width, height), dpi=110)
+    if layer is not None:
+        _, shape, ext = map_grid(world)
+        # walls are drawn over the layer at the floor plan's own resolution
+        im = ax.imshow(np.asarray(layer).reshape(shape), origin="lower", extent=ext, cmap=cmap, interpolation="bilinear")
+        fig.colorbar(im, ax=ax, shrink=0.8, label=layer_label)
+    ax.imshow(_walls_rgba(world), extent=plan.extent, interpolation="nearest")
+    v = world.vertices
+    for a, b in world.edges:
+        ax.plot(v[[a, b], 0], v[[a, b], 1], color="white", lw=2.2, zorder=2)
+        ax.plot(v[[a, b], 0], v[[a, b], 1], color="tab:green", lw=1.0, zorder=3)
+    ax.scatter(v[:, 0], v[:, 1], s=36, facecolor="white", edgecolor="tab:green", zorder=4, label="way-points")
+    if ids:
+        fs = 6 if world.n_vertices > 40 else 7
+        for i, (x, y) in enumerate(v):
+            ax.annotate(str(i), (x, y), xytext=(3, 3), textcoords="offset points", fontsize=fs, zorder=5)
+    if len(world.pilot):
+        ax.scatter(world.pilot[:, 0], world.pilot[:, 1], marker="x", s=28, color="tab:orange", zorder=5, label="pilot")
+    ax.scatter(world.access_points[:, 0], world.access_points[:, 1], marker="^", s=70, color="tab:red",
+               edgecolor="black", zorder=6, label="access points")
+    if path is not None and len(path) > 1:
+        p = v[np.asarray(path)]
+        ax.plot(p[:, 0], p[:, 1], color="tab:red", lw=2.5, alpha=0.8, zorder=6, label="path")
+    if points is not None and len(points):
+        ax.scatter(points[:, 0], points[:, 1], s=10, color="black", zorder=7, label="samples")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title or world.name)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=5, fontsize=8, frameon=False)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp.png")
+        fig.savefig(tmp)
+        tmp.replace(out)
+    except OSError as e:
+        raise UserError(f"cannot write {out}: {e.strerror}") from None
+    finally:
+        plt.close(fig)
+    return out
+
