@@ -69,7 +69,8 @@ class RSSField:
 
     def __init__(self, world: World, params: FieldParams | None = None, seed: int | None = None):
         spec = dict(world.field)
-        self.seed = int(spec.pop("seed", 0) if seed is None else seed)
+        file_seed = spec.pop("seed", 0)
+        self.seed = int(file_seed if seed is None else seed)
         known = {f.name for f in fields(FieldParams)}
         unknown = set(spec) - known
         if unknown:

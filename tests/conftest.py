@@ -1,0 +1,71 @@
+"""Shared fixtures: small synthetic floor plans and the shipped worlds (loaded once)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robot_ipp.floorplan import FREE, HEAVY, LIGHT, save_floorplan
+from robot_ipp.world import load_world
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="session")
+def area_one():
+    return load_world("area_one")
+
+
+@pytest.fixture(scope="session")
+def area_two():
+    return load_world("area_two")
+
+
+def two_rooms_labels(res: float = 0.05) -> np.ndarray:
+    """A 10 m x 6 m plan: heavy envelope, a light partition at x = 5 m with a 1.5 m door."""
+    h, w = int(6 / res), int(10 / res)
+    lab = np.full((h, w), FREE, dtype=np.uint8)
+    t = int(0.2 / res)
+    lab[:t, :] = lab[-t:, :] = HEAVY
+    lab[:, :t] = lab[:, -t:] = HEAVY
+    c = int(5 / res)
+    lab[:, c - 2 : c + 2] = LIGHT
+    door0, door1 = int(2.25 / res), int(3.75 / res)  # rows from the top: y = 3.75 .. 2.25 m
+    lab[door0:door1, c - 2 : c + 2] = FREE
+    return lab
+
+
+@pytest.fixture
+def two_rooms_png(tmp_path) -> Path:
+    p = tmp_path / "two_rooms.png"
+    save_floorplan(p, two_rooms_labels())
+    return p
+
+
+def write_world(folder: Path, spec: dict, labels: np.ndarray | None = None) -> Path:
+    """Write a world folder with a floor plan (default: two rooms) and world.json."""
+    folder.mkdir(parents=True, exist_ok=True)
+    save_floorplan(folder / "floorplan.png", two_rooms_labels() if labels is None else labels)
+    (folder / "world.json").write_text(json.dumps(spec))
+    return folder
+
+
+def small_spec(**over) -> dict:
+    """A valid 4-vertex world in the two-rooms plan (all in the left room)."""
+    spec = {
+        "name": "small",
+        "floorplan": {"image": "floorplan.png", "resolution": 0.05, "origin": [0.0, 0.0]},
+        "vertices": [[1.0, 1.0], [3.0, 1.0], [1.0, 3.0], [3.0, 3.0]],
+        "edges": [[0, 1], [0, 2], [1, 3], [2, 3]],
+        "sample_interval": 0.5,
+        "access_points": [[8.0, 3.0]],
+        "pilot": [[2.0, 2.0], [1.5, 4.0], [4.0, 4.5]],
+        "kernel": {"default": "paper", "paper": {"name": "exponential", "variance": 50.0, "lengthscale": 4.0,
+                                                  "noise_variance": 1.0}},
+        "field": {"seed": 3},
+    }
+    spec.update(over)
+    return spec

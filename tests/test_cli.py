@@ -1,0 +1,128 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from robot_ipp.cli import main
+from robot_ipp.reward import RewardModel
+from tests.conftest import REPO, small_spec, write_world
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_world_list(capsys):
+    rc, out, _ = run(capsys, "world", "list", "--json")
+    assert rc == 0 and {"area_one", "area_two"} <= set(json.loads(out))
+
+
+@pytest.mark.parametrize("kernel", [None, "paper", "fitted"])
+def test_world_show_json_contract(capsys, kernel, area_one):
+    argv = ["world", "show", "area_one", "--json"] + (["--kernel", kernel] if kernel else [])
+    rc, out, _ = run(capsys, *argv)
+    assert rc == 0
+    d = json.loads(out)
+    assert set(d) == {"name", "vertices", "edges", "sample_interval", "kernel", "pilot", "access_points"}
+    assert d["vertices"] == area_one.vertices.tolist()
+    assert [e[:2] for e in d["edges"]] == area_one.edges.tolist() and d["edges"][0][2] == 2.5
+    assert set(d["kernel"]) == {"name", "variance", "lengthscale", "noise_variance", "jitter"}
+    if kernel != "fitted":
+        assert d["kernel"]["lengthscale"] == 23.86 and d["kernel"]["name"] == "exponential"
+
+
+def test_reward_json_matches_library(capsys, area_one):
+    rc, out, _ = run(capsys, "reward", "--world", "area_one", "--path", "0,1,3,1,0", "--json")
+    assert rc == 0
+    d = json.loads(out)
+    assert set(d) == {"mi", "cost", "n_samples"}
+    assert d["cost"] == 10.0 and d["n_samples"] == 21
+    assert d["mi"] == pytest.approx(RewardModel.for_world(area_one, "paper").f([0, 1, 3, 1, 0]), rel=1e-9)
+    rc, out2, _ = run(capsys, "reward", "--world", "area_one", "--path", "0,1,3,1,0", "--json", "--kernel", "fitted")
+    assert json.loads(out2)["mi"] != d["mi"]
+
+
+def test_reward_on_a_world_folder(capsys, tmp_path):
+    folder = write_world(tmp_path / "w", small_spec())
+    rc, out, _ = run(capsys, "reward", "--world", str(folder), "--path", "0,1", "--json")
+    assert rc == 0 and json.loads(out)["n_samples"] == 5
+
+
+def test_render_writes_a_png(capsys, tmp_path):
+    for layer in ("entropy", "rss", "none"):
+        out = tmp_path / f"{layer}.png"
+        rc, text, _ = run(capsys, "world", "render", "area_one", "--out", str(out), "--layer", layer)
+        assert rc == 0 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        import cv2  # test-only peek at the picture size
+
+        img = cv2.imread(str(out))
+        assert img.shape[0] > 400 and img.shape[1] > 400
+        assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50  # a colour map, not a blank page
+
+
+def test_world_build_command(capsys, two_rooms_png, tmp_path):
+    out = tmp_path / "mine"
+    rc, text, err = run(capsys, "world", "build", "--floorplan", str(two_rooms_png), "--scale", "0.05", "--spacing", "1.0",
+                        "--aps", "1,1;9,5", "--n-pilot", "5", "--out", str(out))
+    assert rc == 0, err
+    rc, text, _ = run(capsys, "world", "show", str(out), "--json")
+    d = json.loads(text)
+    assert d["access_points"] == [[1.0, 1.0], [9.0, 5.0]] and len(d["pilot"]) == 5
+    rc, text, _ = run(capsys, "reward", "--world", str(out), "--path", "0,1", "--json")
+    assert rc == 0 and json.loads(text)["mi"] > 0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["reward", "--world", "atlantis", "--path", "0"], "unknown world 'atlantis'"),
+        (["reward", "--world", "area_one", "--path", "0,5"], "step 0 -> 5 is not an edge"),
+        (["reward", "--world", "area_one", "--path", "0,27"], "vertex 27 is not in world"),
+        (["reward", "--world", "area_one", "--path", ""], "path is empty"),
+        (["reward", "--world", "area_one", "--path", "0,a"], "comma-separated vertex ids"),
+        (["world", "show", "area_one", "--kernel", "best"], "invalid choice"),
+        (["world", "render", "area_one", "--layer", "rss", "--ap", "99"], "--ap must be"),
+        (["world", "build", "--floorplan", "/nonexistent.png", "--scale", "0.05", "--out", "/tmp/x"], "does not exist"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0", "--out", "/tmp/x"], "scale must be > 0"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--aps", "1,2,3", "--out", "/tmp/x"], "--aps must be"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(capsys, two_rooms_png, tmp_path, argv, message):
+    argv = [str(two_rooms_png) if a == "PLAN" else a for a in argv]
+    argv = [str(tmp_path / "x") if a == "/tmp/x" else a for a in argv]
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2
+    assert message in err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("robot-ipp: error: ")
+
+
+def test_malformed_world_file_and_disconnected_graph(capsys, tmp_path):
+    folder = write_world(tmp_path / "w", small_spec())
+    (folder / "world.json").write_text("{")
+    rc, _, err = run(capsys, "world", "show", str(folder))
+    assert rc == 2 and "not valid JSON" in err
+    folder = write_world(tmp_path / "d", small_spec(edges=[[0, 1], [2, 3]]))
+    rc, _, err = run(capsys, "reward", "--world", str(folder), "--path", "0,1")
+    assert rc == 2 and "disconnected" in err
+
+
+def test_console_script_no_traceback(tmp_path):
+    """The installed entry point: bad input is one stderr line, exit 2, no traceback."""
+    r = subprocess.run([sys.executable, "-m", "robot_ipp.cli", "reward", "--world", "area_one", "--path", "0,5"],
+                       capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = subprocess.run([sys.executable, "-m", "robot_ipp.cli", "reward", "--world", "area_one", "--path", "0,1,3", "--json"],
+                       capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 0 and json.loads(r.stdout)["cost"] == 5.0
+
+
+def test_ci_runs_the_readme_test_command():
+    readme = (REPO / "README.md").read_text().splitlines()
+    i = readme.index("<!-- test-command -->")
+    assert readme[i + 1] == "```bash" and "pytest" in readme[i + 2]
+    assert "<!-- test-command -->" in (REPO / ".ci" / "run").read_text()
