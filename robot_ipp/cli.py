@@ -136,6 +136,153 @@ def cmd_reward(args) -> None:
           f"f_D = {mi:.6f} nats over {n} samples, cost {cost:.2f} m ({world.name}, {model.kernel.name} kernel)")
 
 
+# ----------------------------------------------------------------------------------- plan
+
+CURVE_FIELDS = ("epoch", "episodes", "avg_reward", "valid_frac", "best_mi", "epsilon", "wall_s")
+
+
+def write_json_atomic(path: Path, obj: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1) + "\n")
+    tmp.replace(path)
+
+
+def write_curve_csv(path: Path, rows: list[dict]) -> None:
+    import csv
+
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as fh:
+        wr = csv.DictWriter(fh, fieldnames=CURVE_FIELDS, extrasaction="ignore")
+        wr.writeheader()
+        wr.writerows(rows)
+    tmp.replace(path)
+
+
+def curve_path(plan_path: Path) -> Path:
+    """The learning curve written beside a plan: runs/x/plan.json -> runs/x/plan.curve.csv."""
+    return plan_path.with_name(plan_path.stem + ".curve.csv")
+
+
+class _StopFlag:
+    """First Ctrl-C asks the planner to stop at the next safe point; a second one aborts."""
+
+    def __init__(self):
+        self.set = False
+
+    def __call__(self) -> bool:
+        return self.set
+
+    def __enter__(self):
+        import signal
+
+        def handler(signum, frame):
+            if self.set:
+                raise KeyboardInterrupt
+            self.set = True
+            print("\nrobot-ipp: stopping after this round (Ctrl-C again to abort)", file=sys.stderr)
+
+        self._old = signal.signal(signal.SIGINT, handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        signal.signal(signal.SIGINT, self._old)
+        return False
+
+
+def _progress_bar(quiet: bool, planner: str):
+    if quiet:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(unit="ep" if planner.startswith("rl") else "walk", dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
+
+    def progress(done: int, total: int, stats: dict) -> None:
+        if total and bar.total != total:
+            bar.total = total
+        bar.update(done - bar.n)
+        bar.set_postfix({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in stats.items()}, refresh=False)
+
+    return bar, progress
+
+
+def cmd_plan(args) -> None:
+    import time
+
+    from robot_ipp.planners import Problem, get_planner, make_options, run_planner
+    from robot_ipp.reward import RewardModel, world_kernel
+    from robot_ipp.world import load_world
+
+    get_planner(args.planner)
+    world = load_world(args.world)
+    kernel = world_kernel(world, args.kernel)
+    problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
+    out = Path(args.out) if args.out else None
+    with _StopFlag() as stop:
+        opts = make_options(args.planner, episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
+                            resume=args.resume, time_limit=args.time_limit, stop=stop)
+        bar, progress = _progress_bar(args.quiet, args.planner)
+        t0 = time.perf_counter()
+        try:
+            res = run_planner(args.planner, problem, np.random.default_rng(args.seed), opts, progress)
+        finally:
+            if bar is not None:
+                bar.close()
+    if res.extra.get("interrupted"):
+        where = f"; checkpoint {args.checkpoint}, continue with --resume {args.checkpoint}" if args.checkpoint else ""
+        print(f"robot-ipp: interrupted after {res.episodes} episodes{where}", file=sys.stderr)
+        raise SystemExit(130)
+    plan = {
+        "planner": args.planner, "world": world.name, "start": args.start, "end": args.end, "budget": args.budget,
+        "path": res.path, "mi": res.mi, "cost": res.cost, "episodes": res.episodes, "wall_s": res.wall_s,
+        "seed": args.seed, "kernel": {"preset": args.kernel or world.kernel.get("default", "fitted"), **kernel.to_json()},
+        "world_dir": str(world.root), "n_samples": len(problem.model.samples(res.path)),
+    }
+    for key in ("complete", "walks", "exploration"):
+        if key in res.extra:
+            plan[key] = res.extra[key]
+    if out is not None:
+        write_json_atomic(out, plan)
+        if res.extra.get("curve"):
+            write_curve_csv(curve_path(out), res.extra["curve"])
+    human = (f"{args.planner} on {world.name} <{args.start}, {args.end}, {args.budget:g} m>: f_D = {res.mi:.6f} nats, "
+             f"cost {res.cost:.2f} m, {len(res.path)} vertices, {time.perf_counter() - t0:.1f} s\npath: "
+             + ",".join(map(str, res.path)) + (f"\nwrote {out}" if out else ""))
+    _emit(plan, args.json, human)
+
+
+def cmd_curves(args) -> None:
+    import csv
+
+    from robot_ipp.plots import plot_curves
+
+    runs = []
+    for item in args.runs:
+        p = Path(item)
+        files = sorted(p.glob("*.curve.csv")) if p.is_dir() else [p]
+        if not files or not all(f.is_file() for f in files):
+            raise UserError(f"no learning curve (*.curve.csv) in {item}; pass run folders written by `robot-ipp plan --out`")
+        for f in files:
+            try:
+                with f.open() as fh:
+                    rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+            except (ValueError, KeyError, TypeError):
+                raise UserError(f"{f} is not a learning-curve CSV (columns {', '.join(CURVE_FIELDS)})") from None
+            label = f.name.removesuffix(".curve.csv")
+            plan_file = f.with_name(label + ".json")
+            if plan_file.is_file():
+                try:
+                    meta = json.loads(plan_file.read_text())
+                    label = f"{meta['planner']} B={meta['budget']:g}"
+                except (ValueError, KeyError, TypeError):
+                    pass
+            runs.append((label, rows))
+    out = plot_curves(runs, args.out)
+    print(f"wrote {out}")
+
+
 # ---------------------------------------------------------------------------------- parser
 
 
@@ -182,6 +329,31 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--name", default=None)
     q.add_argument("--out", required=True, help="world folder to write")
     q.set_defaults(func=cmd_world_build)
+
+    from robot_ipp.planners import REGISTRY
+
+    q = sub.add_parser("plan", help="plan the most informative path <start, end, budget>")
+    q.add_argument("--world", required=True)
+    q.add_argument("--start", type=int, required=True, help="v_s")
+    q.add_argument("--end", type=int, required=True, help="v_t")
+    q.add_argument("--budget", type=float, required=True, help="B [m]")
+    q.add_argument("--planner", default="rl", help="one of: " + ", ".join(REGISTRY))
+    q.add_argument("--episodes", type=int, default=None, help="RL training episodes (default 5000)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", default=None, help="write the plan JSON here (and its learning curve beside it)")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.add_argument("--device", default=None, help="torch device for RL: cpu (default) or cuda")
+    q.add_argument("--checkpoint", default=None, help="RL: write checkpoints here (periodic and final)")
+    q.add_argument("--resume", default=None, help="RL: continue the run saved in this checkpoint")
+    q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
+    kernel_opt(q)
+    q.set_defaults(func=cmd_plan)
+
+    q = sub.add_parser("curves", help="plot learning curves of plan runs into one PNG")
+    q.add_argument("runs", nargs="+", help="run folders (holding *.curve.csv) or curve CSV files")
+    q.add_argument("--out", default="curves.png")
+    q.set_defaults(func=cmd_curves)
 
     q = sub.add_parser("reward", help="f_D of a walk: MI, cost, number of samples")
     q.add_argument("--world", required=True)

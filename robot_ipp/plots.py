@@ -87,6 +87,30 @@ def render_map(
     ax.set_title(title or world.name)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=5, fontsize=8, frameon=False)
+    return _save(fig, out)
+
+
+
+def plot_curves(runs: list[tuple[str, list[dict]]], out: str | Path) -> Path:
+    """Learning curves: average episode reward and best MI so far per epoch, one line per run."""
+    out = Path(out)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5), dpi=110)
+    for label, rows in runs:
+        ep = [r["epoch"] for r in rows]
+        ax1.plot(ep, [r["avg_reward"] for r in rows], label=label)
+        ax2.plot(ep, [r["best_mi"] for r in rows], label=label)
+    ax1.set_xlabel("epoch (50 episodes)")
+    ax1.set_ylabel("average episode reward f_D([v_s]) + sum r [nats]")
+    ax2.set_xlabel("epoch (50 episodes)")
+    ax2.set_ylabel("best MI so far [nats]")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def _save(fig, out: Path) -> Path:
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.name + ".tmp.png")
@@ -97,4 +121,3 @@ def render_map(
     finally:
         plt.close(fig)
     return out
-

@@ -1,0 +1,74 @@
+"""RL planner benchmarks: speed (episodes per second) and optimality against brute force.
+
+    python benchmarks/rl.py speed                 # area_one 5000 episodes, area_two 10000 (B = 140)
+    python benchmarks/rl.py optimality            # area_one, tour 0->0 and 0->26, B = 30, 35, 40, 5 seeds
+    python benchmarks/rl.py optimality --budgets 30 35 --seeds 3
+
+Targets (2-core CPU): area_one 5000 episodes < 3 min, area_two 10000 episodes < 15 min; the RL
+answer equals the brute-force optimum in every seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+import torch
+
+from robot_ipp.planners import Problem, make_options, run_planner
+from robot_ipp.reward import RewardModel
+from robot_ipp.world import load_world
+
+
+def speed(args):
+    print(f"machine: {platform.machine()}, {torch.get_num_threads()} torch threads, torch {torch.__version__}")
+    print(f"{'world':9} {'config':>14} {'episodes':>9} {'wall [s]':>9} {'ep/s':>7} {'updates':>8} {'env steps':>10} {'best MI':>9}")
+    for name, start, end, budget, episodes in (("area_one", 0, 0, 50.0, 5000), ("area_two", 0, 0, 140.0, 10000)):
+        if args.world and name != args.world:
+            continue
+        model = RewardModel.for_world(load_world(name), "paper")
+        res = run_planner("rl", Problem(model, start, end, budget), np.random.default_rng(0), make_options("rl", episodes=episodes))
+        print(f"{name:9} {f'<{start},{end},{budget:g}>':>14} {episodes:9d} {res.wall_s:9.1f} {episodes / res.wall_s:7.1f} "
+              f"{res.extra['updates']:8d} {res.extra['env_steps']:10d} {res.mi:9.4f}", flush=True)
+
+
+def optimality(args):
+    model = RewardModel.for_world(load_world("area_one"), "paper")
+    rows = []
+    print(f"{'config':>12} {'brute MI':>10} {'walks':>9} {'brute [s]':>9} {'RL MI per seed':>44} {'RL [s]':>7} {'optimal':>8}")
+    for end in (0, 26):
+        for budget in args.budgets:
+            problem = Problem(model, 0, end, float(budget))
+            brute = run_planner("brute", problem, np.random.default_rng(0))
+            mis, t0 = [], time.perf_counter()
+            for seed in range(args.seeds):
+                res = run_planner("rl", problem, np.random.default_rng(seed), make_options("rl", episodes=args.episodes))
+                mis.append(res.mi)
+            t_rl = (time.perf_counter() - t0) / args.seeds
+            hits = sum(abs(m - brute.mi) <= 1e-9 * brute.mi for m in mis)
+            print(f"{f'<0,{end},{budget:g}>':>12} {brute.mi:10.4f} {brute.extra['walks']:9d} {brute.wall_s:9.1f} "
+                  f"{' '.join(f'{m:.4f}' for m in mis):>44} {t_rl:7.1f} {hits}/{args.seeds}", flush=True)
+            rows.append({"end": end, "budget": budget, "brute": brute.mi, "rl": mis, "optimal": hits})
+    if args.json:
+        print(json.dumps(rows))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    s = sub.add_parser("speed")
+    s.add_argument("--world", choices=("area_one", "area_two"), default=None)
+    o = sub.add_parser("optimality")
+    o.add_argument("--budgets", type=float, nargs="+", default=[30, 35, 40])
+    o.add_argument("--seeds", type=int, default=5)
+    o.add_argument("--episodes", type=int, default=5000)
+    o.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    speed(args) if args.what == "speed" else optimality(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""Planners: one algorithm per file, one signature, one registry.
+
+Every planner is ``fn(problem, rng, options, progress) -> PlanResult``. ``options`` is the
+planner's own frozen dataclass (its fields are the knobs the CLI exposes); ``progress`` is an
+optional callback ``progress(done, total, stats)`` for a progress bar. Modules load on first use,
+so asking for the brute force never imports torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from robot_ipp.env import BUDGET_EPS, check_problem
+from robot_ipp.errors import UserError
+from robot_ipp.reward import RewardModel
+from robot_ipp.world import World
+
+Progress = Callable[[int, int, dict], None]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """An IPP instance <G, v_s, v_t, f_D, B>: the reward model (world + kernel), ids and budget [m]."""
+
+    model: RewardModel
+    start: int
+    end: int
+    budget: float
+
+    def __post_init__(self):
+        check_problem(self.model, self.start, self.end, self.budget)
+
+    @property
+    def world(self) -> World:
+        return self.model.world
+
+
+class PlanResult(NamedTuple):
+    """A planner's answer: the walk, f_D [nats], cost [m], wall time [s], effort, planner extras."""
+
+    path: list[int]
+    mi: float
+    cost: float
+    wall_s: float
+    episodes: int | None = None
+    extra: dict = {}
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    name: str
+    module: str
+    function: str
+    options: str
+    help: str
+    defaults: dict = field(default_factory=dict)
+
+    def load(self) -> tuple[Callable[..., PlanResult], type]:
+        mod = importlib.import_module(self.module)
+        return getattr(mod, self.function), getattr(mod, self.options)
+
+
+REGISTRY: dict[str, PlannerSpec] = {
+    spec.name: spec
+    for spec in (
+        PlannerSpec("rl", "robot_ipp.planners.rl", "plan_rl", "RLOptions",
+                    "Q-learning with an LSTM Q-network, constrained exploration (the paper's planner)"),
+        PlannerSpec("rl-naive", "robot_ipp.planners.rl", "plan_rl", "RLOptions",
+                    "the same with naive exploration (any neighbour, budget or not): the ablation",
+                    {"exploration": "naive"}),
+        PlannerSpec("brute", "robot_ipp.planners.brute_force", "plan_brute", "BruteOptions",
+                    "exhaustive depth-first search over walks (the optimum, when it completes)"),
+    )
+}
+
+
+def get_planner(name: str) -> PlannerSpec:
+    if name not in REGISTRY:
+        raise UserError(f"unknown planner '{name}'; choose one of {', '.join(REGISTRY)}")
+    return REGISTRY[name]
+
+
+def make_options(name: str, **given: Any):
+    """The planner's options dataclass from keyword values (None = default; unknown keys ignored)."""
+    spec = get_planner(name)
+    _, opts_cls = spec.load()
+    names = set(opts_cls.__dataclass_fields__)
+    kw = {k: v for k, v in {**spec.defaults, **given}.items() if k in names and v is not None}
+    return opts_cls(**kw)
+
+
+def run_planner(name: str, problem: Problem, rng: np.random.Generator, options=None,
+                progress: Progress | None = None) -> PlanResult:
+    """Run a registered planner and check its answer: S -> T along edges within B."""
+    spec = get_planner(name)
+    fn, _ = spec.load()
+    res = fn(problem, rng, options if options is not None else make_options(name), progress)
+    check_answer(problem, res.path)
+    return res
+
+
+def check_answer(problem: Problem, path: list[int]) -> float:
+    """Assert a planner's walk is a valid answer; returns its cost [m]."""
+    world = problem.world
+    if not path or path[0] != problem.start or path[-1] != problem.end:
+        raise AssertionError(f"planner returned {path}, which does not run {problem.start} -> {problem.end}")
+    cost = world.check_path(path)
+    if cost > problem.budget + BUDGET_EPS:
+        raise AssertionError(f"planner returned a walk of {cost} m over the budget {problem.budget} m")
+    return cost

@@ -1,0 +1,426 @@
+"""The paper's planner: Q-learning with an LSTM Q-network and constrained exploration.
+
+The only torch importer. Section IV of Wei & Zheng, with the choices the paper leaves open:
+
+- Q-network: normalised (x, y) of each vertex of the partial path -> Linear+ReLU embedding ->
+  one LSTM layer -> Linear head with one Q-value per vertex, read off the last cell (Q_o).
+  Acting carries the LSTM state from step to step (one cell update per step); training reads
+  Q(s) and Q(s') off a single pass over s' (the LSTM is causal, s' = s + [a]).
+- Exploitation: argmax(Q_o + Q_m), Q_m = 0 on neighbours of v_k and M = -1e6 elsewhere; an
+  infeasible argmax takes Algorithm 1's penalty branch (the environment does that).
+- Exploration with probability epsilon: *constrained* picks uniformly from A' preferring vertices
+  not yet visited; *naive* (the ablation) picks any neighbour, budget or not.
+- Double DQN (online argmax, target value), Huber loss, Adam, hard target copies.
+- Proportional prioritised replay (alpha 0.6, beta 0.4 -> 1 over the run).
+- epsilon 0.9 -> 0.1 linearly by epoch 50 (an epoch is 50 episodes), the paper's schedule; runs
+  shorter than 100 epochs reach 0.1 half-way instead.
+- gamma = 1: step rewards add up to f_D(P) - f_D([v_s]), exactly the objective; episodes are
+  finite because every valid step spends budget.
+- Episodes run ``envs`` at a time in lockstep (one batched LSTM step per tick), with
+  ``replay_ratio`` gradient steps per environment step; the paper's loop is replay_ratio = 1,
+  envs = 1. Batching and a lower replay ratio are what make the speed targets (README).
+- Learning and searching (Algorithm 2): a greedy rollout every ``greedy_every`` episodes; the
+  answer is the best valid path ever seen, from exploration or rollouts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from robot_ipp.env import IPPEnv
+from robot_ipp.errors import UserError
+from robot_ipp.planners import PlanResult, Problem, Progress
+from robot_ipp.planners.replay import PrioritizedReplay
+
+CHECKPOINT_FORMAT = "robot_ipp.rl/1"
+
+
+@dataclass(frozen=True)
+class RLOptions:
+    """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
+
+    episodes: int = 5000
+    """training episodes N."""
+    exploration: str = "constrained"
+    """'constrained' (A', unvisited first) or 'naive' (any neighbour: the paper's ablation)."""
+    hidden: int = 64
+    """LSTM hidden units."""
+    embed: int = 32
+    """width of the coordinate embedding fed to the LSTM."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    gamma: float = 1.0
+    """discount; 1 makes the return the path's MI gain."""
+    batch_size: int = 128
+    """transitions per gradient step."""
+    buffer_size: int = 50_000
+    """replay capacity [transitions]."""
+    learning_starts: int = 512
+    """transitions stored before the first gradient step."""
+    replay_ratio: float = 0.0625
+    """gradient steps per environment step (the paper: 1); with batch_size 128 each transition is
+    replayed about 8 times. An LSTM step costs the same for 32 or 128 sequences on a CPU, so fewer,
+    larger batches are what make the speed targets."""
+    target_every: int = 100
+    """gradient steps between target-network copies."""
+    per_alpha: float = 0.6
+    """prioritisation exponent alpha."""
+    per_beta0: float = 0.4
+    """initial importance-sampling exponent, annealed to 1."""
+    eps_start: float = 0.9
+    """initial exploration rate."""
+    eps_end: float = 0.1
+    """final exploration rate."""
+    eps_decay_epochs: int = 50
+    """epochs over which epsilon falls (capped at half the run)."""
+    epoch_episodes: int = 50
+    """episodes per epoch (learning-curve resolution)."""
+    envs: int = 10
+    """episodes run in lockstep."""
+    greedy_every: int = 10
+    """K: a greedy rollout every K episodes."""
+    mask_value: float = -1e6
+    """M: Q_m for non-neighbours."""
+    grad_clip: float = 10.0
+    """gradient-norm clip."""
+    device: str = "cpu"
+    """torch device: cpu or cuda."""
+    checkpoint: str | None = None
+    """write the final checkpoint here, and one every ``checkpoint_every`` episodes."""
+    checkpoint_every: int = 1000
+    """episodes between periodic checkpoints."""
+    resume: str | None = None
+    """continue the run saved in this checkpoint."""
+    stop: Callable[[], bool] | None = field(default=None, compare=False, repr=False)
+    """polled between rounds; True checkpoints and returns early (Ctrl-C)."""
+
+
+# ------------------------------------------------------------------------------ network
+
+
+class QNet(nn.Module):
+    """LSTM Q-network over the coordinates of a partial path; one Q-value per vertex."""
+
+    def __init__(self, coords: torch.Tensor, hidden: int, embed: int):
+        super().__init__()
+        self.register_buffer("coords", coords)
+        self.embed = nn.Sequential(nn.Linear(2, embed), nn.ReLU())
+        self.lstm = nn.LSTM(embed, hidden, batch_first=True)
+        self.head = nn.Linear(hidden, coords.shape[0])
+
+    def forward(self, seq: torch.Tensor) -> torch.Tensor:
+        """seq: (B, L) vertex ids (padding anywhere after the real ids) -> Q (B, L, n)."""
+        out, _ = self.lstm(self.embed(self.coords[seq.clamp(min=0)]))
+        return self.head(out)
+
+    def step(self, ids: torch.Tensor, hc=None):
+        """Feed one vertex per sequence: ids (B,) -> Q (B, n) and the new LSTM state."""
+        out, hc = self.lstm(self.embed(self.coords[ids]).unsqueeze(1), hc)
+        return self.head(out[:, 0]), hc
+
+
+def world_fingerprint(problem: Problem) -> str:
+    w = problem.world
+    h = hashlib.sha256(np.ascontiguousarray(w.vertices).tobytes() + np.ascontiguousarray(w.edges).tobytes())
+    return h.hexdigest()[:16]
+
+
+def normalised_coords(problem: Problem) -> torch.Tensor:
+    v = problem.world.vertices
+    centre = (v.max(axis=0) + v.min(axis=0)) / 2
+    scale = max(float(np.max(v.max(axis=0) - v.min(axis=0))) / 2, 1e-9)
+    return torch.tensor((v - centre) / scale, dtype=torch.float32)
+
+
+def resolve_device(name: str) -> torch.device:
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise UserError("--device cuda asked for, but torch sees no CUDA GPU here; use --device cpu")
+    try:
+        return torch.device(name)
+    except RuntimeError:
+        raise UserError(f"unknown torch device '{name}'; use cpu or cuda") from None
+
+
+# ------------------------------------------------------------------------- training state
+
+
+@dataclass
+class TrainState:
+    """Everything a run needs to continue exactly where it stopped (round boundaries only)."""
+
+    qnet: QNet
+    target: QNet
+    optim: torch.optim.Optimizer
+    replay: PrioritizedReplay
+    episodes: int = 0
+    env_steps: int = 0
+    updates: int = 0
+    update_credit: float = 0.0
+    best_mi: float = -np.inf
+    best_path: list[int] | None = None
+    curve: list[dict] = field(default_factory=list)
+    epoch_rewards: list[float] = field(default_factory=list)
+    epoch_valid: list[bool] = field(default_factory=list)
+    elapsed_s: float = 0.0
+    """training time [s] before this process picked the run up (non-zero after --resume)."""
+
+    def offer(self, f: float, path: list[int]) -> None:
+        if f > self.best_mi:
+            self.best_mi, self.best_path = float(f), list(path)
+
+
+def _network_options(opts: RLOptions) -> dict:
+    return {"hidden": opts.hidden, "embed": opts.embed}
+
+
+def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device: torch.device, max_len: int) -> TrainState:
+    coords = normalised_coords(problem)
+    with torch.random.fork_rng(devices=[]):  # no global torch RNG state leaks out
+        torch.manual_seed(int(rng.integers(2**31)))
+        qnet = QNet(coords, opts.hidden, opts.embed).to(device)
+    target = QNet(coords, opts.hidden, opts.embed).to(device)
+    target.load_state_dict(qnet.state_dict())
+    optim = torch.optim.Adam(qnet.parameters(), lr=opts.lr)
+    return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha))
+
+
+def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RLOptions, rng: np.random.Generator,
+                    elapsed_s: float) -> None:
+    """Atomic write: a crash mid-save leaves the previous checkpoint intact. elapsed_s: training time so far [s]."""
+    path = Path(path)
+    rep = {k: (torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else v)
+           for k, v in st.replay.state_dict().items()}
+    blob = {
+        "format": CHECKPOINT_FORMAT,
+        "world": {"name": problem.world.name, "n_vertices": problem.world.n_vertices, "fingerprint": world_fingerprint(problem)},
+        "problem": {"start": problem.start, "end": problem.end, "budget": problem.budget},
+        "network": _network_options(opts),
+        "options": {f.name: getattr(opts, f.name) for f in fields(opts) if f.name not in ("stop", "resume", "checkpoint")},
+        "qnet": st.qnet.state_dict(), "target": st.target.state_dict(), "optim": st.optim.state_dict(),
+        "replay": rep, "rng": rng.bit_generator.state,
+        "counters": {"episodes": st.episodes, "env_steps": st.env_steps, "updates": st.updates,
+                     "update_credit": st.update_credit, "elapsed_s": elapsed_s},
+        "best": {"mi": st.best_mi, "path": st.best_path},
+        "curve": st.curve, "epoch_rewards": st.epoch_rewards, "epoch_valid": st.epoch_valid,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    """Read a checkpoint written by ``save_checkpoint``; one-line UserError if it is not one."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"checkpoint {path} does not exist")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises many types for a damaged file
+        raise UserError(f"checkpoint {path} is not readable ({type(e).__name__}); it may be truncated") from None
+    if not isinstance(blob, dict) or blob.get("format") != CHECKPOINT_FORMAT:
+        raise UserError(f"{path} is not a robot-ipp RL checkpoint")
+    return blob
+
+
+def check_compatible(blob: dict, problem: Problem, path: str | Path) -> None:
+    w = blob["world"]
+    if w["name"] != problem.world.name or w["fingerprint"] != world_fingerprint(problem):
+        raise UserError(f"checkpoint {path} belongs to world {w['name']} ({w['n_vertices']} vertices), not {problem.world.name}")
+
+
+def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.Generator, device, path) -> TrainState:
+    check_compatible(blob, problem, path)
+    p = blob["problem"]
+    if (p["start"], p["end"]) != (problem.start, problem.end) or abs(p["budget"] - problem.budget) > 1e-9:
+        raise UserError(f"checkpoint {path} is a run of <{p['start']}, {p['end']}, {p['budget']:g}>; resume it with those "
+                        f"--start/--end/--budget")
+    st = new_state(problem, opts, np.random.default_rng(0), device, 1)
+    st.qnet.load_state_dict(blob["qnet"])
+    st.target.load_state_dict(blob["target"])
+    st.optim.load_state_dict(blob["optim"])
+    st.replay = PrioritizedReplay.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in blob["replay"].items()})
+    rng.bit_generator.state = blob["rng"]
+    c = blob["counters"]
+    st.episodes, st.env_steps, st.updates = int(c["episodes"]), int(c["env_steps"]), int(c["updates"])
+    st.update_credit, st.elapsed_s = float(c["update_credit"]), float(c["elapsed_s"])
+    st.best_mi, st.best_path = float(blob["best"]["mi"]), blob["best"]["path"]
+    st.curve, st.epoch_rewards, st.epoch_valid = list(blob["curve"]), list(blob["epoch_rewards"]), list(blob["epoch_valid"])
+    return st
+
+
+# ------------------------------------------------------------------------------ the loop
+
+
+def epsilon(opts: RLOptions, episode: int) -> float:
+    decay = max(1, min(opts.eps_decay_epochs * opts.epoch_episodes, opts.episodes // 2))
+    return opts.eps_start + (opts.eps_end - opts.eps_start) * min(1.0, episode / decay)
+
+
+def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
+    """A random action: naive = any neighbour; constrained = A', unvisited vertices first."""
+    nbrs = env.world.neighbours[env.path[-1]]
+    if naive:
+        return int(nbrs[rng.integers(len(nbrs))])
+    valid = env.valid_actions()
+    if not valid:  # only at a tour's start with a budget too small for any loop
+        return int(nbrs[0])
+    fresh = [a for a in valid if a not in visited]
+    pool = fresh or valid
+    return int(pool[rng.integers(len(pool))])
+
+
+def train_step(st: TrainState, opts: RLOptions, rng: np.random.Generator, mask: torch.Tensor, beta: float, device) -> float:
+    """One double-DQN gradient step on a prioritised batch; returns the loss."""
+    b = st.replay.sample(opts.batch_size, beta, rng)
+    seq = torch.from_numpy(b.seq).to(device)
+    rows = torch.arange(len(seq), device=device)
+    s_len = torch.from_numpy(b.s_len).to(device)
+    q_all = st.qnet(seq)
+    q_sa = q_all[rows, s_len - 1, torch.from_numpy(b.action).to(device)]
+    with torch.no_grad():
+        nxt = s_len.clamp(max=seq.shape[1] - 1)  # s' is read at |s|; done rows are ignored below
+        last = seq[rows, nxt].clamp(min=0)
+        a_star = (q_all[rows, nxt] + mask[last]).argmax(dim=1)
+        q_next = st.target(seq)[rows, nxt, a_star]
+        done = torch.from_numpy(b.done).to(device)
+        y = torch.from_numpy(b.reward).to(device, torch.float32) + opts.gamma * (~done).float() * q_next
+    w = torch.from_numpy(b.weight).to(device, torch.float32)
+    loss = (w * F.smooth_l1_loss(q_sa, y, reduction="none")).mean()
+    st.optim.zero_grad(set_to_none=True)
+    loss.backward()
+    nn.utils.clip_grad_norm_(st.qnet.parameters(), opts.grad_clip)
+    st.optim.step()
+    st.replay.update_priorities(b.index, (q_sa - y).detach().cpu().numpy())
+    st.updates += 1
+    if st.updates % opts.target_every == 0:
+        st.target.load_state_dict(st.qnet.state_dict())
+    return float(loss.detach())
+
+
+@torch.no_grad()
+def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray, device) -> tuple[bool, float, list[int]]:
+    """Follow argmax(Q_o + Q_m) from v_s; returns (valid, f_D, path)."""
+    env.reset()
+    q, hc = qnet.step(torch.tensor([env.start], device=device))
+    while True:
+        a = int((q[0].cpu().numpy() + mask_np[env.path[-1]]).argmax())
+        _, _, done, _, info = env.step(a)
+        if done:
+            return bool(info["valid"]), float(info["f"]), list(env.path)
+        q, hc = qnet.step(torch.tensor([a], device=device), hc)
+
+
+def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
+    """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
+    if opts.exploration not in ("constrained", "naive"):
+        raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
+    if opts.episodes < 1:
+        raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
+    device = resolve_device(opts.device)
+    t0 = time.perf_counter()
+    model, n = problem.model, problem.world.n_vertices
+    envs = [IPPEnv(model, problem.start, problem.end, problem.budget) for _ in range(opts.envs)]
+    probe = IPPEnv(model, problem.start, problem.end, problem.budget)
+    max_len = envs[0].max_len
+    if opts.resume:
+        st = restore_state(load_checkpoint(opts.resume), problem, opts, rng, device, opts.resume)
+    else:
+        st = new_state(problem, opts, rng, device, max_len)
+        if problem.start == problem.end:
+            st.offer(envs[0].f0, [problem.start])  # the empty tour is valid
+    mask_np = np.full((n, n), opts.mask_value, dtype=np.float32)
+    for u, nb in enumerate(problem.world.neighbours):
+        mask_np[u, nb] = 0.0
+    mask = torch.from_numpy(mask_np).to(device)
+    naive = opts.exploration == "naive"
+    last_ckpt = st.episodes // opts.checkpoint_every
+    interrupted = False
+
+    while st.episodes < opts.episodes:
+        eps = epsilon(opts, st.episodes)
+        beta = opts.per_beta0 + (1.0 - opts.per_beta0) * min(1.0, st.episodes / opts.episodes)
+        k = min(opts.envs, opts.episodes - st.episodes)
+        active = list(range(k))
+        for i in active:
+            envs[i].reset()
+        visited = [{problem.start} for _ in range(k)]
+        ret = [envs[i].f0 for i in range(k)]
+        with torch.no_grad():
+            q, hc = st.qnet.step(torch.full((k,), problem.start, dtype=torch.long, device=device))
+        while active:
+            q_np = q.cpu().numpy()
+            cont, cont_rows, fed = [], [], []
+            for row, i in enumerate(active):
+                env = envs[i]
+                if rng.random() < eps:
+                    a = explore(env, visited[i], naive, rng)
+                else:
+                    a = int((q_np[row] + mask_np[env.path[-1]]).argmax())
+                s_len = len(env.path)
+                _, r, done, _, info = env.step(a)
+                st.replay.add(env.path, s_len, a, r, done)
+                st.env_steps += 1
+                ret[i] += r
+                if done:
+                    if info["valid"]:
+                        st.offer(info["f"], env.path)
+                    st.epoch_rewards.append(ret[i])
+                    st.epoch_valid.append(bool(info["valid"]))
+                else:
+                    visited[i].add(a)
+                    cont.append(i)
+                    cont_rows.append(row)
+                    fed.append(a)
+            st.update_credit += opts.replay_ratio * len(active)
+            while st.update_credit >= 1.0 and len(st.replay) >= max(opts.learning_starts, opts.batch_size):
+                train_step(st, opts, rng, mask, beta, device)
+                st.update_credit -= 1.0
+            active = cont
+            if active:
+                with torch.no_grad():
+                    sel = torch.tensor(cont_rows, device=device)
+                    q, hc = st.qnet.step(torch.tensor(fed, device=device), (hc[0][:, sel], hc[1][:, sel]))
+        before = st.episodes
+        st.episodes += k
+        if st.episodes // opts.greedy_every > before // opts.greedy_every:
+            valid, f, path = greedy_rollout(probe, st.qnet, mask_np, device)
+            if valid:
+                st.offer(f, path)
+        while len(st.epoch_rewards) >= opts.epoch_episodes:
+            m = opts.epoch_episodes
+            st.curve.append({"epoch": len(st.curve) + 1, "episodes": before + k - len(st.epoch_rewards) + m,
+                             "avg_reward": float(np.mean(st.epoch_rewards[:m])), "valid_frac": float(np.mean(st.epoch_valid[:m])),
+                             "best_mi": st.best_mi, "epsilon": eps,
+                             "wall_s": st.elapsed_s + time.perf_counter() - t0})
+            del st.epoch_rewards[:m], st.epoch_valid[:m]
+        if progress is not None:
+            progress(st.episodes, opts.episodes, {"best_mi": st.best_mi, "eps": eps})
+        stop = opts.stop is not None and opts.stop()
+        if opts.checkpoint and (st.episodes // opts.checkpoint_every > last_ckpt or stop):
+            last_ckpt = st.episodes // opts.checkpoint_every
+            save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
+        if stop:
+            interrupted = True
+            break
+
+    wall = st.elapsed_s + time.perf_counter() - t0
+    if opts.checkpoint:
+        save_checkpoint(opts.checkpoint, st, problem, opts, rng, wall)
+    if st.best_path is None:
+        raise UserError(f"no valid path found in {st.episodes} episodes ({opts.exploration} exploration); "
+                        f"train for more --episodes")
+    cost = problem.world.check_path(st.best_path)
+    return PlanResult(st.best_path, st.best_mi, cost, wall, st.episodes,
+                      {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
+                       "exploration": opts.exploration})

@@ -1,0 +1,77 @@
+import json
+
+import pytest
+
+from robot_ipp.cli import main
+from robot_ipp.reward import RewardModel
+
+PLAN_KEYS = {"planner", "world", "start", "end", "budget", "path", "mi", "cost", "episodes", "wall_s", "seed"}
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_plan_rl_json_contract_and_files(capsys, tmp_path, area_one):
+    out = tmp_path / "run" / "plan.json"
+    rc, text, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20",
+                        "--planner", "rl", "--episodes", "100", "--seed", "1", "--out", str(out), "--json", "--quiet")
+    assert rc == 0, err
+    plan = json.loads(text)
+    assert PLAN_KEYS <= set(plan)
+    assert plan["planner"] == "rl" and plan["episodes"] == 100 and plan["seed"] == 1
+    assert plan["path"][0] == 0 and plan["path"][-1] == 0 and plan["cost"] <= 20 + 1e-9
+    assert area_one.check_path(plan["path"]) == pytest.approx(plan["cost"])
+    assert plan["mi"] == pytest.approx(RewardModel.for_world(area_one, "paper").f_direct(plan["path"]), rel=1e-9)
+    assert json.loads(out.read_text()) == plan
+    curve = (tmp_path / "run" / "plan.curve.csv").read_text().splitlines()
+    assert curve[0] == "epoch,episodes,avg_reward,valid_frac,best_mi,epsilon,wall_s" and len(curve) == 3
+    png = tmp_path / "curves.png"
+    rc, _, err = run(capsys, "curves", str(tmp_path / "run"), "--out", str(png))
+    assert rc == 0, err
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plan_brute_and_progress_bar(capsys):
+    rc, text, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "20",
+                        "--planner", "brute", "--json")
+    assert rc == 0
+    plan = json.loads(text)
+    assert plan["complete"] is True and plan["walks"] == 48
+
+
+def test_plan_checkpoint_and_resume(capsys, tmp_path):
+    ck = str(tmp_path / "ck.pt")
+    common = ["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet", "--json"]
+    rc, _, err = run(capsys, *common, "--episodes", "40", "--checkpoint", ck)
+    assert rc == 0, err
+    rc, text, err = run(capsys, *common, "--episodes", "80", "--resume", ck, "--checkpoint", ck)
+    assert rc == 0, err
+    assert json.loads(text)["episodes"] == 80
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--start", "0", "--end", "26", "--budget", "10"], "no path from 0 to 26 within 10 m"),
+        (["--start", "0", "--end", "99", "--budget", "50"], "end vertex 99 is not in world"),
+        (["--start", "-1", "--end", "0", "--budget", "50"], "start vertex -1 is not in world"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--planner", "astar"], "unknown planner 'astar'"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--episodes", "0"], "--episodes must be >= 1"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--resume", "/nonexistent.pt"], "does not exist"),
+    ],
+)
+def test_plan_bad_input(capsys, argv, message):
+    rc, out, err = run(capsys, "plan", "--world", "area_one", "--quiet", *argv)
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_curves_bad_input(capsys, tmp_path):
+    rc, _, err = run(capsys, "curves", str(tmp_path), "--out", str(tmp_path / "c.png"))
+    assert rc == 2 and "no learning curve" in err
+    bad = tmp_path / "x.curve.csv"
+    bad.write_text("epoch,avg_reward\n1,abc\n")
+    rc, _, err = run(capsys, "curves", str(bad))
+    assert rc == 2 and "not a learning-curve CSV" in err

@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from robot_ipp.env import IPPEnv
+from robot_ipp.errors import UserError
+from robot_ipp.reward import RewardModel
+
+
+@pytest.fixture(scope="module")
+def model(area_one):
+    return RewardModel.for_world(area_one, "paper")
+
+
+def test_passes_gymnasium_env_checker(model):
+    env = IPPEnv(model, 0, 26, 30.0)
+    check_env(env, skip_render_check=True)
+
+
+def test_masks(model, area_one):
+    env = IPPEnv(model, 0, 26, 22.5)
+    _, info = env.reset()
+    assert np.flatnonzero(info["action_mask"]).tolist() == area_one.neighbours[0] == [1, 2]
+    # budget 22.5 = shortest (20) + 2.5: both neighbours of 0 are still valid
+    assert np.flatnonzero(info["valid_mask"]).tolist() == [1, 2]
+    _, _, _, _, info = env.step(1)
+    assert info["valid_mask"][0] == 0 and info["action_mask"][0] == 1  # back to 0 would leave 17.5 < 20 m
+    _, _, done, _, info = env.step(0)
+    assert done and not info["valid"]
+    _, info = env.reset()
+    env.step(2)
+    _, _, _, _, info = env.step(5)  # on a shortest path: 17.5 - 2.5 left, valid moves keep to shortest paths
+    valid = np.flatnonzero(info["valid_mask"]).tolist()
+    assert all(area_one.shortest[a, 26] + 2.5 <= env.remaining + 1e-9 for a in valid)
+    assert set(valid) <= set(np.flatnonzero(info["action_mask"]).tolist())
+
+
+def test_valid_episode_rewards_sum_to_f_minus_f_start(model, area_one):
+    env = IPPEnv(model, 0, 0, 20.0)
+    _, info = env.reset()
+    f0 = info["f"]
+    total = 0.0
+    for a in (1, 3, 4, 7, 6, 5, 2, 0):
+        _, r, done, trunc, info = env.step(a)
+        total += r
+        assert not trunc
+    assert done and info["valid"]
+    f = model.f_direct([0, 1, 3, 4, 7, 6, 5, 2, 0])
+    assert total == pytest.approx(f - f0, rel=1e-9)
+    assert f0 == pytest.approx(model.f_direct([0]), rel=1e-9)
+
+
+@pytest.mark.parametrize("bad", ["over_budget", "not_a_neighbour"])
+def test_invalid_episode_rewards_sum_to_zero(model, bad):
+    env = IPPEnv(model, 0, 0, 10.0)
+    env.reset()
+    total = sum(env.step(a)[1] for a in (2, 5))  # 5 m out: exactly 5 m left to get home
+    assert total > 0
+    path_before = list(env.path)
+    a = 6 if bad == "over_budget" else 20  # 6 leaves 2.5 m with 7.5 m home; 20 is no neighbour of 5
+    _, r, done, _, info = env.step(a)
+    assert done and not info["valid"]
+    assert total + r == pytest.approx(0.0, abs=1e-12)
+    assert env.path == path_before  # s' = s
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(0)
+
+
+def test_no_path_is_one_clear_error(model):
+    with pytest.raises(UserError, match="shortest is 20 m"):
+        IPPEnv(model, 0, 26, 15.0)
+    with pytest.raises(UserError, match="not in world"):
+        IPPEnv(model, 0, 99, 50.0)

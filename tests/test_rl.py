@@ -1,0 +1,158 @@
+import numpy as np
+import pytest
+import torch
+
+from robot_ipp.env import IPPEnv
+from robot_ipp.errors import UserError
+from robot_ipp.planners import Problem, make_options, run_planner
+from robot_ipp.planners.rl import QNet, RLOptions, epsilon, explore, load_checkpoint, normalised_coords
+from robot_ipp.reward import RewardModel
+
+
+@pytest.fixture(scope="module")
+def model(area_one):
+    return RewardModel.for_world(area_one, "paper")
+
+
+@pytest.fixture(scope="module")
+def brute_optima(model):
+    """In-test brute force (exhaustive DFS) for the CI optimality check."""
+    out = {}
+    for end in (0, 26):
+        for b in (20.0, 25.0):
+            out[(end, b)] = run_planner("brute", Problem(model, 0, end, b), np.random.default_rng(0))
+    return out
+
+
+def test_qnet_step_by_step_equals_full_sequence(model):
+    torch.manual_seed(0)
+    net = QNet(normalised_coords(Problem(model, 0, 0, 20.0)), hidden=16, embed=8)
+    seq = torch.tensor([[0, 1, 3, 4, 7]])
+    full = net(seq)[0]
+    q, hc = net.step(seq[:, 0])
+    steps = [q[0]]
+    for t in range(1, 5):
+        q, hc = net.step(seq[:, t], hc)
+        steps.append(q[0])
+    assert torch.allclose(torch.stack(steps), full, atol=1e-6)
+    assert full.shape == (5, model.world.n_vertices)
+
+
+def test_constrained_exploration_never_leaves_a_prime(model):
+    env = IPPEnv(model, 0, 26, 25.0)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        env.reset()
+        visited = {0}
+        done = False
+        while not done:
+            valid = env.valid_actions()
+            a = explore(env, visited, naive=False, rng=rng)
+            assert a in valid
+            fresh = [v for v in valid if v not in visited]
+            if fresh:
+                assert a in fresh  # unvisited vertices first
+            _, _, done, _, info = env.step(a)
+            visited.add(a)
+        assert info["valid"] and env.path[-1] == 26
+
+
+def test_naive_exploration_picks_any_neighbour(model):
+    env = IPPEnv(model, 0, 0, 10.0)
+    rng = np.random.default_rng(0)
+    invalid = 0
+    for _ in range(200):
+        env.reset()
+        done = False
+        while not done:
+            a = explore(env, set(), naive=True, rng=rng)
+            assert a in model.world.neighbours[env.path[-1]]
+            _, _, done, _, info = env.step(a)
+        invalid += not info["valid"]
+    assert invalid > 0  # budget is ignored, so some episodes break it
+
+
+def test_epsilon_schedule():
+    o = RLOptions(episodes=5000)
+    assert epsilon(o, 0) == pytest.approx(0.9)
+    assert epsilon(o, 1250) == pytest.approx(0.5)
+    assert epsilon(o, 2500) == pytest.approx(0.1) and epsilon(o, 4999) == pytest.approx(0.1)
+    assert epsilon(RLOptions(episodes=400), 200) == pytest.approx(0.1)  # short runs decay by half-way
+
+
+@pytest.mark.parametrize("end", [0, 26])
+@pytest.mark.parametrize("budget", [20.0, 25.0])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rl_finds_the_brute_force_optimum(model, brute_optima, end, budget, seed):
+    opt = brute_optima[(end, budget)]
+    res = run_planner("rl", Problem(model, 0, end, budget), np.random.default_rng(seed), make_options("rl", episodes=300))
+    assert res.mi == pytest.approx(opt.mi, rel=1e-9)
+    assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9)
+    assert res.path[0] == 0 and res.path[-1] == end and res.cost <= budget + 1e-9
+
+
+def test_same_seed_same_path_and_curve(model):
+    def go(seed):
+        return run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(seed), make_options("rl", episodes=150))
+
+    a, b = go(5), go(5)
+    assert a.path == b.path and a.mi == b.mi
+    assert [r["avg_reward"] for r in a.extra["curve"]] == [r["avg_reward"] for r in b.extra["curve"]]
+
+
+def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path):
+    problem = Problem(model, 0, 0, 20.0)
+    straight = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200))
+    ck = tmp_path / "run.pt"
+    half = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=100, checkpoint=str(ck)))
+    assert half.episodes == 100 and ck.is_file()
+    blob = load_checkpoint(ck)
+    assert {"qnet", "target", "optim", "replay", "rng"} <= set(blob) and blob["counters"]["episodes"] == 100
+    resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", episodes=200, resume=str(ck)))
+    assert resumed.episodes == 200
+    assert resumed.path == straight.path and resumed.mi == straight.mi
+    assert [r["avg_reward"] for r in resumed.extra["curve"]] == [r["avg_reward"] for r in straight.extra["curve"]]
+    assert resumed.extra["updates"] == straight.extra["updates"]
+
+
+def test_stop_flag_checkpoints_and_returns_early(model, tmp_path):
+    ck = tmp_path / "stop.pt"
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) >= 3
+
+    res = run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0),
+                      make_options("rl", episodes=1000, checkpoint=str(ck), stop=stop))
+    assert res.extra["interrupted"] and res.episodes == 30
+    assert load_checkpoint(ck)["counters"]["episodes"] == 30
+
+
+def test_resume_refuses_other_problems_and_bad_files(model, area_two, tmp_path):
+    ck = tmp_path / "a.pt"
+    run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=20, checkpoint=str(ck)))
+    with pytest.raises(UserError, match="resume it with those"):
+        run_planner("rl", Problem(model, 0, 0, 25.0), np.random.default_rng(0), make_options("rl", episodes=40, resume=str(ck)))
+    other = RewardModel.for_world(area_two, "paper")
+    with pytest.raises(UserError, match="belongs to world area_one"):
+        run_planner("rl", Problem(other, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=40, resume=str(ck)))
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(ck.read_bytes()[:100])
+    with pytest.raises(UserError, match="not readable"):
+        load_checkpoint(bad)
+    with pytest.raises(UserError, match="does not exist"):
+        load_checkpoint(tmp_path / "none.pt")
+
+
+def test_naive_ablation_is_registered(model):
+    res = run_planner("rl-naive", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl-naive", episodes=100))
+    assert res.extra["exploration"] == "naive"
+    assert res.path[0] == 0 and res.path[-1] == 0
+
+
+def test_cuda_request_without_gpu_is_a_user_error(model):
+    if torch.cuda.is_available():
+        pytest.skip("a GPU is present")
+    with pytest.raises(UserError, match="no CUDA GPU"):
+        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, device="cuda"))
