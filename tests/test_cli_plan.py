@@ -75,3 +75,42 @@ def test_curves_bad_input(capsys, tmp_path):
     bad.write_text("epoch,avg_reward\n1,abc\n")
     rc, _, err = run(capsys, "curves", str(bad))
     assert rc == 2 and "not a learning-curve CSV" in err
+
+
+def test_progress_bar_shows_rate_and_best_mi(capsys):
+    rc, _, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "15",
+                     "--episodes", "30")
+    assert rc == 0
+    assert "ep/s" in err and "best_mi=" in err and "30/30" in err
+
+
+def test_ctrl_c_checkpoints_and_exits_130(tmp_path):
+    """SIGINT mid-training: the run stops at the next round, writes a loadable checkpoint, exits 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.conftest import REPO
+
+    ck = tmp_path / "ck.pt"
+    out = tmp_path / "plan.json"
+    proc = subprocess.Popen([sys.executable, "-m", "robot_ipp.cli", "plan", "--world", "area_one", "--start", "0", "--end", "0",
+                             "--budget", "30", "--episodes", "100000", "--checkpoint", str(ck), "--out", str(out)],
+                            cwd=REPO, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        time.sleep(0.5)
+        if proc.poll() is not None:
+            break
+        if time.time() > deadline - 55:  # give it ~5 s of training
+            proc.send_signal(signal.SIGINT)
+            break
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted after" in err and "--resume" in err and "Traceback" not in err
+    from robot_ipp.planners.rl import load_checkpoint
+
+    blob = load_checkpoint(ck)
+    assert 0 < blob["counters"]["episodes"] < 100000
+    assert not out.exists()  # no half-finished plan is written

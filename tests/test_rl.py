@@ -156,3 +156,26 @@ def test_cuda_request_without_gpu_is_a_user_error(model):
         pytest.skip("a GPU is present")
     with pytest.raises(UserError, match="no CUDA GPU"):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, device="cuda"))
+
+
+def test_n_step_windows():
+    from robot_ipp.planners.replay import PrioritizedReplay
+    from robot_ipp.planners.rl import store_n_step
+
+    buf = PrioritizedReplay(16, 8)
+    opts = RLOptions(n_step=3, gamma=0.5)
+    pending = []
+    path = [0]
+    for a, r in ((1, 1.0), (3, 2.0), (4, 4.0)):
+        path.append(a)
+        pending.append((len(path) - 1, a, r))
+        store_n_step(buf, pending, path, False, opts)
+    # the first window closed after three steps: R = 1 + 0.5*2 + 0.25*4, bootstrap at |s''| = 4
+    assert len(buf) == 1 and buf.reward[0] == 3.0 and buf.s_len[0] == 1 and buf.boot[0] == 4
+    assert buf.seq[0, :4].tolist() == [0, 1, 3, 4] and not buf.done[0]
+    path.append(7)
+    pending.append((4, 7, 8.0))
+    store_n_step(buf, pending, path, True, opts)  # episode over: every open window is flushed
+    assert len(buf) == 4 and pending == []
+    assert buf.reward[1:4].tolist() == [2.0 + 0.5 * 4 + 0.25 * 8, 4.0 + 0.5 * 8, 8.0]
+    assert buf.done[1:4].all() and buf.s_len[1:4].tolist() == [2, 3, 4]

@@ -1,8 +1,9 @@
 """Prioritised experience replay (Schaul et al. 2016, proportional variant) over IPP transitions.
 
-A transition (s, a, r, s', done) of the path MDP is stored compactly: the vertex ids of s' (or of s
-when the action was invalid, since then s' = s and the episode is over) and |s|. Q(s) and Q(s')
-are then read off one LSTM pass over the stored sequence, at positions |s| - 1 and |s|.
+A transition (s, a, R, s'', done) of the path MDP is stored compactly: the vertex ids of the path
+up to the bootstrap state s'' (n steps on, or the episode's end), |s| and |s''|. Q(s) and Q(s'')
+are then read off one LSTM pass over the stored sequence, at positions |s| - 1 and |s''| - 1.
+With n = 1, s'' = s' = s + [a] (or s itself after an invalid action, which ends the episode).
 
 Sampling probability P(i) = p_i^alpha / sum_j p_j^alpha with p_i = |TD error| + eps; importance
 weights w_i = (N P(i))^-beta / max_j w_j, beta annealed to 1 by the caller. A sum tree keeps sampling
@@ -17,11 +18,12 @@ import numpy as np
 
 
 class Batch(NamedTuple):
-    """A sampled mini-batch. seq: (B, L) vertex ids padded with -1; s_len: (B,) |s|;
-    action: (B,); reward: (B,) [nats]; done: (B,) bool; weight: (B,) IS weights; index: (B,) slots."""
+    """A sampled mini-batch. seq: (B, L) vertex ids padded with -1; s_len: (B,) |s|; boot: (B,) |s''|;
+    action: (B,); reward: (B,) n-step return [nats]; done: (B,) bool; weight: (B,) IS weights; index: (B,) slots."""
 
     seq: np.ndarray
     s_len: np.ndarray
+    boot: np.ndarray
     action: np.ndarray
     reward: np.ndarray
     done: np.ndarray
@@ -76,6 +78,7 @@ class PrioritizedReplay:
         self.eps = eps
         self.seq = np.full((capacity, max_len), -1, dtype=np.int16)
         self.s_len = np.zeros(capacity, dtype=np.int16)
+        self.boot = np.zeros(capacity, dtype=np.int16)
         self.action = np.zeros(capacity, dtype=np.int16)
         self.reward = np.zeros(capacity, dtype=np.float64)
         self.done = np.zeros(capacity, dtype=bool)
@@ -88,11 +91,13 @@ class PrioritizedReplay:
         return self.count
 
     def add(self, seq: list[int], s_len: int, action: int, reward: float, done: bool) -> None:
-        """Store one transition with the highest priority seen so far (so it is replayed soon)."""
+        """Store one transition with the highest priority seen so far (so it is replayed soon).
+
+        seq: the path up to the bootstrap state (its length is |s''|)."""
         i = self.pos
         self.seq[i] = -1
         self.seq[i, : len(seq)] = seq
-        self.s_len[i], self.action[i], self.reward[i], self.done[i] = s_len, action, reward, done
+        self.s_len[i], self.boot[i], self.action[i], self.reward[i], self.done[i] = s_len, len(seq), action, reward, done
         self.tree.update(np.array([i]), np.array([self.max_priority ** self.alpha]))
         self.pos = (i + 1) % self.capacity
         self.count = min(self.count + 1, self.capacity)
@@ -106,9 +111,9 @@ class PrioritizedReplay:
         p = self.tree.tree[idx + self.tree.size] / total
         w = (self.count * np.maximum(p, 1e-12)) ** (-beta)
         w /= w.max()
-        longest = int(self.s_len[idx].max()) + 1
-        return Batch(self.seq[idx, :longest].astype(np.int64), self.s_len[idx].astype(np.int64), self.action[idx].astype(np.int64),
-                     self.reward[idx], self.done[idx], w, idx)
+        longest = int(self.boot[idx].max())
+        return Batch(self.seq[idx, :longest].astype(np.int64), self.s_len[idx].astype(np.int64), self.boot[idx].astype(np.int64),
+                     self.action[idx].astype(np.int64), self.reward[idx], self.done[idx], w, idx)
 
     def update_priorities(self, idx: np.ndarray, td: np.ndarray) -> None:
         pr = np.abs(td) + self.eps
@@ -118,7 +123,7 @@ class PrioritizedReplay:
     def state_dict(self) -> dict:
         n = self.count
         return {"capacity": self.capacity, "max_len": self.max_len, "alpha": self.alpha, "eps": self.eps,
-                "seq": self.seq[:n].copy(), "s_len": self.s_len[:n].copy(), "action": self.action[:n].copy(),
+                "seq": self.seq[:n].copy(), "s_len": self.s_len[:n].copy(), "boot": self.boot[:n].copy(), "action": self.action[:n].copy(),
                 "reward": self.reward[:n].copy(), "done": self.done[:n].copy(),
                 "priority": self.tree.tree[self.tree.size : self.tree.size + n].copy(),
                 "max_priority": self.max_priority, "pos": self.pos, "count": self.count}
@@ -127,7 +132,7 @@ class PrioritizedReplay:
     def from_state_dict(cls, d: dict) -> PrioritizedReplay:
         buf = cls(int(d["capacity"]), int(d["max_len"]), float(d["alpha"]), float(d["eps"]))
         n = int(d["count"])
-        buf.seq[:n], buf.s_len[:n], buf.action[:n] = d["seq"], d["s_len"], d["action"]
+        buf.seq[:n], buf.s_len[:n], buf.boot[:n], buf.action[:n] = d["seq"], d["s_len"], d["boot"], d["action"]
         buf.reward[:n], buf.done[:n] = d["reward"], d["done"]
         if n:
             buf.tree.update(np.arange(n), np.asarray(d["priority"], dtype=np.float64))

@@ -57,10 +57,15 @@ class RLOptions:
     """LSTM hidden units."""
     embed: int = 32
     """width of the coordinate embedding fed to the LSTM."""
+    dueling: bool = True
+    """dueling head (value + advantage) instead of a plain linear head."""
     lr: float = 1e-3
     """Adam learning rate."""
     gamma: float = 1.0
     """discount; 1 makes the return the path's MI gain."""
+    n_step: int = 3
+    """n-step returns (1: the paper's one-step TD target); longer ones carry the end of a walk
+    back to its early decisions in fewer updates."""
     batch_size: int = 128
     """transitions per gradient step."""
     buffer_size: int = 50_000
@@ -109,24 +114,35 @@ class RLOptions:
 
 
 class QNet(nn.Module):
-    """LSTM Q-network over the coordinates of a partial path; one Q-value per vertex."""
+    """LSTM Q-network over the coordinates of a partial path; one Q-value per vertex.
 
-    def __init__(self, coords: torch.Tensor, hidden: int, embed: int):
+    dueling: Q = V(s) + A(s, a) - mean_a A(s, a) (Wang et al. 2016), so the many near-equal
+    Q-values of one state share a value estimate and the head resolves their small differences.
+    """
+
+    def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True):
         super().__init__()
         self.register_buffer("coords", coords)
         self.embed = nn.Sequential(nn.Linear(2, embed), nn.ReLU())
         self.lstm = nn.LSTM(embed, hidden, batch_first=True)
         self.head = nn.Linear(hidden, coords.shape[0])
+        self.value = nn.Linear(hidden, 1) if dueling else None
+
+    def _q(self, out: torch.Tensor) -> torch.Tensor:
+        adv = self.head(out)
+        if self.value is None:
+            return adv
+        return self.value(out) + adv - adv.mean(dim=-1, keepdim=True)
 
     def forward(self, seq: torch.Tensor) -> torch.Tensor:
         """seq: (B, L) vertex ids (padding anywhere after the real ids) -> Q (B, L, n)."""
         out, _ = self.lstm(self.embed(self.coords[seq.clamp(min=0)]))
-        return self.head(out)
+        return self._q(out)
 
     def step(self, ids: torch.Tensor, hc=None):
         """Feed one vertex per sequence: ids (B,) -> Q (B, n) and the new LSTM state."""
         out, hc = self.lstm(self.embed(self.coords[ids]).unsqueeze(1), hc)
-        return self.head(out[:, 0]), hc
+        return self._q(out[:, 0]), hc
 
 
 def world_fingerprint(problem: Problem) -> str:
@@ -180,15 +196,15 @@ class TrainState:
 
 
 def _network_options(opts: RLOptions) -> dict:
-    return {"hidden": opts.hidden, "embed": opts.embed}
+    return {"hidden": opts.hidden, "embed": opts.embed, "dueling": opts.dueling}
 
 
 def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device: torch.device, max_len: int) -> TrainState:
     coords = normalised_coords(problem)
     with torch.random.fork_rng(devices=[]):  # no global torch RNG state leaks out
         torch.manual_seed(int(rng.integers(2**31)))
-        qnet = QNet(coords, opts.hidden, opts.embed).to(device)
-    target = QNet(coords, opts.hidden, opts.embed).to(device)
+        qnet = QNet(coords, opts.hidden, opts.embed, opts.dueling).to(device)
+    target = QNet(coords, opts.hidden, opts.embed, opts.dueling).to(device)
     target.load_state_dict(qnet.state_dict())
     optim = torch.optim.Adam(qnet.parameters(), lr=opts.lr)
     return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha))
@@ -286,15 +302,17 @@ def train_step(st: TrainState, opts: RLOptions, rng: np.random.Generator, mask: 
     seq = torch.from_numpy(b.seq).to(device)
     rows = torch.arange(len(seq), device=device)
     s_len = torch.from_numpy(b.s_len).to(device)
+    boot = torch.from_numpy(b.boot).to(device)
     q_all = st.qnet(seq)
     q_sa = q_all[rows, s_len - 1, torch.from_numpy(b.action).to(device)]
     with torch.no_grad():
-        nxt = s_len.clamp(max=seq.shape[1] - 1)  # s' is read at |s|; done rows are ignored below
+        nxt = boot - 1  # s'' is read at |s''| - 1; done rows are ignored below
         last = seq[rows, nxt].clamp(min=0)
         a_star = (q_all[rows, nxt] + mask[last]).argmax(dim=1)
         q_next = st.target(seq)[rows, nxt, a_star]
         done = torch.from_numpy(b.done).to(device)
-        y = torch.from_numpy(b.reward).to(device, torch.float32) + opts.gamma * (~done).float() * q_next
+        disc = opts.gamma ** (boot - s_len).float()
+        y = torch.from_numpy(b.reward).to(device, torch.float32) + disc * (~done).float() * q_next
     w = torch.from_numpy(b.weight).to(device, torch.float32)
     loss = (w * F.smooth_l1_loss(q_sa, y, reduction="none")).mean()
     st.optim.zero_grad(set_to_none=True)
@@ -306,6 +324,16 @@ def train_step(st: TrainState, opts: RLOptions, rng: np.random.Generator, mask: 
     if st.updates % opts.target_every == 0:
         st.target.load_state_dict(st.qnet.state_dict())
     return float(loss.detach())
+
+
+def store_n_step(replay: PrioritizedReplay, pending: list[tuple[int, int, float]], path: list[int], done: bool,
+                 opts: RLOptions) -> None:
+    """Move finished n-step windows from ``pending`` into the replay (all of them when done)."""
+    while pending and (done or len(pending) >= opts.n_step):
+        s_len, a, _ = pending[0]
+        ret = sum(opts.gamma**j * r for j, (_, _, r) in enumerate(pending))
+        replay.add(path, s_len, a, ret, done)
+        pending.pop(0)
 
 
 @torch.no_grad()
@@ -355,6 +383,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         for i in active:
             envs[i].reset()
         visited = [{problem.start} for _ in range(k)]
+        pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [envs[i].f0 for i in range(k)]
         with torch.no_grad():
             q, hc = st.qnet.step(torch.full((k,), problem.start, dtype=torch.long, device=device))
@@ -369,7 +398,8 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                     a = int((q_np[row] + mask_np[env.path[-1]]).argmax())
                 s_len = len(env.path)
                 _, r, done, _, info = env.step(a)
-                st.replay.add(env.path, s_len, a, r, done)
+                pending[i].append((s_len, a, r))
+                store_n_step(st.replay, pending[i], env.path, done, opts)
                 st.env_steps += 1
                 ret[i] += r
                 if done:
