@@ -85,7 +85,7 @@ def test_epsilon_schedule():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_rl_finds_the_brute_force_optimum(model, brute_optima, end, budget, seed):
     opt = brute_optima[(end, budget)]
-    res = run_planner("rl", Problem(model, 0, end, budget), np.random.default_rng(seed), make_options("rl", episodes=300))
+    res = run_planner("rl", Problem(model, 0, end, budget), np.random.default_rng(seed), make_options("rl", episodes=2000))
     assert res.mi == pytest.approx(opt.mi, rel=1e-9)
     assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9)
     assert res.path[0] == 0 and res.path[-1] == end and res.cost <= budget + 1e-9
