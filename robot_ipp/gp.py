@@ -8,7 +8,7 @@ safeguard kept separate from the model's noise (scikit-learn calls it ``alpha``)
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
@@ -88,8 +88,8 @@ def gls_mean(chol, y: np.ndarray) -> np.ndarray:
 def log_marginal_likelihood(kernel: Kernel, x: np.ndarray, y: np.ndarray, mean: np.ndarray | float | None = None) -> float:
     """Sum over outputs of log p(y_j | x, kernel) [nats].
 
-    x: (n, 2) [m]; y: (n,) or (n, m) [dB]; mean: per-output constant, 0 for None,
-    or "gls" is not accepted here: pass ``gls_mean(...)`` explicitly.
+    x: (n, 2) [m]; y: (n,) or (n, m) [dB]; mean: per-output constant(s), None for zero
+    (pass ``gls_mean(...)`` for the likelihood-maximising constants).
     """
     y = np.asarray(y, dtype=np.float64)
     y2 = y[:, None] if y.ndim == 1 else y
@@ -202,7 +202,3 @@ def fit_kernel(
     if best is None:
         raise UserError("kernel fit failed for every start; check the pilot data for NaNs or duplicates")
     return make(best.x)
-
-
-def with_jitter(kernel: Kernel, jitter: float) -> Kernel:
-    return replace(kernel, jitter=jitter)

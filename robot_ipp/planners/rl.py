@@ -29,7 +29,7 @@ import hashlib
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -261,7 +261,8 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
     if (p["start"], p["end"]) != (problem.start, problem.end) or abs(p["budget"] - problem.budget) > 1e-9:
         raise UserError(f"checkpoint {path} is a run of <{p['start']}, {p['end']}, {p['budget']:g}>; resume it with those "
                         f"--start/--end/--budget")
-    st = new_state(problem, opts, np.random.default_rng(0), device, 1)
+    # the network's shape is the checkpoint's, whatever the current options say
+    st = new_state(problem, replace(opts, **blob["network"]), np.random.default_rng(0), device, 1)
     st.qnet.load_state_dict(blob["qnet"])
     st.target.load_state_dict(blob["target"])
     st.optim.load_state_dict(blob["optim"])
