@@ -74,6 +74,7 @@ def test_naive_exploration_picks_any_neighbour(model):
 
 def test_epsilon_schedule():
     o = RLOptions(episodes=5000)
+    assert RLOptions().episodes is None  # 5000 unless a resumed run says otherwise
     assert epsilon(o, 0) == pytest.approx(0.9)
     assert epsilon(o, 1250) == pytest.approx(0.5)
     assert epsilon(o, 2500) == pytest.approx(0.1) and epsilon(o, 4999) == pytest.approx(0.1)
@@ -104,15 +105,32 @@ def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path):
     problem = Problem(model, 0, 0, 20.0)
     straight = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200))
     ck = tmp_path / "run.pt"
-    half = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=100, checkpoint=str(ck)))
-    assert half.episodes == 100 and ck.is_file()
+    calls = []
+
+    def stop_at_100():  # polled once per round of 10 episodes
+        calls.append(1)
+        return len(calls) == 10
+
+    half = run_planner("rl", problem, np.random.default_rng(3),
+                       make_options("rl", episodes=200, checkpoint=str(ck), stop=stop_at_100))
+    assert half.episodes == 100 and half.extra["interrupted"] and ck.is_file()
     blob = load_checkpoint(ck)
     assert {"qnet", "target", "optim", "replay", "rng"} <= set(blob) and blob["counters"]["episodes"] == 100
-    resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", episodes=200, resume=str(ck)))
+    # no --episodes: the interrupted run's N (200) is kept; the RNG state comes from the checkpoint
+    ck2 = tmp_path / "resumed.pt"
+    resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck), checkpoint=str(ck2)))
     assert resumed.episodes == 200
     assert resumed.path == straight.path and resumed.mi == straight.mi
     assert [r["avg_reward"] for r in resumed.extra["curve"]] == [r["avg_reward"] for r in straight.extra["curve"]]
     assert resumed.extra["updates"] == straight.extra["updates"]
+    for a, b in zip(load_checkpoint(ck2)["qnet"].values(), straight_params(problem, tmp_path), strict=True):
+        assert torch.equal(a, b)
+
+
+def straight_params(problem, tmp_path):
+    ck = tmp_path / "straight.pt"
+    run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200, checkpoint=str(ck)))
+    return list(load_checkpoint(ck)["qnet"].values())
 
 
 def test_stop_flag_checkpoints_and_returns_early(model, tmp_path):

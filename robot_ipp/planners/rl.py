@@ -43,14 +43,16 @@ from robot_ipp.planners import PlanResult, Problem, Progress
 from robot_ipp.planners.replay import PrioritizedReplay
 
 CHECKPOINT_FORMAT = "robot_ipp.rl/1"
+DEFAULT_EPISODES = 5000
 
 
 @dataclass(frozen=True)
 class RLOptions:
     """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
 
-    episodes: int = 5000
-    """training episodes N."""
+    episodes: int | None = None
+    """training episodes N (None: 5000, or the interrupted run's N when resuming). The epsilon
+    and beta schedules are laid out over N, so a resumed run keeps its N to continue exactly."""
     exploration: str = "constrained"
     """'constrained' (A', unvisited first) or 'naive' (any neighbour: the paper's ablation)."""
     hidden: int = 64
@@ -352,6 +354,9 @@ def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray, device) -> tupl
 
 def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
     """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
+    blob = load_checkpoint(opts.resume) if opts.resume else None
+    if opts.episodes is None:
+        opts = replace(opts, episodes=int(blob["options"]["episodes"]) if blob else DEFAULT_EPISODES)
     if opts.exploration not in ("constrained", "naive"):
         raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
     if opts.episodes < 1:
@@ -362,8 +367,8 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     envs = [IPPEnv(model, problem.start, problem.end, problem.budget) for _ in range(opts.envs)]
     probe = IPPEnv(model, problem.start, problem.end, problem.budget)
     max_len = envs[0].max_len
-    if opts.resume:
-        st = restore_state(load_checkpoint(opts.resume), problem, opts, rng, device, opts.resume)
+    if blob is not None:
+        st = restore_state(blob, problem, opts, rng, device, opts.resume)
     else:
         st = new_state(problem, opts, rng, device, max_len)
         if problem.start == problem.end:
