@@ -141,13 +141,6 @@ def cmd_reward(args) -> None:
 CURVE_FIELDS = ("epoch", "episodes", "avg_reward", "valid_frac", "best_mi", "epsilon", "wall_s")
 
 
-def write_json_atomic(path: Path, obj: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1) + "\n")
-    tmp.replace(path)
-
-
 def write_curve_csv(path: Path, rows: list[dict]) -> None:
     import csv
 
@@ -213,7 +206,7 @@ def cmd_plan(args) -> None:
 
     from robot_ipp.planners import Problem, get_planner, make_options, run_planner
     from robot_ipp.reward import RewardModel, world_kernel
-    from robot_ipp.world import load_world
+    from robot_ipp.world import load_world, write_json_atomic
 
     get_planner(args.planner)
     world = load_world(args.world)

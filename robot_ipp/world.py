@@ -353,11 +353,17 @@ def build_world(
     return load_world(out)
 
 
+def write_json_atomic(path: Path, obj: dict) -> None:
+    """Write a JSON file atomically (a crash never leaves half a file), creating its folder."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1) + "\n")
+    tmp.replace(path)
+
+
 def write_world_file(folder: Path, spec: dict) -> None:
-    """Write world.json atomically (a crash never leaves half a file)."""
-    tmp = folder / (WORLD_FILE + ".tmp")
-    tmp.write_text(json.dumps(spec, indent=1) + "\n")
-    tmp.replace(folder / WORLD_FILE)
+    """Write world.json atomically."""
+    write_json_atomic(folder / WORLD_FILE, spec)
 
 
 def _free_points(plan: FloorPlan, clearance: float, rng: np.random.Generator, n: int) -> np.ndarray:
