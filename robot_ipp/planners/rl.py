@@ -61,6 +61,9 @@ class RLOptions:
     """width of the coordinate embedding fed to the LSTM."""
     dueling: bool = True
     """dueling head (value + advantage) instead of a plain linear head."""
+    budget_input: bool = True
+    """feed the remaining budget and the slack to v_t with each vertex (see ``QNet``); False: the
+    paper's coordinates-only input."""
     lr: float = 1e-3
     """Adam learning rate."""
     gamma: float = 1.0
@@ -120,12 +123,26 @@ class QNet(nn.Module):
 
     dueling: Q = V(s) + A(s, a) - mean_a A(s, a) (Wang et al. 2016), so the many near-equal
     Q-values of one state share a value estimate and the head resolves their small differences.
+
+    budget (optional, a ``BudgetContext``): each step's input also carries the remaining budget
+    B_r / B and the slack (B_r - ShortestPath(v, v_t)) / B. Both are functions of the partial
+    path, so the state is unchanged; the network is told what it would otherwise have to infer
+    by summing edge lengths inside the LSTM, which is what decides how long a detour still fits.
+
+    The recurrent state returned by ``step`` is (h, c, last vertex, length so far); select rows
+    of it with ``select_state``.
     """
 
-    def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True):
+    def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True,
+                 budget: BudgetContext | None = None):
         super().__init__()
         self.register_buffer("coords", coords)
-        self.embed = nn.Sequential(nn.Linear(2, embed), nn.ReLU())
+        self.with_budget = budget is not None
+        if budget is not None:
+            self.register_buffer("edge_len", budget.edge_len)
+            self.register_buffer("to_end", budget.to_end)
+            self.budget = float(budget.budget)
+        self.embed = nn.Sequential(nn.Linear(4 if self.with_budget else 2, embed), nn.ReLU())
         self.lstm = nn.LSTM(embed, hidden, batch_first=True)
         self.head = nn.Linear(hidden, coords.shape[0])
         self.value = nn.Linear(hidden, 1) if dueling else None
@@ -136,15 +153,54 @@ class QNet(nn.Module):
             return adv
         return self.value(out) + adv - adv.mean(dim=-1, keepdim=True)
 
+    def _features(self, ids: torch.Tensor, spent: torch.Tensor) -> torch.Tensor:
+        x = self.coords[ids]
+        if not self.with_budget:
+            return x
+        rem = (self.budget - spent) / self.budget
+        return torch.cat([x, rem.unsqueeze(-1), (rem - self.to_end[ids] / self.budget).unsqueeze(-1)], dim=-1)
+
     def forward(self, seq: torch.Tensor) -> torch.Tensor:
         """seq: (B, L) vertex ids (padding anywhere after the real ids) -> Q (B, L, n)."""
-        out, _ = self.lstm(self.embed(self.coords[seq.clamp(min=0)]))
+        ids = seq.clamp(min=0)
+        spent = torch.zeros(ids.shape, dtype=torch.float32, device=ids.device)
+        if self.with_budget:
+            spent[:, 1:] = torch.cumsum(self.edge_len[ids[:, :-1], ids[:, 1:]], dim=1)
+        out, _ = self.lstm(self.embed(self._features(ids, spent)))
         return self._q(out)
 
-    def step(self, ids: torch.Tensor, hc=None):
-        """Feed one vertex per sequence: ids (B,) -> Q (B, n) and the new LSTM state."""
-        out, hc = self.lstm(self.embed(self.coords[ids]).unsqueeze(1), hc)
-        return self._q(out[:, 0]), hc
+    def step(self, ids: torch.Tensor, state=None):
+        """Feed one vertex per sequence: ids (B,) -> Q (B, n) and the new recurrent state."""
+        if state is None:
+            hc, spent = None, torch.zeros(ids.shape, dtype=torch.float32, device=ids.device)
+        else:
+            h, c, last, spent = state
+            hc = (h, c)
+            if self.with_budget:
+                spent = spent + self.edge_len[last, ids]
+        out, (h, c) = self.lstm(self.embed(self._features(ids, spent)).unsqueeze(1), hc)
+        return self._q(out[:, 0]), (h, c, ids, spent)
+
+
+def select_state(state, rows: torch.Tensor):
+    """The recurrent state of ``QNet.step`` for the given batch rows."""
+    h, c, last, spent = state
+    return h[:, rows], c[:, rows], last[rows], spent[rows]
+
+
+@dataclass(frozen=True)
+class BudgetContext:
+    """What a budget-aware QNet needs of its problem: (n, n) edge lengths, (n,) ShortestPath(v, v_t), B."""
+
+    edge_len: torch.Tensor
+    to_end: torch.Tensor
+    budget: float
+
+    @classmethod
+    def of(cls, problem: Problem) -> BudgetContext:
+        w = problem.world
+        return cls(torch.tensor(w.adjacency, dtype=torch.float32),
+                   torch.tensor(w.shortest[:, problem.end], dtype=torch.float32), float(problem.budget))
 
 
 def world_fingerprint(problem: Problem) -> str:
@@ -198,15 +254,16 @@ class TrainState:
 
 
 def _network_options(opts: RLOptions) -> dict:
-    return {"hidden": opts.hidden, "embed": opts.embed, "dueling": opts.dueling}
+    return {"hidden": opts.hidden, "embed": opts.embed, "dueling": opts.dueling, "budget_input": opts.budget_input}
 
 
 def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device: torch.device, max_len: int) -> TrainState:
     coords = normalised_coords(problem)
+    budget = BudgetContext.of(problem) if opts.budget_input else None
     with torch.random.fork_rng(devices=[]):  # no global torch RNG state leaks out
         torch.manual_seed(int(rng.integers(2**31)))
-        qnet = QNet(coords, opts.hidden, opts.embed, opts.dueling).to(device)
-    target = QNet(coords, opts.hidden, opts.embed, opts.dueling).to(device)
+        qnet = QNet(coords, opts.hidden, opts.embed, opts.dueling, budget).to(device)
+    target = QNet(coords, opts.hidden, opts.embed, opts.dueling, budget).to(device)
     target.load_state_dict(qnet.state_dict())
     optim = torch.optim.Adam(qnet.parameters(), lr=opts.lr)
     return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha))
@@ -264,7 +321,8 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
         raise UserError(f"checkpoint {path} is a run of <{p['start']}, {p['end']}, {p['budget']:g}>; resume it with those "
                         f"--start/--end/--budget")
     # the network's shape is the checkpoint's, whatever the current options say
-    st = new_state(problem, replace(opts, **blob["network"]), np.random.default_rng(0), device, 1)
+    network = {"budget_input": False, **blob["network"]}  # checkpoints from before the option had none
+    st = new_state(problem, replace(opts, **network), np.random.default_rng(0), device, 1)
     st.qnet.load_state_dict(blob["qnet"])
     st.target.load_state_dict(blob["target"])
     st.optim.load_state_dict(blob["optim"])
@@ -426,7 +484,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             if active:
                 with torch.no_grad():
                     sel = torch.tensor(cont_rows, device=device)
-                    q, hc = st.qnet.step(torch.tensor(fed, device=device), (hc[0][:, sel], hc[1][:, sel]))
+                    q, hc = st.qnet.step(torch.tensor(fed, device=device), select_state(hc, sel))
         before = st.episodes
         st.episodes += k
         if st.episodes // opts.greedy_every > before // opts.greedy_every:
