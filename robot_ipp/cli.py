@@ -160,8 +160,9 @@ def curve_path(plan_path: Path) -> Path:
 class _StopFlag:
     """First Ctrl-C asks the planner to stop at the next safe point; a second one aborts."""
 
-    def __init__(self):
+    def __init__(self, signals: tuple[str, ...] = ("SIGINT",)):
         self.set = False
+        self.signals = signals
 
     def __call__(self) -> bool:
         return self.set
@@ -173,15 +174,16 @@ class _StopFlag:
             if self.set:
                 raise KeyboardInterrupt
             self.set = True
-            print("\nrobot-ipp: stopping after this round (Ctrl-C again to abort)", file=sys.stderr)
+            print("\nrobot-ipp: stopping at the next safe point (Ctrl-C again to abort)", file=sys.stderr)
 
-        self._old = signal.signal(signal.SIGINT, handler)
+        self._old = {name: signal.signal(getattr(signal, name), handler) for name in self.signals}
         return self
 
     def __exit__(self, *exc):
         import signal
 
-        signal.signal(signal.SIGINT, self._old)
+        for name, old in self._old.items():
+            signal.signal(getattr(signal, name), old)
         return False
 
 
@@ -276,6 +278,243 @@ def cmd_curves(args) -> None:
     print(f"wrote {out}")
 
 
+# ------------------------------------------------------------------------ mission commands
+
+PLAN_KEYS = ("planner", "world", "start", "end", "budget", "path", "mi")
+
+
+def read_plan(path: str | Path):
+    """A plan JSON written by `robot-ipp plan`, checked against its world: (plan, world, kernel)."""
+    from robot_ipp.reward import world_kernel
+    from robot_ipp.world import load_world
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"plan file {path} does not exist; write one with `robot-ipp plan ... --out {path}`")
+    try:
+        plan = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError):
+        raise UserError(f"plan file {path} is not valid JSON; was it truncated?") from None
+    if not isinstance(plan, dict) or any(k not in plan for k in PLAN_KEYS):
+        raise UserError(f"{path} is not a robot-ipp plan: it needs the keys {', '.join(PLAN_KEYS)}")
+    world = None
+    if plan.get("world_dir"):
+        try:
+            world = load_world(plan["world_dir"])
+        except UserError:
+            world = None
+    world = world or load_world(plan["world"])
+    if world.name != plan["world"]:
+        raise UserError(f"{path} is a plan for world '{plan['world']}', but its folder holds world '{world.name}'")
+    try:
+        path_ids = [int(v) for v in plan["path"]]
+        world.check_path(path_ids)
+    except (UserError, TypeError, ValueError) as e:
+        raise UserError(f"{path}: its path is not a walk of world {world.name} ({e}); is it a plan for another world?") from None
+    if path_ids[0] != plan["start"] or path_ids[-1] != plan["end"]:
+        raise UserError(f"{path}: the path does not run from start {plan['start']} to end {plan['end']}")
+    kernel = world_kernel(world, (plan.get("kernel") or {}).get("preset"))
+    return plan, world, kernel
+
+
+def _versions() -> dict:
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"robot_ipp": __version__, "python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "pybullet", "mcap", "foxglove-schemas-protobuf", "torch"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def mission_params(args):
+    from robot_ipp.sim.follower import FollowerParams
+    from robot_ipp.sim.mission import MissionParams
+
+    if args.max_speed <= 0 or args.timeout is not None and args.timeout <= 0:
+        raise UserError("--max-speed and --timeout must be positive")
+    return MissionParams(robot=args.robot, follower=args.follower, timeout_s=args.timeout,
+                         follow=FollowerParams(max_speed=args.max_speed))
+
+
+def simulate_plan(plan: dict, world, kernel, out: Path, seed: int, params, quiet: bool, plan_bytes: bytes):
+    """Drive ``plan`` in pybullet and record it to ``out`` (MCAP); returns the MissionResult."""
+    from tqdm import tqdm
+
+    from robot_ipp.field import RSSField
+    from robot_ipp.log import McapRecorder
+    from robot_ipp.sim.mission import run_mission
+    from robot_ipp.sim.physics import robot_spec
+
+    if out.suffix != ".mcap":
+        raise UserError(f"the recording must be a .mcap file, got {out}")
+    field = RSSField(world)
+    spec = robot_spec(params.robot)
+    meta = {"mission": {
+        "world": world.name, "world_dir": str(world.root), "start": plan["start"], "end": plan["end"],
+        "budget": plan["budget"], "planner": plan["planner"], "planned_mi": plan["mi"], "seed": seed,
+        "robot": spec.name, "follower": params.follower, "max_speed": params.follow.max_speed,
+        "sample_interval": world.sample_interval, "field_seed": field.seed,
+        "distance": "ground truth: forward component of the simulator's base-link motion, integrated at 240 Hz",
+        "kernel": plan.get("kernel", {}), "versions": _versions()}}
+    atts = {"world.json": ("application/json", (world.root / "world.json").read_bytes()),
+            "robot.urdf": ("application/xml", spec.urdf.read_bytes()),
+            "plan.json": ("application/json", plan_bytes)}
+    rec = McapRecorder(out, meta, atts)
+    wp = world.vertices[np.asarray(plan["path"])]
+    length = float(np.linalg.norm(np.diff(wp, axis=0), axis=1).sum()) if len(wp) > 1 else 0.0
+    bar = None if quiet else tqdm(total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s",
+                                  file=sys.stderr, dynamic_ncols=True, desc="simulate")
+
+    def progress(t, timeout):
+        if bar is not None:
+            bar.total = max(bar.total, int(t) + 1)
+            bar.update(int(t) - bar.n)
+
+    with _StopFlag(signals=("SIGINT", "SIGTERM")) as stop:
+        try:
+            res = run_mission(world, wp, field, kernel, np.random.default_rng([seed, 5]), params, rec, stop,
+                              path=[int(v) for v in plan["path"]], progress=progress)
+        finally:
+            rec.close()
+            if bar is not None:
+                bar.close()
+    return res
+
+
+def _mission_line(res, out: Path) -> str:
+    return (f"mission {res.status}{': ' + res.reason if res.reason else ''}; {res.distance_m:.2f} m in "
+            f"{res.duration_s:.1f} s simulated ({res.real_time_factor:.0f}x real time), {len(res.samples)} samples; "
+            f"wrote {out}")
+
+
+def cmd_simulate(args) -> None:
+    plan, world, kernel = read_plan(args.plan)
+    out = Path(args.out)
+    res = simulate_plan(plan, world, kernel, out, args.seed, mission_params(args), args.quiet, Path(args.plan).read_bytes())
+    print(_mission_line(res, out))
+    if res.status == "interrupted":
+        raise SystemExit(130)
+    if res.status != "completed":
+        raise SystemExit(1)
+
+
+def cmd_inspect(args) -> None:
+    from robot_ipp.log import read_run
+
+    run = read_run(args.recording)
+    st = run.status or {}
+    info = {"recording": str(run.path), "topics": run.topics, "duration_s": run.duration_s,
+            "distance_m": st.get("distance_m"), "n_samples": int(len(run.samples_xy)),
+            "status": st.get("status", "unknown (no /mission/status)"), "reason": st.get("reason", ""),
+            "metadata": sorted(run.metadata), "attachments": sorted(run.attachments)}
+    if args.csv:
+        import csv
+
+        k = run.samples_rss.shape[1] if run.samples_rss.size else 0
+        Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
+        with open(args.csv, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["index", "t_s", "x_m", "y_m", "distance_m"] + [f"rss_ap{j}_dbm" for j in range(k)])
+            for i in range(len(run.samples_xy)):
+                w.writerow([i, f"{run.samples_t[i]:.6f}", f"{run.samples_xy[i, 0]:.4f}", f"{run.samples_xy[i, 1]:.4f}",
+                            f"{run.samples_distance[i]:.4f}"] + [f"{v:.3f}" for v in run.samples_rss[i]])
+        info["csv"] = args.csv
+    if args.render:
+        from robot_ipp.plots import render_map
+        from robot_ipp.validate import world_of_run
+
+        world, plan = world_of_run(run)
+        info["render"] = str(render_map(world, args.render, path=plan["path"], points=run.samples_xy,
+                                        trajectory=run.pose_xy, ids=False,
+                                        title=f"{world.name}: {plan['planner']} <{plan['start']}, {plan['end']}, "
+                                              f"{plan['budget']:g} m>, {info['status']}"))
+    if args.json:
+        print(json.dumps(info))
+        return
+    print(f"{run.path}: {info['status']}{' (' + info['reason'] + ')' if info['reason'] else ''}")
+    dist = f"{info['distance_m']:.2f} m" if info["distance_m"] is not None else "?"
+    print(f"duration {run.duration_s:.1f} s, distance {dist}, {info['n_samples']} samples")
+    for topic, n in sorted(run.topics.items()):
+        print(f"  {topic:18} {n:7d}")
+    print(f"metadata: {', '.join(info['metadata'])}; attachments: {', '.join(info['attachments'])}")
+    for key in ("csv", "render"):
+        if key in info:
+            print(f"wrote {info[key]}")
+
+
+def cmd_recover(args) -> None:
+    from robot_ipp.log import recover
+
+    c = recover(args.broken, args.out)
+    note = "the input was complete" if c["complete"] else "cut at the last complete chunk"
+    print(f"recovered {c['messages']} messages on {c['channels']} channels, {c['attachments']} attachments, "
+          f"{c['metadata']} metadata records ({note}); wrote {args.out}")
+
+
+def _validate(recording: Path, seed: int, png: Path | None) -> dict:
+    from robot_ipp.log import read_run
+    from robot_ipp.validate import validate_run
+
+    return validate_run(read_run(recording), png, seed)
+
+
+def cmd_validate(args) -> None:
+    from robot_ipp.validate import summary_lines
+
+    rec = Path(args.recording)
+    png = Path(args.png) if args.png else rec.with_suffix(".validation.png")
+    report = _validate(rec, args.seed, png)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print("\n".join(summary_lines(report) + [f"wrote {report['png']}"]))
+
+
+def cmd_run(args) -> None:
+    from robot_ipp.validate import summary_lines
+    from robot_ipp.world import write_json_atomic
+
+    name = args.name or f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
+    folder = Path(args.out_dir) / name
+    plan_path = folder / "plan.json"
+    rec = folder / "mission.mcap"
+    params = mission_params(args)
+    say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr, flush=True))
+    say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
+    plan_args = argparse.Namespace(**{**vars(args), "out": str(plan_path), "json": False, "time_limit": None,
+                                      "checkpoint": None, "resume": None})
+    plan_args.quiet = args.quiet
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        cmd_plan(plan_args)
+    say(buf.getvalue().strip())
+    plan, world, kernel = read_plan(plan_path)
+    say(f"[2/3] driving the plan in pybullet ({params.robot}, {params.follower} follower)")
+    res = simulate_plan(plan, world, kernel, rec, args.seed, params, args.quiet, plan_path.read_bytes())
+    say(_mission_line(res, rec))
+    if res.status == "interrupted":
+        raise SystemExit(130)
+    say("[3/3] re-estimating the GP from pilot + collected samples")
+    report = _validate(rec, args.seed, folder / "validation.png")
+    report["recording"] = str(rec)
+    report["plan"] = str(plan_path)
+    write_json_atomic(folder / "validation.json", report)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print("\n".join([f"robot-ipp run: {rec}"] + summary_lines(report)
+                        + [f"wrote {plan_path}, {folder / 'validation.json'}, {report['png']}"]))
+    if res.status != "completed":
+        raise SystemExit(1)
+
+
 # ---------------------------------------------------------------------------------- parser
 
 
@@ -347,6 +586,59 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("runs", nargs="+", help="run folders (holding *.curve.csv) or curve CSV files")
     q.add_argument("--out", default="curves.png")
     q.set_defaults(func=cmd_curves)
+
+    def mission_opts(q):
+        from robot_ipp.sim.follower import FOLLOWERS
+
+        q.add_argument("--robot", choices=("diffbot", "husky"), default="diffbot",
+                       help="the shipped 0.4 x 0.3 m differential drive, or pybullet_data's husky")
+        q.add_argument("--follower", choices=FOLLOWERS, default="heading",
+                       help="turn in place then drive (default), or pure pursuit")
+        q.add_argument("--max-speed", type=float, default=0.5, help="[m/s]")
+        q.add_argument("--timeout", type=float, default=None, help="mission timeout [simulated s] (default: from the length)")
+        q.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    q = sub.add_parser("simulate", help="drive a plan in pybullet, sample WiFi every d metres, log to MCAP")
+    q.add_argument("--plan", required=True, help="plan JSON written by `robot-ipp plan --out`")
+    q.add_argument("--out", required=True, help="recording to write (NAME.mcap)")
+    q.add_argument("--seed", type=int, default=0, help="seed of the RSS reading noise")
+    mission_opts(q)
+    q.set_defaults(func=cmd_simulate)
+
+    q = sub.add_parser("inspect", help="a recording's topics, counts, duration, distance, samples, status")
+    q.add_argument("recording")
+    q.add_argument("--csv", default=None, help="export the WiFi samples to this CSV")
+    q.add_argument("--render", default=None, help="draw the trajectory and samples over the map (PNG)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_inspect)
+
+    q = sub.add_parser("recover", help="salvage a killed run's NAME.mcap.part up to its last complete chunk")
+    q.add_argument("broken")
+    q.add_argument("-o", "--out", required=True)
+    q.set_defaults(func=cmd_recover)
+
+    q = sub.add_parser("validate", help="re-estimate the GP from a recording: MI, entropy and RMSE before/after")
+    q.add_argument("recording")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--png", default=None, help="figure path (default: beside the recording)")
+    q.add_argument("--seed", type=int, default=0, help="seed of the kernel fits and the random comparison walk")
+    q.set_defaults(func=cmd_validate)
+
+    q = sub.add_parser("run", help="plan -> simulate -> log -> validate in one command")
+    q.add_argument("--world", default="area_one")
+    q.add_argument("--start", type=int, default=0)
+    q.add_argument("--end", type=int, default=0)
+    q.add_argument("--budget", type=float, default=40.0)
+    q.add_argument("--planner", default="rl", help="one of: " + ", ".join(REGISTRY))
+    q.add_argument("--episodes", type=int, default=None, help="RL training episodes (default 5000)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--device", default=None)
+    q.add_argument("--out-dir", default="recordings", help="the run goes into OUT_DIR/NAME/")
+    q.add_argument("--name", default=None, help="run folder name (default: from the configuration)")
+    q.add_argument("--json", action="store_true", help="print the validation report as JSON")
+    kernel_opt(q)
+    mission_opts(q)
+    q.set_defaults(func=cmd_run)
 
     q = sub.add_parser("reward", help="f_D of a walk: MI, cost, number of samples")
     q.add_argument("--world", required=True)

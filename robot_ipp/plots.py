@@ -43,6 +43,7 @@ def render_map(
     points: np.ndarray | None = None,
     cmap: str = "viridis",
     ids: bool = True,
+    trajectory: np.ndarray | None = None,
 ) -> Path:
     """Draw walls, graph (with ids), access points, pilot locations, and optionally a colour layer.
 
@@ -77,8 +78,10 @@ def render_map(
     if path is not None and len(path) > 1:
         p = v[np.asarray(path)]
         ax.plot(p[:, 0], p[:, 1], color="tab:red", lw=2.5, alpha=0.8, zorder=6, label="path")
+    if trajectory is not None and len(trajectory):
+        ax.plot(trajectory[:, 0], trajectory[:, 1], color="tab:blue", lw=1.2, zorder=7, label="driven")
     if points is not None and len(points):
-        ax.scatter(points[:, 0], points[:, 1], s=10, color="black", zorder=7, label="samples")
+        ax.scatter(points[:, 0], points[:, 1], s=10, color="black", zorder=8, label="samples")
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
@@ -106,6 +109,48 @@ def plot_curves(runs: list[tuple[str, list[dict]]], out: str | Path) -> Path:
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def plot_validation(world: World, post, field, xs: np.ndarray, ys: np.ndarray, traj: np.ndarray,
+                    out: str | Path) -> Path:
+    """Four panels: ground truth (strongest AP), samples on the trajectory, posterior mean, std."""
+    out = Path(out)
+    pts, shape, ext = map_grid(world, 12000)
+    free = world.floorplan.clearance_at(pts) > 0
+    truth = field.value(pts).max(axis=1)
+    mu, var = post.predict(pts, full_cov=False)
+    best = mu.max(axis=1)
+    std = np.sqrt(var)
+    lo, hi = np.percentile(truth[free], [2, 98])
+    xmin, xmax, ymin, ymax = world.floorplan.extent
+    aspect = (ymax - ymin) / (xmax - xmin)
+    fig, axes = plt.subplots(2, 2, figsize=(13, 13 * aspect + 1.5), dpi=100)
+    panels = [("ground truth: strongest AP [dBm]", truth, "viridis", (lo, hi)),
+              ("samples on the driven trajectory [dBm]", None, "viridis", (lo, hi)),
+              ("posterior mean, pilot + samples [dBm]", best, "viridis", (lo, hi)),
+              ("posterior std [dB]", std, "magma", (None, None))]
+    for ax, (title, layer, cmap, (vmin, vmax)) in zip(axes.ravel(), panels):
+        if layer is not None:
+            img = np.where(free, layer, np.nan).reshape(shape)
+            im = ax.imshow(img, origin="lower", extent=ext, cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+            fig.colorbar(im, ax=ax, shrink=0.75)
+        ax.imshow(_walls_rgba(world), extent=world.floorplan.extent, interpolation="nearest")
+        if layer is None:
+            if len(traj):
+                ax.plot(traj[:, 0], traj[:, 1], color="tab:red", lw=1.2, label="trajectory")
+            sc = ax.scatter(xs[:, 0], xs[:, 1], c=ys.max(axis=1), cmap=cmap, vmin=vmin, vmax=vmax, s=18,
+                            edgecolor="black", linewidth=0.3, zorder=5, label="samples")
+            fig.colorbar(sc, ax=ax, shrink=0.75)
+            ax.scatter(world.pilot[:, 0], world.pilot[:, 1], marker="x", color="tab:orange", s=25, label="pilot")
+            ax.legend(fontsize=7, loc="upper right")
+        ax.scatter(world.access_points[:, 0], world.access_points[:, 1], marker="^", s=40, color="tab:red",
+                   edgecolor="black", zorder=6)
+        ax.set_xlim(xmin, xmax)
+        ax.set_ylim(ymin, ymax)
+        ax.set_aspect("equal")
+        ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return _save(fig, out)
 

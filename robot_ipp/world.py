@@ -96,6 +96,10 @@ class World:
                 d[s, t] = v
         return d
 
+    def shortest_path(self, start: int, end: int) -> list[int]:
+        """A shortest walk start -> end (vertex ids); [start] when start == end."""
+        return [int(v) for v in nx.shortest_path(self.graph, start, end, weight="weight")]
+
     def check_path(self, path: list[int]) -> float:
         """Validate a walk (ids, consecutive vertices joined by edges); return its cost [m]."""
         if len(path) == 0:

@@ -1,0 +1,189 @@
+"""Is the information real? Re-estimate the GP from a recording and compare before and after.
+
+``validate_run`` reads a recording (``robot_ipp.log.read_run``) and reports, in nats and dB:
+
+- planned MI (the plan's f_D) vs realised MI: f_D's formula on the positions actually sampled
+  (MI(y_V; y_S u y_D) under the plan's kernel), so the only difference is where the robot was;
+- entropy of y_V given the pilot data only vs given pilot + collected data: the joint Gaussian
+  entropy 1/2 ln|2 pi e (Sigma_VV|data + s2 I)|, both under the kernel re-fitted to pilot +
+  collected data (the best estimate of the field's statistics; one field's entropy, the kernel
+  being shared by the access points);
+- RMSE and MAE of the posterior mean against the ground-truth field (every access point), at
+  the vertices and on a dense grid of free space; "before" uses a kernel fitted to the pilot data
+  alone, "after" one re-fitted (hyperparameters by maximum likelihood) to pilot + collected data;
+- the same "after" figures for two comparison walks of the same budget, sampled every d metres
+  at their exact positions (not driven): the shortest path v_s -> v_t, and a random feasible walk
+  (valid actions only, unvisited vertices first, v_t only when nothing else fits).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from robot_ipp.env import IPPEnv
+from robot_ipp.errors import UserError
+from robot_ipp.field import RSSField, pilot_data
+from robot_ipp.gp import GPPosterior, Kernel, fit_kernel
+from robot_ipp.log import RunLog
+from robot_ipp.reward import RewardModel, arc_samples, mi_direct, world_kernel
+from robot_ipp.world import World, load_world
+
+
+def joint_entropy(kernel: Kernel, xv: np.ndarray, x: np.ndarray) -> float:
+    """Entropy [nats] of noisy readings y_V given readings at x (any values: it depends on locations only)."""
+    post = GPPosterior.fit(kernel, x, np.zeros(len(x)), mean="zero")
+    _, cov = post.predict(xv)
+    c = cov + kernel.noise * np.eye(len(xv))
+    sign, logdet = np.linalg.slogdet(2 * np.pi * np.e * c)
+    return 0.5 * float(logdet)
+
+
+def free_grid(world: World, cell: float = 0.5, clearance: float = 0.05) -> np.ndarray:
+    """Points (N, 2) [m] on a regular grid that are in free space."""
+    xmin, xmax, ymin, ymax = world.floorplan.extent
+    xs = np.arange(xmin + cell / 2, xmax, cell)
+    ys = np.arange(ymin + cell / 2, ymax, cell)
+    pts = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    return pts[world.floorplan.clearance_at(pts) > clearance]
+
+
+def random_feasible_walk(model: RewardModel, start: int, end: int, budget: float, rng: np.random.Generator) -> list[int]:
+    env = IPPEnv(model, start, end, budget)
+    env.reset()
+    visited = {start}
+    while True:
+        valid = env.valid_actions()
+        if not valid:
+            return list(env.path)
+        others = [a for a in valid if a != end]
+        pool = [a for a in others if a not in visited] or others or valid
+        a = int(pool[rng.integers(len(pool))])
+        _, _, done, _, _ = env.step(a)
+        visited.add(a)
+        if done:
+            return list(env.path)
+
+
+def _errors(post: GPPosterior, pts: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    mu, _ = post.predict(pts, full_cov=False)
+    err = mu - truth
+    return float(np.sqrt(np.mean(err**2))), float(np.mean(np.abs(err)))
+
+
+class _Scorer:
+    """Fits and scores posteriors for one world (shared by the run and its comparisons)."""
+
+    def __init__(self, world: World, plan_kernel: Kernel, seed: int):
+        self.world = world
+        self.field = RSSField(world)
+        self.kernel = plan_kernel
+        self.xd, self.yd = pilot_data(world, self.field)
+        self.grid = free_grid(world)
+        self.truth_v = self.field.value(world.vertices)
+        self.truth_g = self.field.value(self.grid)
+        self.seed = seed
+
+    def fit(self, x, y) -> Kernel:
+        return fit_kernel(x, y, self.kernel.name, np.random.default_rng([self.seed, 3]))
+
+    def score(self, xs: np.ndarray, ys: np.ndarray) -> dict:
+        x = np.concatenate([self.xd, xs])
+        y = np.concatenate([self.yd, ys])
+        k_after = self.fit(x, y)
+        post = GPPosterior.fit(k_after, x, y)
+        rmse, mae = _errors(post, self.world.vertices, self.truth_v)
+        g_rmse, g_mae = _errors(post, self.grid, self.truth_g)
+        return {
+            "n_samples": int(len(xs)),
+            "realized_mi": mi_direct(self.kernel, self.world.vertices, np.concatenate([xs, self.xd])),
+            "entropy_after": joint_entropy(k_after, self.world.vertices, x),
+            "entropy_before_same_kernel": joint_entropy(k_after, self.world.vertices, self.xd),
+            "rmse_after": rmse, "mae_after": mae, "grid_rmse_after": g_rmse, "grid_mae_after": g_mae,
+            "kernel_after": k_after.to_json(),
+        }
+
+    def before(self) -> dict:
+        k = self.fit(self.xd, self.yd)
+        post = GPPosterior.fit(k, self.xd, self.yd)
+        rmse, mae = _errors(post, self.world.vertices, self.truth_v)
+        g_rmse, g_mae = _errors(post, self.grid, self.truth_g)
+        return {"rmse_before": rmse, "mae_before": mae, "grid_rmse_before": g_rmse, "grid_mae_before": g_mae,
+                "kernel_before": k.to_json()}
+
+
+def world_of_run(run: RunLog) -> tuple[World, dict]:
+    plan = run.attachment_json("plan.json")
+    attached = run.attachment_json("world.json")
+    try:
+        world = load_world(plan.get("world_dir") or plan["world"])
+    except UserError:
+        world = load_world(plan["world"])
+    if np.abs(np.asarray(attached["vertices"], dtype=float) - world.vertices).max(initial=0) > 1e-9 \
+            or len(attached["vertices"]) != world.n_vertices:
+        raise UserError(f"{run.path}: the world '{world.name}' found here differs from the one attached to the recording")
+    return world, plan
+
+
+def validate_run(run: RunLog, png: str | Path | None = None, seed: int = 0) -> dict:
+    world, plan = world_of_run(run)
+    kernel = world_kernel(world, plan.get("kernel", {}).get("preset"))
+    model = RewardModel(world, kernel)
+    sc = _Scorer(world, kernel, seed)
+    xs, ys = run.samples_xy, run.samples_rss
+    if len(xs) == 0:
+        raise UserError(f"{run.path} holds no WiFi samples (/wifi/rss); nothing to validate")
+    report = {
+        "status": run.status.get("status", "unknown"), "reason": run.status.get("reason", ""),
+        "world": world.name, "start": plan["start"], "end": plan["end"], "budget": plan["budget"],
+        "planner": plan.get("planner"), "distance_m": float(run.status.get("distance_m", np.nan)),
+        "planned_mi": float(plan["mi"]),
+    }
+    before = sc.before()
+    after = sc.score(xs, ys)
+    report.update({
+        "n_samples": after["n_samples"], "realized_mi": after["realized_mi"],
+        "entropy_before": after["entropy_before_same_kernel"], "entropy_after": after["entropy_after"],
+        **before, "rmse_after": after["rmse_after"], "mae_after": after["mae_after"],
+        "grid_rmse_after": after["grid_rmse_after"], "grid_mae_after": after["grid_mae_after"],
+        "kernel_after": after["kernel_after"],
+    })
+    rng = np.random.default_rng([seed, 4])
+    comps = {}
+    for name, path in (("shortest", world.shortest_path(plan["start"], plan["end"])),
+                       ("random", random_feasible_walk(model, plan["start"], plan["end"], float(plan["budget"]), rng))):
+        pos = arc_samples(world.vertices[np.asarray(path)], world.sample_interval)
+        c = sc.score(pos, sc.field.measure(pos, rng))
+        comps[name] = {"path": path, "cost": world.check_path(path), "planned_mi": model.f(path), **c}
+        comps[name].pop("entropy_before_same_kernel")
+    report["comparisons"] = comps
+    if png is not None:
+        from robot_ipp.plots import plot_validation
+
+        post = GPPosterior.fit(Kernel(**{k: v for k, v in after["kernel_after"].items()}),
+                               np.concatenate([sc.xd, xs]), np.concatenate([sc.yd, ys]))
+        report["png"] = str(plot_validation(world, post, sc.field, xs, ys, run.pose_xy, png))
+    return report
+
+
+def summary_lines(r: dict) -> list[str]:
+    c = r["comparisons"]
+    return [
+        f"status {r['status']}{': ' + r['reason'] if r['reason'] else ''}; {r['n_samples']} samples over "
+        f"{r['distance_m']:.2f} m",
+        f"MI planned {r['planned_mi']:.4f} nats, realised {r['realized_mi']:.4f} nats "
+        f"({100 * (r['realized_mi'] / r['planned_mi'] - 1):+.1f} %)" if r["planned_mi"] else
+        f"MI realised {r['realized_mi']:.4f} nats",
+        f"entropy of y_V: {r['entropy_before']:.2f} -> {r['entropy_after']:.2f} nats (pilot only -> pilot + samples)",
+        f"RMSE at vertices: {r['rmse_before']:.2f} -> {r['rmse_after']:.2f} dB; on the free-space grid "
+        f"{r['grid_rmse_before']:.2f} -> {r['grid_rmse_after']:.2f} dB",
+        "same budget, other walks (MI / entropy after / RMSE after): "
+        + "; ".join(f"{k} {v['realized_mi']:.3f} / {v['entropy_after']:.2f} / {v['rmse_after']:.2f} dB"
+                    for k, v in c.items()),
+    ]
+
+
+def to_json(r: dict) -> str:
+    return json.dumps(r)

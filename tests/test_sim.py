@@ -1,0 +1,193 @@
+"""The pybullet layer: robot kinematics, followers, sampling, faults, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_ipp.field import RSSField
+from robot_ipp.reward import RewardModel, arc_samples
+from robot_ipp.sim.follower import Follower, FollowerParams, wheel_speeds
+from robot_ipp.sim.mission import MissionParams, run_mission
+from robot_ipp.sim.physics import TIME_STEP, Physics, robot_spec
+from robot_ipp.sim.records import MissionSink
+
+TOUR20 = [0, 1, 3, 4, 7, 6, 5, 2, 0]  # area_one's optimal 20 m tour (brute force, paper kernel)
+
+
+@pytest.fixture(scope="module")
+def model(area_one):
+    return RewardModel.for_world(area_one, "paper")
+
+
+def test_wheel_speeds_closed_form():
+    left, right = wheel_speeds(0.5, 1.0, 0.05, 0.27)
+    assert left == pytest.approx((0.5 - 0.135) / 0.05) and right == pytest.approx((0.5 + 0.135) / 0.05)
+
+
+def test_heading_follower_turns_in_place_then_drives():
+    f = Follower(np.array([[0.0, 0.0], [0.0, 2.0]]), FollowerParams())
+    v, w = f.command(np.zeros(2), 0.0)  # target straight left: pi/2 of heading error
+    assert v == 0.0 and w == pytest.approx(FollowerParams().max_turn_rate)
+    v, w = f.command(np.zeros(2), np.pi / 2)
+    assert v == pytest.approx(FollowerParams().max_speed) and abs(w) < 1e-9
+    v, _ = f.command(np.array([0.0, 1.9]), np.pi / 2)  # slowing down near the waypoint
+    assert 0 < v < FollowerParams().max_speed
+    f.command(np.array([0.0, 2.0]), np.pi / 2)
+    assert f.done
+
+
+def test_pure_pursuit_curves_towards_the_path():
+    f = Follower(np.array([[0.0, 0.0], [5.0, 0.0]]), FollowerParams(), "pure_pursuit")
+    v, w = f.command(np.array([0.0, 0.3]), 0.0)  # left of the line, heading along it: turn right
+    assert v > 0 and w < 0
+    v, w = f.command(np.array([0.0, -0.3]), 0.0)
+    assert w > 0
+
+
+@pytest.mark.parametrize("robot", ["diffbot", "husky"])
+def test_commanded_speeds_are_achieved(area_one, robot):
+    spec = robot_spec(robot)
+    with Physics(area_one, spec, area_one.vertices[0], 0.0) as ph:  # vertex 0 has 2 m free ahead in +x
+        p0, y0, _ = ph.pose()
+        ph.drive(*wheel_speeds(0.4, 0.0, spec.wheel_radius, spec.track))
+        for _ in range(int(0.5 / TIME_STEP)):  # spin up
+            ph.step()
+        p1, _, _ = ph.pose()
+        for _ in range(int(2.0 / TIME_STEP)):
+            ph.step()
+        p2, _, _ = ph.pose()
+        speed = np.linalg.norm(p2[:2] - p1[:2]) / 2.0
+        assert speed == pytest.approx(0.4, rel=0.05)
+        ph.drive(*wheel_speeds(0.0, 1.0, spec.wheel_radius, spec.track))
+        _, ya, _ = ph.pose()
+        for _ in range(int(1.0 / TIME_STEP)):
+            ph.step()
+        _, yb, _ = ph.pose()
+        turned = (yb - ya + np.pi) % (2 * np.pi) - np.pi
+        assert turned == pytest.approx(1.0, rel=0.1)
+
+
+@pytest.mark.parametrize("name", ["area_one", "area_two"])
+def test_every_wall_box_is_in_the_collision_body(name, request):
+    world = request.getfixturevalue(name)
+    boxes, _ = world.floorplan.wall_boxes()
+    with Physics(world, robot_spec("diffbot"), world.vertices[0], 0.0) as ph:
+        assert all(ph.wall_at(((b[0] + b[2]) / 2, (b[1] + b[3]) / 2)) for b in boxes)
+        assert not any(ph.wall_at(v) for v in world.vertices)  # and nothing where the robot drives
+
+
+def test_walls_are_solid(area_one):
+    spec = robot_spec("diffbot")
+    with Physics(area_one, spec, area_one.vertices[0], np.pi / 2) as ph:  # drive straight into the room's wall
+        boxes, _ = area_one.floorplan.wall_boxes()
+        ph.drive(*wheel_speeds(0.5, 0.0, spec.wheel_radius, spec.track))
+        contact = False
+        for _ in range(int(30 / TIME_STEP)):
+            ph.step()
+            contact = contact or ph.wall_contact()
+        p, _, _ = ph.pose()
+    inside = [(b[0] <= p[0] <= b[2]) and (b[1] <= p[1] <= b[3]) for b in boxes]
+    assert contact and not any(inside)
+
+
+class Collect(MissionSink):
+    def __init__(self):
+        self.samples, self.grids, self.logs, self.finished = [], [], [], None
+
+    def sample(self, s):
+        self.samples.append(s)
+
+    def grid(self, t, g):
+        self.grids.append(g)
+
+    def log(self, t, level, text):
+        self.logs.append((level, text))
+
+    def finish(self, t, result):
+        self.finished = result
+
+
+def _mission(world, model, path=TOUR20, seed=0, **params):
+    sink = Collect()
+    res = run_mission(world, world.vertices[path], RSSField(world), model.kernel, np.random.default_rng(seed),
+                      MissionParams(**params), sink, path=path)
+    return res, sink
+
+
+def test_mission_samples_every_d_along_the_plan(area_one, model):
+    res, sink = _mission(area_one, model)
+    assert res.status == "completed" and sink.finished is res
+    d = area_one.sample_interval
+    dist = np.array([s.distance for s in res.samples])
+    # exact multiples of d (ground truth), except the arrival sample within arrival_slack of the last
+    assert np.allclose(dist[:-1], np.arange(len(dist) - 1) * d, atol=1e-9)
+    assert 0 < dist[-1] - dist[-2] <= d + 1e-9
+    planned = arc_samples(area_one.vertices[TOUR20], d)
+    xy = np.array([s.xy for s in res.samples])
+    assert len(xy) == len(planned)
+    assert np.max(np.linalg.norm(xy - planned, axis=1)) < 0.03  # where the planner put them, to 3 cm
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    assert np.all(step <= d + 1e-6)  # straight-line gap never exceeds the travelled gap
+    assert res.distance_m == pytest.approx(20.0, abs=0.05) and res.odometry_m == pytest.approx(20.0, rel=0.02)
+    # readings = ground truth at the logged true position + N(0, 1 dB^2)
+    field = RSSField(area_one)
+    resid = np.array([s.rss for s in res.samples]) - field.value(xy)
+    assert abs(resid.mean()) < 0.15 and resid.std() == pytest.approx(1.0, rel=0.1)
+    assert len(sink.grids) >= 2 and sink.grids[0].n_samples == 0 and sink.grids[-1].n_samples == len(res.samples)
+    assert sink.grids[-1].std.mean() < sink.grids[0].std.mean()  # the map sharpens
+    assert res.real_time_factor > 1.0
+
+
+def test_mission_is_deterministic_for_a_seed(area_one, model):
+    a, _ = _mission(area_one, model, path=[0, 1, 3], seed=4)
+    b, _ = _mission(area_one, model, path=[0, 1, 3], seed=4)
+    c, _ = _mission(area_one, model, path=[0, 1, 3], seed=5)
+    assert [s.rss.tolist() for s in a.samples] == [s.rss.tolist() for s in b.samples]
+    assert [s.xy.tolist() for s in a.samples] == [s.xy.tolist() for s in b.samples]
+    assert [s.rss.tolist() for s in a.samples] != [s.rss.tolist() for s in c.samples]
+
+
+def test_wall_contact_fails_the_mission(area_one, model):
+    # vertex 0 (2, 0) -> a point beyond the wall at y = -1.2 south of it: straight into the wall
+    world = area_one
+    wp = np.array([world.vertices[0], world.vertices[0] + [0.0, -3.0]])
+    sink = Collect()
+    res = run_mission(world, wp, RSSField(world), model.kernel, np.random.default_rng(0), MissionParams(), sink)
+    assert res.status == "failed" and res.reason.startswith("wall contact")
+    assert sink.finished is res and sink.logs[-1][0] == "ERROR"
+
+
+def test_stuck_and_timeout_are_reported(area_one, model):
+    res, _ = _mission(area_one, model, follow=FollowerParams(max_speed=1e-4, min_speed=1e-4), stuck_s=2.0)
+    assert res.status == "failed" and res.reason.startswith("stuck")
+    assert res.duration_s == pytest.approx(2.0, abs=0.2)
+    res, _ = _mission(area_one, model, timeout_s=3.0)
+    assert res.status == "failed" and res.reason.startswith("timeout") and res.duration_s == pytest.approx(3.0, abs=0.05)
+
+
+def test_stop_request_interrupts(area_one, model):
+    calls = {"n": 0}
+
+    def stop():
+        calls["n"] += 1
+        return calls["n"] > 120  # after 2 simulated seconds
+
+    res = run_mission(area_one, area_one.vertices[TOUR20], RSSField(area_one), model.kernel, np.random.default_rng(0),
+                      MissionParams(), Collect(), stop=stop)
+    assert res.status == "interrupted" and res.duration_s == pytest.approx(2.0, abs=0.05)
+
+
+def test_pure_pursuit_completes_and_cuts_corners(area_one, model):
+    res, _ = _mission(area_one, model, follower="pure_pursuit")
+    assert res.status == "completed"
+    assert res.distance_m < 20.0  # corners cut
+
+
+def test_unknown_robot_and_follower_are_one_line_errors(area_one, model):
+    from robot_ipp.errors import UserError
+
+    with pytest.raises(UserError, match="unknown robot"):
+        _mission(area_one, model, robot="rover")
+    with pytest.raises(UserError, match="unknown follower"):
+        _mission(area_one, model, follower="lqr")
