@@ -324,7 +324,7 @@ def read_run(path: str | Path) -> RunLog:
                     pose_xy.append((p.pose.position.x, p.pose.position.y))
                 elif ch.topic == "/mission/status":
                     status = json.loads(msg.data)
-    except (McapError, OSError, ValueError, EOFError, KeyError, AssertionError) as e:
+    except Exception as e:  # noqa: BLE001 -- a damaged file breaks the parser or the decompressor in many ways
         raise _unreadable(path, e) from None
     if not topics:
         raise UserError(f"{path} holds no messages; is it a robot-ipp recording?")

@@ -205,3 +205,15 @@ def test_run_plans_simulates_and_validates(tmp_path, capsys):
     assert plan["path"][0] == 0 and plan["path"][-1] == 26 and plan["cost"] <= 22 + 1e-9
     assert v["status"] == "completed" and v["realized_mi"] == pytest.approx(v["planned_mi"], rel=0.03)
     assert (folder / "validation.png").is_file()
+
+
+def test_truncated_recording_is_one_line_exit_2_and_recoverable(mission, tmp_path, capsys):
+    data = mission[2].read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    rc, _, err = run(capsys, "inspect", cut)
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    rc, _, err = run(capsys, "recover", cut, "-o", tmp_path / "fixed.mcap")
+    assert rc == 0, err
+    r = read_run(tmp_path / "fixed.mcap")
+    assert 0 < len(r.samples_xy) < 41  # the first half of the run, up to its last complete chunk
