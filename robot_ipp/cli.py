@@ -285,8 +285,8 @@ PLAN_KEYS = ("planner", "world", "start", "end", "budget", "path", "mi")
 
 def read_plan(path: str | Path):
     """A plan JSON written by `robot-ipp plan`, checked against its world: (plan, world, kernel)."""
+    from robot_ipp.planners import plan_world
     from robot_ipp.reward import world_kernel
-    from robot_ipp.world import load_world
 
     path = Path(path)
     if not path.is_file():
@@ -297,15 +297,7 @@ def read_plan(path: str | Path):
         raise UserError(f"plan file {path} is not valid JSON; was it truncated?") from None
     if not isinstance(plan, dict) or any(k not in plan for k in PLAN_KEYS):
         raise UserError(f"{path} is not a robot-ipp plan: it needs the keys {', '.join(PLAN_KEYS)}")
-    world = None
-    if plan.get("world_dir"):
-        try:
-            world = load_world(plan["world_dir"])
-        except UserError:
-            world = None
-    world = world or load_world(plan["world"])
-    if world.name != plan["world"]:
-        raise UserError(f"{path} is a plan for world '{plan['world']}', but its folder holds world '{world.name}'")
+    world = plan_world(plan)
     try:
         path_ids = [int(v) for v in plan["path"]]
         world.check_path(path_ids)
@@ -365,7 +357,7 @@ def simulate_plan(plan: dict, world, kernel, out: Path, seed: int, params, quiet
             "plan.json": ("application/json", plan_bytes)}
     rec = McapRecorder(out, meta, atts)
     wp = world.vertices[np.asarray(plan["path"])]
-    length = float(np.linalg.norm(np.diff(wp, axis=0), axis=1).sum()) if len(wp) > 1 else 0.0
+    length = world.check_path(plan["path"])
     bar = None if quiet else tqdm(total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s",
                                   file=sys.stderr, dynamic_ncols=True, desc="simulate")
 
@@ -475,6 +467,9 @@ def cmd_validate(args) -> None:
 
 
 def cmd_run(args) -> None:
+    import contextlib
+    import io
+
     from robot_ipp.validate import summary_lines
     from robot_ipp.world import write_json_atomic
 
@@ -487,10 +482,6 @@ def cmd_run(args) -> None:
     say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
     plan_args = argparse.Namespace(**{**vars(args), "out": str(plan_path), "json": False, "time_limit": None,
                                       "checkpoint": None, "resume": None})
-    plan_args.quiet = args.quiet
-    import contextlib
-    import io
-
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         cmd_plan(plan_args)

@@ -63,6 +63,14 @@ class FloorPlan:
         """(H, W) distance [m] from each pixel centre to the nearest wall pixel (0 on walls)."""
         return _clearance(self)
 
+    def cell_grid(self, cell: float) -> tuple[np.ndarray, tuple[int, int]]:
+        """Centres (rows * cols, 2) [m] of square cells of side ``cell`` covering the plan from its
+        lower-left corner, row-major with rows along y, and (rows, cols)."""
+        xmin, xmax, ymin, ymax = self.extent
+        cols, rows = max(1, int(np.ceil((xmax - xmin) / cell))), max(1, int(np.ceil((ymax - ymin) / cell)))
+        gx, gy = np.meshgrid(xmin + (np.arange(cols) + 0.5) * cell, ymin + (np.arange(rows) + 0.5) * cell)
+        return np.stack([gx.ravel(), gy.ravel()], axis=1), (rows, cols)
+
     def clearance_at(self, xy: np.ndarray) -> np.ndarray:
         """Distance [m] to the nearest wall for world points (N, 2); 0 outside the image."""
         row, col = self.to_pixel(xy)

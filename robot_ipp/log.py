@@ -50,7 +50,6 @@ from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.duration_pb2 import Duration
 from google.protobuf.timestamp_pb2 import Timestamp
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -373,12 +372,8 @@ def recover(broken: str | Path, out: str | Path) -> dict:
                     w.add_metadata(rec.name, rec.metadata)
                     counts["metadata"] += 1
             counts["complete"] = True
-        except (McapError, ValueError, EOFError, KeyError, OSError):
-            pass  # the truncated tail: everything before it is kept
-        except Exception as e:  # noqa: BLE001 -- a damaged record can break the parser in many ways
-            if counts["messages"] == 0 and counts["channels"] == 0:
-                tmp.unlink(missing_ok=True)
-                raise UserError(f"{broken} is not an MCAP file ({type(e).__name__})") from None
+        except Exception:  # noqa: BLE001 -- the truncated or damaged tail breaks the parser in many ways
+            pass  # everything before it is kept
         w.finish()
     if counts["messages"] == 0 and counts["channels"] == 0 and counts["attachments"] == 0:
         tmp.unlink(missing_ok=True)

@@ -18,7 +18,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +27,9 @@ from robot_ipp.errors import UserError
 from robot_ipp.field import RSSField, pilot_data
 from robot_ipp.gp import GPPosterior, Kernel, fit_kernel
 from robot_ipp.log import RunLog
+from robot_ipp.planners import plan_world
 from robot_ipp.reward import RewardModel, arc_samples, mi_direct, world_kernel
-from robot_ipp.world import World, load_world
+from robot_ipp.world import World
 
 
 def joint_entropy(kernel: Kernel, xv: np.ndarray, x: np.ndarray) -> float:
@@ -37,16 +37,13 @@ def joint_entropy(kernel: Kernel, xv: np.ndarray, x: np.ndarray) -> float:
     post = GPPosterior.fit(kernel, x, np.zeros(len(x)), mean="zero")
     _, cov = post.predict(xv)
     c = cov + kernel.noise * np.eye(len(xv))
-    sign, logdet = np.linalg.slogdet(2 * np.pi * np.e * c)
+    _, logdet = np.linalg.slogdet(2 * np.pi * np.e * c)
     return 0.5 * float(logdet)
 
 
 def free_grid(world: World, cell: float = 0.5, clearance: float = 0.05) -> np.ndarray:
-    """Points (N, 2) [m] on a regular grid that are in free space."""
-    xmin, xmax, ymin, ymax = world.floorplan.extent
-    xs = np.arange(xmin + cell / 2, xmax, cell)
-    ys = np.arange(ymin + cell / 2, ymax, cell)
-    pts = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    """Centres (N, 2) [m] of the plan's square cells that are in free space."""
+    pts, _ = world.floorplan.cell_grid(cell)
     return pts[world.floorplan.clearance_at(pts) > clearance]
 
 
@@ -89,40 +86,38 @@ class _Scorer:
     def fit(self, x, y) -> Kernel:
         return fit_kernel(x, y, self.kernel.name, np.random.default_rng([self.seed, 3]))
 
-    def score(self, xs: np.ndarray, ys: np.ndarray) -> dict:
-        x = np.concatenate([self.xd, xs])
-        y = np.concatenate([self.yd, ys])
-        k_after = self.fit(x, y)
-        post = GPPosterior.fit(k_after, x, y)
+    def _fit_and_errors(self, x: np.ndarray, y: np.ndarray) -> tuple[Kernel, GPPosterior, dict]:
+        """Refit the kernel to (x, y); the posterior's RMSE and MAE at the vertices and on the grid."""
+        k = self.fit(x, y)
+        post = GPPosterior.fit(k, x, y)
         rmse, mae = _errors(post, self.world.vertices, self.truth_v)
         g_rmse, g_mae = _errors(post, self.grid, self.truth_g)
+        return k, post, {"rmse": rmse, "mae": mae, "grid_rmse": g_rmse, "grid_mae": g_mae}
+
+    def score(self, xs: np.ndarray, ys: np.ndarray) -> tuple[dict, GPPosterior]:
+        """The "after" figures for samples (xs, ys) added to the pilot data, and their posterior."""
+        x = np.concatenate([self.xd, xs])
+        k_after, post, err = self._fit_and_errors(x, np.concatenate([self.yd, ys]))
         return {
             "n_samples": int(len(xs)),
             "realized_mi": mi_direct(self.kernel, self.world.vertices, np.concatenate([xs, self.xd])),
             "entropy_after": joint_entropy(k_after, self.world.vertices, x),
             "entropy_before_same_kernel": joint_entropy(k_after, self.world.vertices, self.xd),
-            "rmse_after": rmse, "mae_after": mae, "grid_rmse_after": g_rmse, "grid_mae_after": g_mae,
+            **{f"{key}_after": v for key, v in err.items()},
             "kernel_after": k_after.to_json(),
-        }
+        }, post
 
     def before(self) -> dict:
-        k = self.fit(self.xd, self.yd)
-        post = GPPosterior.fit(k, self.xd, self.yd)
-        rmse, mae = _errors(post, self.world.vertices, self.truth_v)
-        g_rmse, g_mae = _errors(post, self.grid, self.truth_g)
-        return {"rmse_before": rmse, "mae_before": mae, "grid_rmse_before": g_rmse, "grid_mae_before": g_mae,
-                "kernel_before": k.to_json()}
+        k, _, err = self._fit_and_errors(self.xd, self.yd)
+        return {**{f"{key}_before": v for key, v in err.items()}, "kernel_before": k.to_json()}
 
 
 def world_of_run(run: RunLog) -> tuple[World, dict]:
     plan = run.attachment_json("plan.json")
     attached = run.attachment_json("world.json")
-    try:
-        world = load_world(plan.get("world_dir") or plan["world"])
-    except UserError:
-        world = load_world(plan["world"])
-    if np.abs(np.asarray(attached["vertices"], dtype=float) - world.vertices).max(initial=0) > 1e-9 \
-            or len(attached["vertices"]) != world.n_vertices:
+    world = plan_world(plan)
+    if len(attached["vertices"]) != world.n_vertices \
+            or np.abs(np.asarray(attached["vertices"], dtype=float) - world.vertices).max(initial=0) > 1e-9:
         raise UserError(f"{run.path}: the world '{world.name}' found here differs from the one attached to the recording")
     return world, plan
 
@@ -142,7 +137,7 @@ def validate_run(run: RunLog, png: str | Path | None = None, seed: int = 0) -> d
         "planned_mi": float(plan["mi"]),
     }
     before = sc.before()
-    after = sc.score(xs, ys)
+    after, post = sc.score(xs, ys)
     report.update({
         "n_samples": after["n_samples"], "realized_mi": after["realized_mi"],
         "entropy_before": after["entropy_before_same_kernel"], "entropy_after": after["entropy_after"],
@@ -155,15 +150,13 @@ def validate_run(run: RunLog, png: str | Path | None = None, seed: int = 0) -> d
     for name, path in (("shortest", world.shortest_path(plan["start"], plan["end"])),
                        ("random", random_feasible_walk(model, plan["start"], plan["end"], float(plan["budget"]), rng))):
         pos = arc_samples(world.vertices[np.asarray(path)], world.sample_interval)
-        c = sc.score(pos, sc.field.measure(pos, rng))
+        c, _ = sc.score(pos, sc.field.measure(pos, rng))
         comps[name] = {"path": path, "cost": world.check_path(path), "planned_mi": model.f(path), **c}
         comps[name].pop("entropy_before_same_kernel")
     report["comparisons"] = comps
     if png is not None:
         from robot_ipp.plots import plot_validation
 
-        post = GPPosterior.fit(Kernel(**{k: v for k, v in after["kernel_after"].items()}),
-                               np.concatenate([sc.xd, xs]), np.concatenate([sc.yd, ys]))
         report["png"] = str(plot_validation(world, post, sc.field, xs, ys, run.pose_xy, png))
     return report
 
@@ -183,7 +176,3 @@ def summary_lines(r: dict) -> list[str]:
         + "; ".join(f"{k} {v['realized_mi']:.3f} / {v['entropy_after']:.2f} / {v['rmse_after']:.2f} dB"
                     for k, v in c.items()),
     ]
-
-
-def to_json(r: dict) -> str:
-    return json.dumps(r)

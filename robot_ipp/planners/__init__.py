@@ -18,9 +18,24 @@ import numpy as np
 from robot_ipp.env import BUDGET_EPS, check_problem
 from robot_ipp.errors import UserError
 from robot_ipp.reward import RewardModel
-from robot_ipp.world import World
+from robot_ipp.world import World, load_world
 
 Progress = Callable[[int, int, dict], None]
+
+
+def plan_world(plan: dict) -> World:
+    """The world a plan (the JSON of ``robot-ipp plan``) was made for: its ``world_dir`` while that
+    still holds it, else the shipped world of its name."""
+    world = None
+    if plan.get("world_dir"):
+        try:
+            world = load_world(plan["world_dir"])
+        except UserError:
+            world = None
+    world = world or load_world(plan["world"])
+    if world.name != plan["world"]:
+        raise UserError(f"the plan is for world '{plan['world']}', but its folder holds world '{world.name}'")
+    return world
 
 
 @dataclass(frozen=True)

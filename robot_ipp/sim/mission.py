@@ -63,13 +63,9 @@ class LiveMap:
     """GP posterior over a grid from pilot data plus the samples so far (fixed kernel)."""
 
     def __init__(self, world: World, kernel: Kernel, cell: float):
-        xmin, xmax, ymin, ymax = world.floorplan.extent
-        cols, rows = max(1, int(np.ceil((xmax - xmin) / cell))), max(1, int(np.ceil((ymax - ymin) / cell)))
-        xs = xmin + (np.arange(cols) + 0.5) * cell
-        ys = ymin + (np.arange(rows) + 0.5) * cell
-        gx, gy = np.meshgrid(xs, ys)
-        self.points = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        self.origin, self.cell, self.shape = (xmin, ymin), cell, (rows, cols)
+        xmin, _, ymin, _ = world.floorplan.extent
+        self.points, self.shape = world.floorplan.cell_grid(cell)
+        self.origin, self.cell = (xmin, ymin), cell
         self.kernel = kernel
         self.x0, self.y0 = pilot_data(world)
 

@@ -210,7 +210,3 @@ class Physics:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def urdf_bytes(robot: RobotSpec) -> bytes:
-    return robot.urdf.read_bytes()
