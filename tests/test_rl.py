@@ -5,7 +5,7 @@ import torch
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError
 from robot_ipp.planners import Problem, make_options, run_planner
-from robot_ipp.planners.rl import QNet, RLOptions, epsilon, explore, load_checkpoint, normalised_coords
+from robot_ipp.planners.rl import BudgetContext, QNet, RLOptions, epsilon, explore, load_checkpoint, normalised_coords
 from robot_ipp.reward import RewardModel
 
 
@@ -24,9 +24,11 @@ def brute_optima(model):
     return out
 
 
-def test_qnet_step_by_step_equals_full_sequence(model):
+@pytest.mark.parametrize("budget_input", [False, True])
+def test_qnet_step_by_step_equals_full_sequence(model, budget_input):
     torch.manual_seed(0)
-    net = QNet(normalised_coords(Problem(model, 0, 0, 20.0)), hidden=16, embed=8)
+    problem = Problem(model, 0, 0, 20.0)
+    net = QNet(normalised_coords(problem), hidden=16, embed=8, budget=BudgetContext.of(problem) if budget_input else None)
     seq = torch.tensor([[0, 1, 3, 4, 7]])
     full = net(seq)[0]
     q, hc = net.step(seq[:, 0])
@@ -36,6 +38,18 @@ def test_qnet_step_by_step_equals_full_sequence(model):
         steps.append(q[0])
     assert torch.allclose(torch.stack(steps), full, atol=1e-6)
     assert full.shape == (5, model.world.n_vertices)
+
+
+def test_budget_features_are_remaining_budget_and_slack(model):
+    problem = Problem(model, 0, 26, 30.0)
+    net = QNet(normalised_coords(problem), hidden=8, embed=4, budget=BudgetContext.of(problem))
+    walk = [0, 1, 3, 4]
+    w = model.world
+    spent = torch.tensor([[w.check_path(walk[: i + 1]) for i in range(len(walk))]], dtype=torch.float32)
+    feats = net._features(torch.tensor([walk]), spent)[0]
+    rem = (30.0 - spent[0]) / 30.0
+    assert torch.allclose(feats[:, 2], rem)
+    assert torch.allclose(feats[:, 3], rem - torch.tensor(w.shortest[walk, 26], dtype=torch.float32) / 30.0)
 
 
 def test_constrained_exploration_never_leaves_a_prime(model):
