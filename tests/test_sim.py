@@ -181,7 +181,7 @@ def test_stop_request_interrupts(area_one, model):
 def test_pure_pursuit_completes_and_cuts_corners(area_one, model):
     res, _ = _mission(area_one, model, follower="pure_pursuit")
     assert res.status == "completed"
-    assert res.distance_m < 20.0  # corners cut
+    assert res.distance_m < 19.5  # corners cut (the heading follower drives 20.0 m to within 5 cm)
 
 
 def test_unknown_robot_and_follower_are_one_line_errors(area_one, model):
