@@ -217,7 +217,8 @@ def cmd_plan(args) -> None:
     out = Path(args.out) if args.out else None
     with _StopFlag() as stop:
         opts = make_options(args.planner, episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
-                            resume=args.resume, time_limit=args.time_limit, stop=stop)
+                            resume=args.resume, time_limit=args.time_limit, generations=args.generations,
+                            population=args.population, depth=args.depth, split_step=args.split_step, stop=stop)
         bar, progress = _progress_bar(args.quiet, args.planner)
         t0 = time.perf_counter()
         try:
@@ -235,7 +236,7 @@ def cmd_plan(args) -> None:
         "seed": args.seed, "kernel": {"preset": args.kernel or world.kernel.get("default", "fitted"), **kernel.to_json()},
         "world_dir": str(world.root), "n_samples": len(problem.model.samples(res.path)),
     }
-    for key in ("complete", "walks", "exploration"):
+    for key in ("complete", "walks", "exploration", "evaluations", "walks_scored"):
         if key in res.extra:
             plan[key] = res.extra[key]
     if out is not None:
@@ -509,6 +510,45 @@ def cmd_run(args) -> None:
 # ---------------------------------------------------------------------------------- parser
 
 
+def cmd_bench_paper(args) -> None:
+    import os
+
+    from tqdm import tqdm
+
+    from robot_ipp.bench.paper import PROFILES, WORLDS, make_cells, run_paper
+
+    profile = PROFILES["quick" if args.quick else "full"]
+    out = Path(args.out or f"recordings/bench_paper{'_quick' if args.quick else ''}")
+    worlds = tuple(args.worlds or WORLDS)
+    workers = args.workers if args.workers is not None else os.cpu_count() or 1
+    if args.seeds is not None and args.seeds < 1:
+        raise UserError(f"--seeds must be >= 1, got {args.seeds}")
+    total = len(make_cells(profile, tuple(w for w in worlds if w in WORLDS), args.seeds))
+    bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc="bench paper")
+    counts = {"read back": 0, "computed": 0}
+
+    def on_done(row, computed):
+        counts["computed" if computed else "read back"] += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{row['planner']} {row['world']} {row['start']}->{row['end']} B{row['budget']:g}: "
+                                f"{row['mi']:.4f}", refresh=False)
+
+    try:
+        rows, paths, meta = run_paper(out, profile, workers, args.backend, args.ray_address, worlds, args.seeds, on_done)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        print(f"robot-ipp: interrupted; {counts['computed']} runs were saved in {out}/cells: rerun the same command "
+              "to continue", file=sys.stderr)
+        raise SystemExit(130) from None
+    if bar is not None:
+        bar.close()
+    print(f"{len(rows)} runs ({counts['computed']} computed, {counts['read back']} read back) in "
+          f"{meta['wall_s'] / 60:.1f} min of sweep time; wrote " + ", ".join(str(p) for p in paths))
+    print((out / "table.md").read_text())
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="robot-ipp", description="Informative path planning for mobile WiFi sensing.")
     p.add_argument("--version", action="version", version=f"robot-ipp {__version__}")
@@ -570,6 +610,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--checkpoint", default=None, help="RL: write checkpoints here (periodic and final)")
     q.add_argument("--resume", default=None, help="RL: continue the run saved in this checkpoint")
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
+    q.add_argument("--generations", type=int, default=None, help="ga: generations (default 50; the paper: 100 on area_two)")
+    q.add_argument("--population", type=int, default=None, help="ga: walks per generation (default 100)")
+    q.add_argument("--depth", type=int, default=None, help="rg: recursion depth I (default 2)")
+    q.add_argument("--split-step", type=float, default=None, help="rg: budget-split grid step [m] (default 1)")
     kernel_opt(q)
     q.set_defaults(func=cmd_plan)
 
@@ -630,6 +674,20 @@ def build_parser() -> argparse.ArgumentParser:
     kernel_opt(q)
     mission_opts(q)
     q.set_defaults(func=cmd_run)
+
+    q = sub.add_parser("bench", help="reproduce the paper's experiments")
+    bsub = q.add_subparsers(dest="bench_cmd", required=True)
+    q = bsub.add_parser("paper", help="every planner on the paper's 20 configurations: CSV, table, figures")
+    q.add_argument("--quick", action="store_true", help="the quick profile: 2 budgets per area, short runs, 2 seeds")
+    q.add_argument("--out", default=None, help="results folder (default recordings/bench_paper[_quick]); rerun to resume")
+    q.add_argument("--workers", type=int, default=None, help="parallel runs (default: one per core)")
+    q.add_argument("--backend", choices=("process", "ray"), default="process")
+    q.add_argument("--ray-address", default=None,
+                   help="ray: a running cluster's address (default: start a local one for this sweep)")
+    q.add_argument("--worlds", nargs="+", default=None, help="only these worlds (default area_one area_two)")
+    q.add_argument("--seeds", type=int, default=None, help="seeds for RL and GA (default: 5, quick 2)")
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_bench_paper)
 
     q = sub.add_parser("reward", help="f_D of a walk: MI, cost, number of samples")
     q.add_argument("--world", required=True)

@@ -155,6 +155,66 @@ def plot_validation(world: World, post, field, xs: np.ndarray, ys: np.ndarray, t
     return _save(fig, out)
 
 
+_PLANNER_STYLE = {"rl": ("tab:red", "o"), "ga": ("tab:blue", "s"), "greedy": ("tab:green", "^"),
+                  "rg": ("tab:purple", "D"), "brute": ("black", "x")}
+
+
+def plot_bench_mi(summary: dict, out: str | Path) -> Path:
+    """Best path MI vs budget per planner (mean, std bars): one panel per world and tour/non-tour
+    (the paper's Figs. 8-9). summary: (world, v_s, v_t, B) -> planner -> {mean, std, complete}."""
+    out = Path(out)
+    panels = sorted({(w, s, t) for (w, s, t, _) in summary})
+    cols = max(1, len({p[0] for p in panels}))
+    rows = max(1, -(-len(panels) // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 4.2 * rows), dpi=110, squeeze=False)
+    by_world = sorted({p[0] for p in panels})
+    for (w, s, t) in panels:
+        same = [p for p in panels if p[0] == w]
+        ax = axes[same.index((w, s, t)), by_world.index(w)]
+        keys = sorted(k for k in summary if k[:3] == (w, s, t))
+        for planner, (colour, marker) in _PLANNER_STYLE.items():
+            pts = [(k[3], summary[k][planner]) for k in keys if planner in summary[k]]
+            if not pts:
+                continue
+            b = [x for x, _ in pts]
+            ax.errorbar(b, [c["mean"] for _, c in pts], yerr=[c["std"] for _, c in pts], color=colour, marker=marker,
+                        capsize=3, lw=1.2, label=planner)
+            hollow = [(x, c["mean"]) for x, c in pts if not c["complete"]]
+            if hollow:
+                ax.scatter(*zip(*hollow), s=90, facecolor="none", edgecolor=colour, zorder=5,
+                           label=f"{planner}: stopped at cap")
+        ax.set_title(f"{w}: {'tour' if s == t else 'non-tour'} {s} -> {t}", fontsize=10)
+        ax.set_xlabel("budget B [m]")
+        ax.set_ylabel("best path MI [nats]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def plot_bench_runtime(summary: dict, out: str | Path) -> Path:
+    """Mean wall time per planner and world, log scale (the paper's Fig. 13)."""
+    out = Path(out)
+    worlds = sorted({k[0] for k in summary})
+    planners = [p for p in _PLANNER_STYLE if any(p in c for c in summary.values())]
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    width = 0.8 / max(1, len(planners))
+    for i, planner in enumerate(planners):
+        vals = [np.mean([c[planner]["wall_s"] for k, c in summary.items() if k[0] == w and planner in c] or [np.nan])
+                for w in worlds]
+        ax.bar(np.arange(len(worlds)) + (i - (len(planners) - 1) / 2) * width, vals, width,
+               color=_PLANNER_STYLE[planner][0], label=planner)
+    ax.set_xticks(np.arange(len(worlds)), worlds)
+    ax.set_yscale("log")
+    ax.set_ylabel("mean wall time per run [s]")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
 def _save(fig, out: Path) -> Path:
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

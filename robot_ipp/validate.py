@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError
 from robot_ipp.field import RSSField, pilot_data
 from robot_ipp.gp import GPPosterior, Kernel, fit_kernel
 from robot_ipp.log import RunLog
-from robot_ipp.planners import plan_world
+from robot_ipp.planners import Problem, plan_world
+from robot_ipp.planners.walks import WalkSpace
 from robot_ipp.reward import RewardModel, arc_samples, mi_direct, world_kernel
 from robot_ipp.world import World
 
@@ -45,23 +45,6 @@ def free_grid(world: World, cell: float = 0.5, clearance: float = 0.05) -> np.nd
     """Centres (N, 2) [m] of the plan's square cells that are in free space."""
     pts, _ = world.floorplan.cell_grid(cell)
     return pts[world.floorplan.clearance_at(pts) > clearance]
-
-
-def random_feasible_walk(model: RewardModel, start: int, end: int, budget: float, rng: np.random.Generator) -> list[int]:
-    env = IPPEnv(model, start, end, budget)
-    env.reset()
-    visited = {start}
-    while True:
-        valid = env.valid_actions()
-        if not valid:
-            return list(env.path)
-        others = [a for a in valid if a != end]
-        pool = [a for a in others if a not in visited] or others or valid
-        a = int(pool[rng.integers(len(pool))])
-        _, _, done, _, _ = env.step(a)
-        visited.add(a)
-        if done:
-            return list(env.path)
 
 
 def _errors(post: GPPosterior, pts: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
@@ -147,8 +130,9 @@ def validate_run(run: RunLog, png: str | Path | None = None, seed: int = 0) -> d
     })
     rng = np.random.default_rng([seed, 4])
     comps = {}
-    for name, path in (("shortest", world.shortest_path(plan["start"], plan["end"])),
-                       ("random", random_feasible_walk(model, plan["start"], plan["end"], float(plan["budget"]), rng))):
+    problem = Problem(model, plan["start"], plan["end"], float(plan["budget"]))
+    walk = WalkSpace(problem).random_walk(problem.start, problem.end, problem.budget, rng)
+    for name, path in (("shortest", world.shortest_path(plan["start"], plan["end"])), ("random", walk)):
         pos = arc_samples(world.vertices[np.asarray(path)], world.sample_interval)
         c, _ = sc.score(pos, sc.field.measure(pos, rng))
         comps[name] = {"path": path, "cost": world.check_path(path), "planned_mi": model.f(path), **c}

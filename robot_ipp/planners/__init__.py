@@ -90,6 +90,12 @@ REGISTRY: dict[str, PlannerSpec] = {
                     {"exploration": "naive"}),
         PlannerSpec("brute", "robot_ipp.planners.brute_force", "plan_brute", "BruteOptions",
                     "exhaustive depth-first search over walks (the optimum, when it completes)"),
+        PlannerSpec("rg", "robot_ipp.planners.recursive_greedy", "plan_rg", "RGOptions",
+                    "recursive greedy (Chekuri & Pal), depth I = 2, second halves conditioned on the first"),
+        PlannerSpec("greedy", "robot_ipp.planners.greedy", "plan_greedy", "GreedyOptions",
+                    "add the vertex of best marginal MI per metre of Steiner-TSP route (Wei et al.)"),
+        PlannerSpec("ga", "robot_ipp.planners.genetic", "plan_ga", "GAOptions",
+                    "genetic algorithm over valid walks: tournament, crossover at common vertices, detours"),
     )
 }
 
@@ -120,10 +126,13 @@ def run_planner(name: str, problem: Problem, rng: np.random.Generator, options=N
 
 
 def check_answer(problem: Problem, path: list[int]) -> float:
-    """Assert a planner's walk is a valid answer; returns its cost [m]."""
+    """Assert a planner's walk is a valid answer (S -> T along edges within B, meeting T only at its
+    end: the walk space of ``planners.walks``); returns its cost [m]."""
     world = problem.world
     if not path or path[0] != problem.start or path[-1] != problem.end:
         raise AssertionError(f"planner returned {path}, which does not run {problem.start} -> {problem.end}")
+    if problem.end in path[1:-1]:
+        raise AssertionError(f"planner returned {path}, which passes v_t = {problem.end} before its end")
     cost = world.check_path(path)
     if cost > problem.budget + BUDGET_EPS:
         raise AssertionError(f"planner returned a walk of {cost} m over the budget {problem.budget} m")

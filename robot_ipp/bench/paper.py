@@ -1,0 +1,274 @@
+"""The paper's comparison (Section V.C, Figs. 8, 9, 13): every planner on the 20 configurations.
+
+Configurations: area_one, v_s = 0, tour (v_t = 0) and non-tour (v_t = 26), B in {30, ..., 50};
+area_two, v_s = 0, tour and non-tour (v_t = 60), B in {100, ..., 140}; the ``paper`` kernel.
+Equal effort as in the paper: RL 5000 episodes vs GA 100 x 50 walks on area_one, 10000 vs
+100 x 100 on area_two, 5 seeds each; greedy and RG once (seed 0); brute force once with a time
+cap (a capped run is a valid walk, marked incomplete, and not claimed as the optimum), on
+area_one up to 40 m only: its run time grows about 5x per 5 m (README), so 45 m would take hours,
+and area_two's walks are out of reach of any cap (the paper's brute force also stopped at 40 m).
+
+Outputs in the results folder: ``cells/*.json`` (one per finished run; a rerun reads them back),
+``runs.csv``, ``table.md``, ``mi_vs_budget.png``, ``runtime.png`` and ``sweep.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robot_ipp.errors import UserError
+from robot_ipp.world import write_json_atomic
+
+PLANNERS = ("rl", "ga", "greedy", "rg", "brute")
+SEEDED = ("rl", "ga")  # run once per seed; the others once (seed 0)
+WORLDS = ("area_one", "area_two")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A sweep's size: configurations and effort per world."""
+
+    name: str
+    budgets: dict[str, tuple[float, ...]]
+    ends: dict[str, tuple[int, int]]  # (tour v_t, non-tour v_t); v_s = 0
+    rl_episodes: dict[str, int]
+    ga_generations: dict[str, int]
+    seeds: int
+    brute_cap_s: float
+    brute_budgets: dict[str, float]  # brute force runs up to this budget per world (and within the cap)
+
+
+PROFILES = {
+    "full": Profile("full", {"area_one": (30, 35, 40, 45, 50), "area_two": (100, 110, 120, 130, 140)},
+                    {"area_one": (0, 26), "area_two": (0, 60)}, {"area_one": 5000, "area_two": 10000},
+                    {"area_one": 50, "area_two": 100}, 5, 900.0, {"area_one": 40.0}),
+    "quick": Profile("quick", {"area_one": (30, 35), "area_two": (100, 110)},
+                     {"area_one": (0, 26), "area_two": (0, 60)}, {"area_one": 500, "area_two": 500},
+                     {"area_one": 10, "area_two": 10}, 2, 60.0, {"area_one": 35.0}),
+}
+
+
+def make_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None) -> list[dict]:
+    """Every cell of the sweep: {world, start, end, budget, planner, seed, options}."""
+    seeds = profile.seeds if seeds is None else seeds
+    out = []
+    for world in worlds:
+        for end in profile.ends[world]:
+            for budget in profile.budgets[world]:
+                for planner in PLANNERS:
+                    if planner == "brute" and budget > profile.brute_budgets.get(world, -1.0):
+                        continue
+                    options = {"rl": {"episodes": profile.rl_episodes[world]},
+                               "ga": {"generations": profile.ga_generations[world]},
+                               "brute": {"time_limit": profile.brute_cap_s}}.get(planner, {})
+                    for seed in range(seeds if planner in SEEDED else 1):
+                        out.append({"world": world, "start": 0, "end": end, "budget": float(budget),
+                                    "planner": planner, "seed": seed, "options": options})
+    return out
+
+
+def cell_id(cell: dict) -> str:
+    opts = "".join(f"-{k}{v:g}" if isinstance(v, float) else f"-{k}{v}" for k, v in sorted(cell["options"].items()))
+    return f"{cell['world']}-{cell['start']}-{cell['end']}-B{cell['budget']:g}-{cell['planner']}{opts}-s{cell['seed']}"
+
+
+_MODELS: dict[str, object] = {}
+
+
+def run_cell(cell: dict) -> dict:
+    """Run one cell (in a worker process); returns the cell with its result."""
+    from robot_ipp.planners import Problem, make_options, run_planner
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world
+
+    if cell["world"] not in _MODELS:
+        _MODELS[cell["world"]] = RewardModel.for_world(load_world(cell["world"]), "paper")
+    problem = Problem(_MODELS[cell["world"]], cell["start"], cell["end"], cell["budget"])
+    res = run_planner(cell["planner"], problem, np.random.default_rng(cell["seed"]),
+                      make_options(cell["planner"], **cell["options"]))
+    effort = res.episodes or res.extra.get("walks_scored") or res.extra.get("evaluations") or res.extra.get("walks")
+    return {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path,
+            "complete": bool(res.extra.get("complete", True)), "effort": effort}
+
+
+def _read_cell(path: Path, cell: dict) -> dict | None:
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None  # unreadable (e.g. the machine died mid-write): run it again
+    keys = ("world", "start", "end", "budget", "planner", "seed", "options")
+    if not isinstance(row, dict) or any(row.get(k) != cell[k] for k in keys) or "mi" not in row:
+        return None
+    return row
+
+
+def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "process", ray_address: str | None = None,
+          on_done: Callable[[dict, bool], None] | None = None, run: Callable[[dict], dict] = run_cell) -> list[dict]:
+    """Run the cells not already in ``out_dir/cells``; returns every row (finished before or now).
+
+    on_done(row, computed) is called for each row as it becomes available.
+    """
+    from robot_ipp.bench.runner import run_cells
+
+    cdir = out_dir / "cells"
+    cdir.mkdir(parents=True, exist_ok=True)
+    rows, todo = [], []
+    for cell in cells:
+        row = _read_cell(cdir / f"{cell_id(cell)}.json", cell)
+        if row is None:
+            todo.append(cell)
+        else:
+            rows.append(row)
+            if on_done:
+                on_done(row, False)
+    # longest first keeps the pool busy to the end (RL and RG on area_two dominate)
+    todo.sort(key=lambda c: (c["planner"] not in ("rl", "rg", "brute"), c["world"] != "area_two", -c["budget"]))
+    for cell, row in run_cells(run, todo, workers, backend, ray_address):
+        write_json_atomic(cdir / f"{cell_id(cell)}.json", row)
+        rows.append(row)
+        if on_done:
+            on_done(row, True)
+    return rows
+
+
+# ------------------------------------------------------------------------------ reports
+
+
+def config_key(row: dict) -> tuple:
+    return (row["world"], row["start"], row["end"], row["budget"])
+
+
+def summarise(rows: list[dict]) -> dict[tuple, dict[str, dict]]:
+    """config -> planner -> {mean, std, n, complete, wall_s}."""
+    groups: dict[tuple, dict[str, list[dict]]] = {}
+    for r in rows:
+        groups.setdefault(config_key(r), {}).setdefault(r["planner"], []).append(r)
+    out = {}
+    for key in sorted(groups):
+        out[key] = {}
+        for planner, rs in groups[key].items():
+            mi = np.array([r["mi"] for r in rs])
+            out[key][planner] = {"mean": float(mi.mean()), "std": float(mi.std()), "n": len(rs),
+                                 "complete": all(r["complete"] for r in rs),
+                                 "wall_s": float(np.mean([r["wall_s"] for r in rs])), "values": mi.tolist()}
+    return out
+
+
+def _best(cells: dict[str, dict], tol: float = 1e-9) -> set[str]:
+    top = max(c["mean"] for c in cells.values())
+    return {p for p, c in cells.items() if c["mean"] >= top - tol * abs(top)}
+
+
+def markdown_table(summary: dict, title: str) -> str:
+    planners = [p for p in PLANNERS if any(p in cells for cells in summary.values())]
+    lines = [f"### {title}", "", "| world | v_s → v_t | B [m] | " + " | ".join(planners) + " |",
+             "|---|---|---:|" + "---:|" * len(planners)]
+    rl_best = rl_opt = brute_done = 0
+    losses = []
+    for (world, s, t, b), cells in summary.items():
+        best = _best(cells)
+        row = []
+        for p in planners:
+            c = cells.get(p)
+            if c is None:
+                row.append("—")
+                continue
+            txt = f"{c['mean']:.4f}" + (f" ± {c['std']:.4f}" if c["n"] > 1 else "") + ("" if c["complete"] else " †")
+            row.append(f"**{txt}**" if p in best else txt)
+        lines.append(f"| {world} | {s} → {t} | {b:g} | " + " | ".join(row) + " |")
+        if "rl" in cells:
+            others = {p: c for p, c in cells.items() if p != "rl"}
+            if "rl" in best:
+                rl_best += 1
+            elif others:
+                winner = max(others, key=lambda p: others[p]["mean"])
+                w, r = others[winner]["mean"], cells["rl"]["mean"]
+                losses.append(f"- {world} {s} → {t}, B = {b:g} m: RL {r:.4f} vs {winner} {w:.4f} "
+                              f"({100 * (r - w) / w:+.2f} %)")
+            if "brute" in cells and cells["brute"]["complete"]:
+                brute_done += 1
+                opt = cells["brute"]["mean"]
+                rl_opt += sum(abs(v - opt) <= 1e-9 * opt for v in cells["rl"]["values"])
+    n_rl = sum("rl" in cells for cells in summary.values())
+    lines += ["", "Mean ± std over seeds (RL, GA); greedy, RG and brute force run once; bold: the best mean; "
+              "† brute force stopped at its time cap (best walk so far, not the optimum).", "",
+              f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
+    if brute_done:
+        seeds = sum(summary[k]["rl"]["n"] for k in summary if "brute" in summary[k] and summary[k]["brute"]["complete"]
+                    and "rl" in summary[k])
+        lines.append(f"RL equals the brute-force optimum in {rl_opt} of {seeds} runs on the {brute_done} "
+                     "configurations where brute force completed.")
+    if losses:
+        lines += ["", "Where RL loses (RL mean vs the best other planner):", *losses]
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    cols = ["planner", "world", "start", "end", "budget", "seed", "mi", "cost", "wall_s", "complete", "effort", "path"]
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in sorted(rows, key=lambda r: (config_key(r), PLANNERS.index(r["planner"]), r["seed"])):
+            w.writerow([r["planner"], r["world"], r["start"], r["end"], r["budget"], r["seed"], f"{r['mi']:.6f}",
+                        f"{r['cost']:.3f}", f"{r['wall_s']:.2f}", r["complete"], r.get("effort"),
+                        " ".join(map(str, r["path"]))])
+    tmp.replace(path)
+
+
+def machine() -> str:
+    import os
+
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict) -> list[Path]:
+    from robot_ipp.plots import plot_bench_mi, plot_bench_runtime
+
+    summary = summarise(rows)
+    write_csv(out_dir / "runs.csv", rows)
+    title = f"The paper's comparison ({profile.name} profile)"
+    head = (f"Machine: {meta['machine']}; {meta['workers']} workers ({meta['backend']}), 1 thread each; "
+            f"sweep wall time {meta['wall_s'] / 60:.1f} min over {meta['invocations']} invocation(s); "
+            f"RL episodes {profile.rl_episodes}, GA 100 x {profile.ga_generations} generations, "
+            f"brute-force cap {profile.brute_cap_s:g} s.\n\n")
+    (out_dir / "table.md").write_text(head + markdown_table(summary, title))
+    paths = [out_dir / "runs.csv", out_dir / "table.md",
+             plot_bench_mi(summary, out_dir / "mi_vs_budget.png"), plot_bench_runtime(summary, out_dir / "runtime.png")]
+    return paths
+
+
+def run_paper(out_dir: Path, profile: Profile, workers: int, backend: str, ray_address: str | None,
+              worlds: tuple[str, ...], seeds: int | None, on_done=None, run=run_cell) -> tuple[list[dict], list[Path], dict]:
+    """The whole command: sweep, then reports. Returns (rows, written paths, sweep metadata)."""
+    for w in worlds:
+        if w not in WORLDS:
+            raise UserError(f"bench paper covers worlds {', '.join(WORLDS)}, not '{w}'")
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    cells = make_cells(profile, worlds, seeds)
+    meta_path = out_dir / "sweep.json"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    meta = {"profile": asdict(profile), "wall_s": 0.0, "invocations": 0}
+    if meta_path.is_file():
+        try:
+            old = json.loads(meta_path.read_text())
+            meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    t0 = time.perf_counter()
+    try:
+        rows = sweep(out_dir, cells, workers, backend, ray_address, on_done, run)
+    finally:
+        meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
+                     "machine": machine(), "workers": workers, "backend": backend})
+        write_json_atomic(meta_path, meta)
+    return rows, write_reports(out_dir, rows, profile, meta), meta

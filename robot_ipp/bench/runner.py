@@ -1,0 +1,78 @@
+"""Run independent benchmark cells: a local process pool (default) or a Ray cluster.
+
+The only Ray importer (Ray is an optional extra: ``pip install 'robot-ipp[ray]'``). Workers run
+one cell at a time with one torch/BLAS thread each (set before torch loads), so N workers use N
+cores and per-cell wall times are comparable across backends.
+
+``run_cells(fn, cells, ...)`` yields ``(cell, result)`` as cells finish, in completion order;
+``fn`` must be a picklable top-level function of one argument. ``ray_address``: None starts a
+local single-machine Ray cluster of ``workers`` CPUs for the sweep (Ray 2.x dropped its serial
+"local mode"); otherwise the address of a running cluster (``ray start --head`` prints it).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+from robot_ipp.errors import UserError
+
+BACKENDS = ("process", "ray")
+_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def _one_thread() -> None:
+    for var in _THREAD_VARS:
+        os.environ[var] = "1"
+
+
+def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backend: str = "process",
+              ray_address: str | None = None) -> Iterator[tuple[dict, dict]]:
+    if backend not in BACKENDS:
+        raise UserError(f"unknown backend '{backend}'; use one of {', '.join(BACKENDS)}")
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    if not cells:
+        return
+    if backend == "ray":
+        yield from _run_ray(fn, cells, workers, ray_address)
+        return
+    import multiprocessing
+
+    # spawn: a clean interpreter per worker, so the one-thread setting precedes torch's import
+    with ProcessPoolExecutor(max_workers=min(workers, len(cells)), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_one_thread) as pool:
+        futures = {pool.submit(fn, cell): cell for cell in cells}
+        try:
+            while futures:
+                done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    cell = futures.pop(fut)
+                    yield cell, fut.result()
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+
+
+def _run_ray(fn, cells, workers, address):
+    try:
+        import ray
+    except ImportError:
+        raise UserError("--backend ray needs Ray: pip install 'robot-ipp[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        kw = {"address": address} if address else {"num_cpus": workers, "include_dashboard": False}
+        ray.init(runtime_env={"env_vars": {var: "1" for var in _THREAD_VARS}}, log_to_driver=False, **kw)
+    try:
+        remote = ray.remote(num_cpus=1)(fn)
+        refs = {remote.remote(cell): cell for cell in cells}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                yield refs[ref], ray.get(ref)
+    finally:
+        if started:
+            ray.shutdown()

@@ -1,0 +1,189 @@
+"""The paper's baselines (rg, greedy, ga) and the walk space they share, against oracles."""
+
+import itertools
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from robot_ipp.errors import UserError
+from robot_ipp.planners import REGISTRY, Problem, check_answer, make_options, run_planner
+from robot_ipp.planners.genetic import GAOptions, _GA
+from robot_ipp.planners.greedy import SteinerRouter
+from robot_ipp.planners.recursive_greedy import RGOptions, _RecursiveGreedy
+from robot_ipp.planners.walks import WalkSpace
+from robot_ipp.reward import RewardModel
+
+FAST = {"rl": {"episodes": 300}, "rl-naive": {"episodes": 300}, "ga": {"generations": 10}}
+
+
+@pytest.fixture(scope="module")
+def model(area_one):
+    return RewardModel.for_world(area_one, "paper")
+
+
+@pytest.fixture(scope="module")
+def optima(model):
+    return {(end, b): run_planner("brute", Problem(model, 0, end, b), np.random.default_rng(0))
+            for end, b in ((0, 16.0), (0, 22.0), (26, 22.0), (26, 25.0))}
+
+
+@pytest.mark.parametrize("name", sorted(REGISTRY))
+@pytest.mark.parametrize("end,budget", [(0, 16.0), (0, 22.0), (26, 22.0), (26, 25.0)])
+def test_every_planner_is_valid_and_at_most_the_brute_force_optimum(model, optima, name, end, budget):
+    problem = Problem(model, 0, end, budget)
+    try:
+        res = run_planner(name, problem, np.random.default_rng(3), make_options(name, **FAST.get(name, {})))
+    except UserError as e:
+        # only the ablation may fail: it rarely stumbles on a walk ending at v_t within 2-5 m of slack
+        assert name == "rl-naive" and end != 0 and "no valid path found" in str(e)
+        return
+    assert res.cost == pytest.approx(check_answer(problem, res.path))
+    assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9)
+    assert res.mi <= optima[(end, budget)].mi * (1 + 1e-9)
+    again = run_planner(name, problem, np.random.default_rng(3), make_options(name, **FAST.get(name, {})))
+    assert again.path == res.path  # seeded and deterministic
+
+
+def test_baselines_reach_the_optimum_on_a_small_budget(model, optima):
+    # the budget-16 tour is small enough that every search of the paper should find it
+    opt = optima[(0, 16.0)].mi
+    for name in ("ga", "rg"):
+        res = run_planner(name, Problem(model, 0, 0, 16.0), np.random.default_rng(0), make_options(name))
+        assert res.mi == pytest.approx(opt, rel=1e-9), name
+
+
+def test_check_answer_rejects_walks_through_the_terminal(model):
+    problem = Problem(model, 0, 26, 60.0)
+    w = model.world
+    via = w.shortest_path(0, 26) + w.shortest_path(26, 0)[1:] + w.shortest_path(0, 26)[1:]
+    with pytest.raises(AssertionError, match="passes v_t"):
+        check_answer(problem, via)
+
+
+# ---------------------------------------------------------------------------- walk space
+
+
+def test_walk_space_legs_avoid_the_terminal(model):
+    world = model.world
+    space = WalkSpace(Problem(model, 0, 26, 40.0))
+    g = world.graph.copy()
+    g.remove_node(26)
+    for a, b in itertools.product(range(0, world.n_vertices, 3), repeat=2):
+        if 26 in (a, b):
+            assert space.dist[a, b] == pytest.approx(world.shortest[a, b])
+            continue
+        leg = space.leg(a, b)
+        assert leg[0] == a and leg[-1] == b and 26 not in leg
+        assert space.cost(leg) == pytest.approx(nx.dijkstra_path_length(g, a, b)) == pytest.approx(space.dist[a, b])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_random_walk_stays_in_budget_and_stops_at_its_goal(model, seed):
+    space = WalkSpace(Problem(model, 0, 26, 40.0))
+    rng = np.random.default_rng(seed)
+    for src, dst, budget in ((0, 26, 40.0), (5, 12, 15.0), (3, 3, 10.0)):
+        walk = space.random_walk(src, dst, budget, rng)
+        assert walk[0] == src and walk[-1] == dst and dst not in walk[1:-1]
+        assert 26 not in walk[1:-1] and space.cost(walk) <= budget + 1e-9
+        model.world.check_path(walk)
+    # a detour that cannot fit says so
+    assert space.random_walk(0, 12, space.dist[0, 12] - 0.5, rng) is None
+
+
+# ------------------------------------------------------------------------------ recursive greedy
+
+
+def _reference_rg(model, space, prefix, s, t, budget, depth, step):
+    """The recursion written out plainly (no shortcuts, f_D of whole walks): the oracle for RG."""
+    f = model.f
+    base = f(prefix)
+    if space.dist[s, t] > budget + 1e-9:
+        return None
+    best = (f(prefix + space.leg(s, t)[1:]) - base, space.leg(s, t)[1:])
+    if depth == 0:
+        return best
+    for v in range(model.world.n_vertices):
+        if v == space.end and v != t or space.dist[s, v] + space.dist[v, t] > budget + 1e-9:
+            continue
+        b1, b1_max = space.dist[s, v], budget - space.dist[v, t]
+        splits = list(np.arange(b1, b1_max + 1e-9, step))
+        if splits[-1] < b1_max - 1e-9:
+            splits.append(b1_max)
+        for b in splits:
+            first = _reference_rg(model, space, prefix, s, v, b, depth - 1, step)
+            if first is None:
+                continue
+            p1 = prefix + first[1]
+            second = _reference_rg(model, space, p1, v, t, budget - space.cost(p1) + space.cost(prefix), depth - 1, step)
+            if second is not None and f(p1 + second[1]) - base > best[0] + 1e-12:
+                best = (f(p1 + second[1]) - base, first[1] + second[1])
+    return best
+
+
+@pytest.mark.parametrize("end,budget,depth", [(0, 12.0, 1), (26, 24.0, 1), (0, 10.0, 2), (26, 23.0, 2)])
+def test_rg_equals_the_plain_recursion(model, end, budget, depth):
+    problem = Problem(model, 0, end, budget)
+    rg = _RecursiveGreedy(problem, RGOptions(depth=depth, split_step=2.0))
+    gain, tail = rg.solve(0, end, budget, depth)
+    ref_gain, _ = _reference_rg(model, WalkSpace(problem), [0], 0, end, budget, depth, 2.0)
+    assert gain == pytest.approx(ref_gain, rel=1e-9, abs=1e-9)
+    assert model.f([0, *tail]) - model.f([0]) == pytest.approx(gain, rel=1e-9)
+
+
+def test_rg_depth_zero_is_the_shortest_path_and_depth_never_hurts(model):
+    problem = Problem(model, 0, 26, 30.0)
+    shortest = run_planner("rg", problem, np.random.default_rng(0), RGOptions(depth=0))
+    assert shortest.path == model.world.shortest_path(0, 26)
+    mis = [run_planner("rg", problem, np.random.default_rng(0), RGOptions(depth=d)).mi for d in (0, 1, 2)]
+    assert mis[0] < mis[1] <= mis[2]
+
+
+def test_rg_and_ga_refuse_bad_options(model):
+    problem = Problem(model, 0, 0, 20.0)
+    with pytest.raises(UserError, match="split-step"):
+        run_planner("rg", problem, np.random.default_rng(0), RGOptions(split_step=0.0))
+    with pytest.raises(UserError, match="population"):
+        run_planner("ga", problem, np.random.default_rng(0), GAOptions(population=1))
+
+
+# ------------------------------------------------------------------------------ greedy
+
+
+@pytest.mark.parametrize("end", [0, 26])
+def test_steiner_route_visits_every_stop_near_the_exact_order(model, end):
+    problem = Problem(model, 0, end, 200.0)
+    space = WalkSpace(problem)
+    router = SteinerRouter(space, 0, end, np.random.default_rng(0), 10)
+    rng = np.random.default_rng(1)
+    for _ in range(4):
+        stops = frozenset(int(v) for v in rng.choice([v for v in range(27) if v not in (0, 26)], 5, replace=False))
+        walk, cost = router.route(stops)
+        assert walk[0] == 0 and walk[-1] == end and stops <= set(walk) and end not in walk[1:-1]
+        assert cost == pytest.approx(model.world.check_path(walk))
+        exact = min(space.dist[0, p[0]] + sum(space.dist[a, b] for a, b in zip(p[:-1], p[1:])) + space.dist[p[-1], end]
+                    for p in itertools.permutations(sorted(stops)))
+        assert exact - 1e-9 <= cost <= exact * 1.05  # annealing finds the exact order here, or nearly
+
+
+def test_greedy_grows_monotonically_within_budget(model):
+    res = run_planner("greedy", Problem(model, 0, 26, 30.0), np.random.default_rng(0))
+    assert res.extra["stops"] and set(res.extra["stops"]) <= set(res.path)
+    assert res.mi > model.f(model.world.shortest_path(0, 26))
+
+
+# ------------------------------------------------------------------------------ genetic algorithm
+
+
+def test_ga_operators_keep_walks_valid_and_elitism_keeps_the_best(model):
+    problem = Problem(model, 0, 26, 30.0)
+    ga = _GA(problem, np.random.default_rng(0), GAOptions(generations=15))
+    pop = [ga.random_walk() for _ in range(30)]
+    for p1, p2 in zip(pop[:-1], pop[1:]):
+        for child in (ga.crossover(p1, p2), ga.mutate(p1)):
+            check_answer(problem, list(child))
+    crossed = [ga.crossover(p1, p2) for p1, p2 in zip(pop[:-1], pop[1:])]
+    assert sum(c not in pop for c in crossed) >= 5  # crossover does make new walks
+    _, best, history = ga.run(None)
+    assert all(b >= a for a, b in zip(history[:-1], history[1:]))
+    assert best == max(history)

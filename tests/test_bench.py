@@ -1,0 +1,108 @@
+"""`robot-ipp bench paper`: cells, resume, backends, reports."""
+
+import csv
+import json
+
+import pytest
+
+from robot_ipp.bench.paper import PROFILES, cell_id, make_cells, markdown_table, run_paper, summarise, sweep
+from robot_ipp.cli import main
+
+
+def fake_run(cell: dict) -> dict:
+    """A stand-in planner run (top level, so worker processes can unpickle it): MI from the cell."""
+    mi = cell["budget"] / 10 + {"rl": 1.0, "ga": 0.5, "greedy": 0.0, "rg": 0.2, "brute": 1.0}[cell["planner"]]
+    mi += 0.01 * cell["seed"] if cell["planner"] == "ga" else 0.0
+    return {**cell, "mi": mi, "cost": cell["budget"], "wall_s": 0.01, "path": [cell["start"], cell["end"]],
+            "complete": cell["planner"] != "brute" or cell["budget"] < 40, "effort": 1}
+
+
+def test_full_profile_is_the_papers_20_configurations():
+    cells = make_cells(PROFILES["full"])
+    configs = {(c["world"], c["start"], c["end"], c["budget"]) for c in cells}
+    assert len(configs) == 20
+    assert {c[2] for c in configs if c[0] == "area_one"} == {0, 26} and {c[2] for c in configs if c[0] == "area_two"} == {0, 60}
+    by = {p: [c for c in cells if c["planner"] == p] for p in ("rl", "ga", "greedy", "rg", "brute")}
+    assert len(by["rl"]) == len(by["ga"]) == 100 and len(by["greedy"]) == len(by["rg"]) == 20
+    assert sorted((c["end"], c["budget"]) for c in by["brute"]) == [(e, b) for e in (0, 26) for b in (30.0, 35.0, 40.0)]
+    # equal effort: RL episodes == GA population x generations
+    for c in by["rl"]:
+        assert c["options"]["episodes"] == {"area_one": 5000, "area_two": 10000}[c["world"]]
+    for c in by["ga"]:
+        assert 100 * c["options"]["generations"] == {"area_one": 5000, "area_two": 10000}[c["world"]]
+    assert len({cell_id(c) for c in cells}) == len(cells)
+
+
+def test_sweep_resumes_from_finished_cells(tmp_path):
+    cells = make_cells(PROFILES["quick"], ("area_one",))
+    seen = []
+    rows = sweep(tmp_path, cells, workers=2, on_done=lambda r, computed: seen.append(computed), run=fake_run)
+    assert len(rows) == len(cells) and all(seen)
+    # a damaged cell file (a crash mid-write elsewhere) is recomputed; the others are read back
+    victim = tmp_path / "cells" / f"{cell_id(cells[0])}.json"
+    victim.write_text('{"world": "area_on')
+    seen.clear()
+    rows2 = sweep(tmp_path, cells, workers=1, on_done=lambda r, computed: seen.append(computed), run=fake_run)
+    assert sorted(seen) == [False] * (len(cells) - 1) + [True]
+    key = lambda r: cell_id(r)  # noqa: E731
+    assert sorted(rows2, key=key) == sorted(rows, key=key)
+    assert json.loads(victim.read_text())["mi"] == fake_run(cells[0])["mi"]
+
+
+def test_ray_backend_on_a_local_cluster(tmp_path):
+    pytest.importorskip("ray")
+    cells = make_cells(PROFILES["quick"], ("area_one",))[:6]
+    rows = sweep(tmp_path, cells, workers=2, backend="ray", run=fake_run)
+    assert sorted(r["mi"] for r in rows) == sorted(fake_run(c)["mi"] for c in cells)
+    assert len(list((tmp_path / "cells").glob("*.json"))) == 6
+
+
+def test_table_bolds_winners_counts_rl_and_states_losses():
+    cells = make_cells(PROFILES["quick"], ("area_one",))
+    rows = [fake_run(c) for c in cells]
+    rows = [r if not (r["planner"] == "rl" and r["budget"] == 35 and r["end"] == 26) else {**r, "mi": 0.1} for r in rows]
+    text = markdown_table(summarise(rows), "t")
+    assert "**RL is best (or tied) in 3 of 4 configurations.**" in text
+    assert "| area_one | 0 → 0 | 30 | **4.0000 ± 0.0000** |" in text  # RL ties brute: both bold
+    assert "**4.0000**" in text  # brute
+    assert "- area_one 0 → 26, B = 35 m: RL 0.1000 vs brute 4.5000 (-97.78 %)" in text
+    assert "RL equals the brute-force optimum in 6 of 8 runs" in text
+
+
+def test_run_paper_writes_csv_table_figures_and_keeps_wall_time(tmp_path):
+    rows, paths, meta = run_paper(tmp_path, PROFILES["quick"], 2, "process", None, ("area_one",), None, run=fake_run)
+    names = {p.name for p in paths}
+    assert names == {"runs.csv", "table.md", "mi_vs_budget.png", "runtime.png"}
+    assert all(p.stat().st_size > 0 for p in paths)
+    with (tmp_path / "runs.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert len(table) == len(rows) == 28 and set(table[0]) >= {"planner", "seed", "mi", "cost", "wall_s", "path"}
+    _, _, meta2 = run_paper(tmp_path, PROFILES["quick"], 2, "process", None, ("area_one",), None, run=fake_run)
+    assert meta2["invocations"] == 2 and meta2["wall_s"] >= meta["wall_s"]
+
+
+def test_bench_cli_quick_end_to_end_and_resume(tmp_path, capsys):
+    """The real --quick profile on area_one (~1 min on 2 cores), then a rerun that computes nothing."""
+    out = tmp_path / "b"
+    assert main(["bench", "paper", "--quick", "--worlds", "area_one", "--out", str(out), "--quiet", "--workers", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "28 runs (28 computed, 0 read back)" in text and "RL is best" in text
+    with (out / "runs.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    brute = {(r["end"], r["budget"]): float(r["mi"]) for r in table if r["planner"] == "brute"}
+    assert brute[("0", "30.0")] == pytest.approx(21.7369, abs=1e-4)  # the optimum of the benchmark notes
+    for r in table:  # nobody beats a complete brute force
+        assert float(r["mi"]) <= brute[(r["end"], r["budget"])] + 1e-9
+    assert main(["bench", "paper", "--quick", "--worlds", "area_one", "--out", str(out), "--quiet"]) == 0
+    assert "28 runs (0 computed, 28 read back)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--worlds", "area_three"], "covers worlds"),
+    (["--workers", "0"], "--workers must be >= 1"),
+    (["--seeds", "0"], "--seeds must be >= 1"),
+])
+def test_bench_cli_bad_input(tmp_path, capsys, argv, message):
+    assert main(["bench", "paper", "--quick", "--out", str(tmp_path / "x"), "--quiet", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
