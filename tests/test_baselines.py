@@ -8,13 +8,13 @@ import pytest
 
 from robot_ipp.errors import UserError
 from robot_ipp.planners import REGISTRY, Problem, check_answer, make_options, run_planner
-from robot_ipp.planners.genetic import GAOptions, _GA
+from robot_ipp.planners.genetic import _GA, GAOptions
 from robot_ipp.planners.greedy import SteinerRouter
 from robot_ipp.planners.recursive_greedy import RGOptions, _RecursiveGreedy
 from robot_ipp.planners.walks import WalkSpace
 from robot_ipp.reward import RewardModel
 
-FAST = {"rl": {"episodes": 300}, "rl-naive": {"episodes": 300}, "ga": {"generations": 10}}
+FAST = {"rl": {"episodes": 200}, "rl-naive": {"episodes": 200}, "ga": {"generations": 10}}
 
 
 @pytest.fixture(scope="module")
@@ -41,8 +41,9 @@ def test_every_planner_is_valid_and_at_most_the_brute_force_optimum(model, optim
     assert res.cost == pytest.approx(check_answer(problem, res.path))
     assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9)
     assert res.mi <= optima[(end, budget)].mi * (1 + 1e-9)
-    again = run_planner(name, problem, np.random.default_rng(3), make_options(name, **FAST.get(name, {})))
-    assert again.path == res.path  # seeded and deterministic
+    if not name.startswith("rl"):  # (RL's determinism has its own test)
+        again = run_planner(name, problem, np.random.default_rng(3), make_options(name, **FAST.get(name, {})))
+        assert again.path == res.path  # seeded and deterministic
 
 
 def test_baselines_reach_the_optimum_on_a_small_budget(model, optima):
@@ -151,7 +152,7 @@ def test_rg_and_ga_refuse_bad_options(model):
 
 
 @pytest.mark.parametrize("end", [0, 26])
-def test_steiner_route_visits_every_stop_near_the_exact_order(model, end):
+def test_steiner_route_visits_every_stop_in_the_best_order(model, end):
     problem = Problem(model, 0, end, 200.0)
     space = WalkSpace(problem)
     router = SteinerRouter(space, 0, end, np.random.default_rng(0), 10)
@@ -163,7 +164,11 @@ def test_steiner_route_visits_every_stop_near_the_exact_order(model, end):
         assert cost == pytest.approx(model.world.check_path(walk))
         exact = min(space.dist[0, p[0]] + sum(space.dist[a, b] for a, b in zip(p[:-1], p[1:])) + space.dist[p[-1], end]
                     for p in itertools.permutations(sorted(stops)))
-        assert exact - 1e-9 <= cost <= exact * 1.05  # annealing finds the exact order here, or nearly
+        assert cost == pytest.approx(exact)  # Held-Karp, checked against every permutation
+    # above EXACT_MAX stops networkx's annealing orders them: still a valid walk through all of them
+    stops = frozenset(range(1, 13))
+    walk, cost = router.route(stops)
+    assert walk[0] == 0 and walk[-1] == end and stops <= set(walk) and end not in walk[1:-1] and router.solves > 0
 
 
 def test_greedy_grows_monotonically_within_budget(model):
@@ -187,3 +192,29 @@ def test_ga_operators_keep_walks_valid_and_elitism_keeps_the_best(model):
     _, best, history = ga.run(None)
     assert all(b >= a for a, b in zip(history[:-1], history[1:]))
     assert best == max(history)
+
+
+@pytest.mark.parametrize("name,extra", [("ga", ["--generations", "5", "--population", "20"]),
+                                        ("rg", ["--depth", "1"]), ("greedy", [])])
+def test_plan_cli_runs_every_baseline(capsys, name, extra):
+    import json
+
+    from robot_ipp.cli import main
+
+    assert main(["plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "25", "--planner", name,
+                 "--json", "--quiet", "--kernel", "paper", *extra]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert plan["planner"] == name and plan["path"][0] == 0 and plan["path"][-1] == 26 and plan["cost"] <= 25 + 1e-9
+    assert {"mi", "cost", "wall_s", "seed", "episodes"} <= set(plan)
+
+
+@pytest.mark.parametrize("argv,message", [(["--planner", "rg", "--split-step", "0"], "--split-step > 0"),
+                                          (["--planner", "ga", "--population", "1"], "--population >= 2"),
+                                          (["--planner", "greedy", "--budget", "5"], "no path from 0 to 26")])
+def test_plan_cli_baseline_bad_input(capsys, argv, message):
+    from robot_ipp.cli import main
+
+    base = ["plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "25", "--quiet"]
+    assert main(base + argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1

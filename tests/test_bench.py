@@ -106,3 +106,28 @@ def test_bench_cli_bad_input(tmp_path, capsys, argv, message):
     assert main(["bench", "paper", "--quick", "--out", str(tmp_path / "x"), "--quiet", *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_bench_ctrl_c_keeps_finished_cells_and_exits_130(tmp_path):
+    """SIGINT to the sweep: workers are stopped, finished cells stay valid, exit 130 with a hint."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.conftest import REPO
+
+    out = tmp_path / "b"
+    proc = subprocess.Popen([sys.executable, "-m", "robot_ipp.cli", "bench", "paper", "--quick", "--worlds", "area_one",
+                             "--out", str(out), "--workers", "1", "--quiet"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None and len(list((out / "cells").glob("*.json"))) < 1:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    t0 = time.time()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert time.time() - t0 < 15  # it does not wait for the running cell to finish
+    assert "rerun the same command to continue" in err and "Traceback" not in err
+    files = list((out / "cells").glob("*.json"))
+    assert files and all("mi" in json.loads(f.read_text()) for f in files)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from robot_ipp.errors import UserError
 
@@ -41,19 +40,19 @@ def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backe
     import multiprocessing
 
     # spawn: a clean interpreter per worker, so the one-thread setting precedes torch's import
-    with ProcessPoolExecutor(max_workers=min(workers, len(cells)), mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_one_thread) as pool:
-        futures = {pool.submit(fn, cell): cell for cell in cells}
-        try:
-            while futures:
-                done, _ = wait(futures, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    cell = futures.pop(fut)
-                    yield cell, fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+    pool = multiprocessing.get_context("spawn").Pool(min(workers, len(cells)), initializer=_one_thread)
+    try:
+        for i, result in pool.imap_unordered(_indexed, [(fn, i, cell) for i, cell in enumerate(cells)]):
+            yield cells[i], result
+        pool.close()
+    finally:
+        pool.terminate()  # Ctrl-C or an error: running cells are dropped (they were not written)
+        pool.join()
+
+
+def _indexed(job):
+    fn, i, cell = job
+    return i, fn(cell)
 
 
 def _run_ray(fn, cells, workers, address):

@@ -10,9 +10,12 @@ of the walk space (``planners.walks``), expanded back into a graph walk. The bes
 route fits the budget joins S; the search stops when no vertex fits or none gains. Samples along
 the whole expanded walk count, so a vertex the route already passes gains nothing by joining.
 
-Routes: networkx's simulated-annealing TSP (started from its greedy tour) on the complete graph of
-S u {v_s, v_t}; a path v_s -> v_t is a cycle through a dummy vertex joined to v_s and v_t at
-zero cost and to every other vertex at a prohibitive one, cut open at the dummy.
+Routes: the visiting order on the metric closure of S u {v_s, v_t} is exact (Held-Karp dynamic
+programming; networkx has no exact TSP) for up to ``EXACT_MAX`` = 9 stops, the sizes the paper's
+budgets reach (area_one stops at 8, area_two at 7). Above that, networkx's simulated-annealing TSP
+(from its greedy tour, best of its swap and insertion moves); a path v_s -> v_t is then a cycle
+through a dummy vertex joined to v_s and v_t at zero cost and to every other vertex at a
+prohibitive one, cut open at the dummy.
 """
 
 from __future__ import annotations
@@ -28,6 +31,9 @@ from robot_ipp.planners import PlanResult, Problem, Progress
 from robot_ipp.planners.walks import WalkSpace
 
 _DUMMY = -1
+_MOVES = ("1-1", "1-0")
+#: up to this many stops the order is exact (Held-Karp); above, networkx simulated annealing
+EXACT_MAX = 9
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,8 @@ class SteinerRouter:
             return None
         if len(inner) <= 1:
             return inner
+        if len(inner) <= EXACT_MAX:
+            return self._exact(inner)
         g = nx.Graph()
         nodes = [s, *inner] + ([t] if t != s else [])
         for i, a in enumerate(nodes):
@@ -73,9 +81,15 @@ class SteinerRouter:
             for v in nodes:
                 g.add_edge(_DUMMY, v, weight=0.0 if v in (s, t) else big)
         self.solves += 1
-        cycle = nx.approximation.simulated_annealing_tsp(
-            g, "greedy", source=s, temp=float(np.mean([w for _, _, w in g.edges(data="weight") if w > 0])) / 10,
-            max_iterations=self.iterations, seed=int(self.rng.integers(2**31)))
+        real = [w for a, b, w in g.edges(data="weight") if _DUMMY not in (a, b)]
+        cycle, best = None, np.inf
+        for move in _MOVES:
+            c = nx.approximation.simulated_annealing_tsp(
+                g, "greedy", source=s, temp=float(np.mean(real)), move=move, max_iterations=self.iterations,
+                seed=int(self.rng.integers(2**31)))
+            w = sum(g[a][b]["weight"] for a, b in zip(c[:-1], c[1:]))
+            if w < best:
+                cycle, best = c, w
         cycle = cycle[:-1]  # networkx closes the cycle at the source
         if t == s:
             return cycle[1:]
@@ -86,6 +100,30 @@ class SteinerRouter:
         if seq[0] != s or seq[-1] != t:
             raise AssertionError(f"TSP route {cycle} does not pass the dummy between {s} and {t}")
         return seq[1:-1]
+
+    def _exact(self, inner: list[int]) -> list[int]:
+        """The best order by Held-Karp dynamic programming over subsets (exact, O(2^k k^2))."""
+        d = self.space.dist
+        k = len(inner)
+        cost = {(1 << i, i): (d[self.start, v], -1) for i, v in enumerate(inner)}
+        for mask in range(1, 1 << k):
+            for last in range(k):
+                if (mask, last) not in cost:
+                    continue
+                c0 = cost[(mask, last)][0]
+                for nxt in range(k):
+                    if mask & (1 << nxt):
+                        continue
+                    key, c = (mask | (1 << nxt), nxt), c0 + d[inner[last], inner[nxt]]
+                    if key not in cost or c < cost[key][0]:
+                        cost[key] = (c, last)
+        full = (1 << k) - 1
+        last = min(range(k), key=lambda i: cost[(full, i)][0] + d[inner[i], self.end])
+        order, mask = [], full
+        while last != -1:
+            order.append(inner[last])
+            mask, last = mask & ~(1 << last), cost[(mask, last)][1]
+        return order[::-1]
 
 
 def plan_greedy(problem: Problem, rng: np.random.Generator, opts: GreedyOptions,
