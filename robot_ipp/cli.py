@@ -595,6 +595,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     from robot_ipp.planners import REGISTRY
 
+    def baseline_opts(q):
+        q.add_argument("--generations", type=int, default=None, help="ga: generations (default 50; the paper: 100 on area_two)")
+        q.add_argument("--population", type=int, default=None, help="ga: walks per generation (default 100)")
+        q.add_argument("--depth", type=int, default=None, help="rg: recursion depth I (default 2)")
+        q.add_argument("--split-step", type=float, default=None, help="rg: budget-split grid step [m] (default 1)")
+
     q = sub.add_parser("plan", help="plan the most informative path <start, end, budget>")
     q.add_argument("--world", required=True)
     q.add_argument("--start", type=int, required=True, help="v_s")
@@ -610,10 +616,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--checkpoint", default=None, help="RL: write checkpoints here (periodic and final)")
     q.add_argument("--resume", default=None, help="RL: continue the run saved in this checkpoint")
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
-    q.add_argument("--generations", type=int, default=None, help="ga: generations (default 50; the paper: 100 on area_two)")
-    q.add_argument("--population", type=int, default=None, help="ga: walks per generation (default 100)")
-    q.add_argument("--depth", type=int, default=None, help="rg: recursion depth I (default 2)")
-    q.add_argument("--split-step", type=float, default=None, help="rg: budget-split grid step [m] (default 1)")
+    baseline_opts(q)
     kernel_opt(q)
     q.set_defaults(func=cmd_plan)
 
@@ -671,6 +674,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out-dir", default="recordings", help="the run goes into OUT_DIR/NAME/")
     q.add_argument("--name", default=None, help="run folder name (default: from the configuration)")
     q.add_argument("--json", action="store_true", help="print the validation report as JSON")
+    baseline_opts(q)
     kernel_opt(q)
     mission_opts(q)
     q.set_defaults(func=cmd_run)

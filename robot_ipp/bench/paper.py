@@ -198,13 +198,15 @@ def markdown_table(summary: dict, title: str) -> str:
                 opt = cells["brute"]["mean"]
                 rl_opt += sum(abs(v - opt) <= 1e-9 * opt for v in cells["rl"]["values"])
     n_rl = sum("rl" in cells for cells in summary.values())
-    lines += ["", "Mean ± std over seeds (RL, GA); greedy, RG and brute force run once; bold: the best mean; "
-              "† brute force stopped at its time cap (best walk so far, not the optimum).", "",
+    seeds = sorted({(w, cells[p]["n"]) for (w, *_), cells in summary.items() for p in ("rl", "ga") if p in cells})
+    lines += ["", "Mean ± std over seeds (RL, GA: " + ", ".join(f"{w} {n}" for w, n in seeds) + " seeds); greedy, RG "
+              "and brute force run once; bold: the best mean; † brute force stopped at its time cap (best walk so "
+              "far, not the optimum).", "",
               f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
     if brute_done:
-        seeds = sum(summary[k]["rl"]["n"] for k in summary if "brute" in summary[k] and summary[k]["brute"]["complete"]
+        runs = sum(summary[k]["rl"]["n"] for k in summary if "brute" in summary[k] and summary[k]["brute"]["complete"]
                     and "rl" in summary[k])
-        lines.append(f"RL equals the brute-force optimum in {rl_opt} of {seeds} runs on the {brute_done} "
+        lines.append(f"RL equals the brute-force optimum in {rl_opt} of {runs} runs on the {brute_done} "
                      "configurations where brute force completed.")
     if losses:
         lines += ["", "Where RL loses (RL mean vs the best other planner):", *losses]
@@ -248,7 +250,7 @@ def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict)
 
 def run_paper(out_dir: Path, profile: Profile, workers: int, backend: str, ray_address: str | None,
               worlds: tuple[str, ...], seeds: int | None, on_done=None, run=run_cell) -> tuple[list[dict], list[Path], dict]:
-    """The whole command: sweep, then reports. Returns (rows, written paths, sweep metadata)."""
+    """The whole command: sweep, then reports. Returns (this invocation's rows, written paths, metadata)."""
     for w in worlds:
         if w not in WORLDS:
             raise UserError(f"bench paper covers worlds {', '.join(WORLDS)}, not '{w}'")
@@ -271,4 +273,8 @@ def run_paper(out_dir: Path, profile: Profile, workers: int, backend: str, ray_a
         meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
                      "machine": machine(), "workers": workers, "backend": backend})
         write_json_atomic(meta_path, meta)
-    return rows, write_reports(out_dir, rows, profile, meta), meta
+    # the reports cover every finished run of the profile in the folder, also those of earlier
+    # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts
+    every = make_cells(profile, WORLDS, max(profile.seeds, seeds or 0))
+    done = [r for c in every if (r := _read_cell(out_dir / "cells" / f"{cell_id(c)}.json", c))]
+    return rows, write_reports(out_dir, done, profile, meta), meta
