@@ -217,7 +217,8 @@ def cmd_plan(args) -> None:
     out = Path(args.out) if args.out else None
     with _StopFlag() as stop:
         opts = make_options(args.planner, episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
-                            resume=args.resume, time_limit=args.time_limit, generations=args.generations,
+                            resume=args.resume, init_from=getattr(args, "init_from", None),
+                            init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
                             population=args.population, depth=args.depth, split_step=args.split_step, stop=stop)
         bar, progress = _progress_bar(args.quiet, args.planner)
         t0 = time.perf_counter()
@@ -515,7 +516,7 @@ def cmd_bench_paper(args) -> None:
 
     from tqdm import tqdm
 
-    from robot_ipp.bench.paper import PROFILES, WORLDS, make_cells, run_paper
+    from robot_ipp.bench.paper import PLANNERS, PROFILES, WORLDS, make_cells, run_paper
 
     profile = PROFILES["quick" if args.quick else "full"]
     out = Path(args.out or f"recordings/bench_paper{'_quick' if args.quick else ''}")
@@ -523,7 +524,9 @@ def cmd_bench_paper(args) -> None:
     workers = args.workers if args.workers is not None else os.cpu_count() or 1
     if args.seeds is not None and args.seeds < 1:
         raise UserError(f"--seeds must be >= 1, got {args.seeds}")
-    total = len(make_cells(profile, tuple(w for w in worlds if w in WORLDS), args.seeds))
+    planners = tuple(args.planners or PLANNERS)
+    total = len(make_cells(profile, tuple(w for w in worlds if w in WORLDS), args.seeds,
+                           tuple(p for p in planners if p in PLANNERS)))
     bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc="bench paper")
     counts = {"read back": 0, "computed": 0}
 
@@ -535,7 +538,8 @@ def cmd_bench_paper(args) -> None:
                                 f"{row['mi']:.4f}", refresh=False)
 
     try:
-        rows, paths, meta = run_paper(out, profile, workers, args.backend, args.ray_address, worlds, args.seeds, on_done)
+        rows, paths, meta = run_paper(out, profile, workers, args.backend, args.ray_address, worlds, args.seeds, on_done,
+                                      planners=planners)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()
@@ -615,6 +619,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--device", default=None, help="torch device for RL: cpu (default) or cuda")
     q.add_argument("--checkpoint", default=None, help="RL: write checkpoints here (periodic and final)")
     q.add_argument("--resume", default=None, help="RL: continue the run saved in this checkpoint")
+    q.add_argument("--init-from", default=None,
+                   help="RL: fine-tune from this checkpoint's network (a run of another budget/start/terminal, same world)")
+    q.add_argument("--init-replay", action="store_true", default=None,
+                   help="RL with --init-from: also start from its replay buffer (the transitions valid here)")
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
     baseline_opts(q)
     kernel_opt(q)
@@ -690,6 +698,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ray: a running cluster's address (default: start a local one for this sweep)")
     q.add_argument("--worlds", nargs="+", default=None, help="only these worlds (default area_one area_two)")
     q.add_argument("--seeds", type=int, default=None, help="seeds for RL and GA (default: 5, quick 2)")
+    q.add_argument("--planners", nargs="+", default=None, help="only these planners (default rl ga greedy rg brute)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench_paper)
 

@@ -101,6 +101,7 @@ def test_bench_cli_quick_end_to_end_and_resume(tmp_path, capsys):
     (["--worlds", "area_three"], "covers worlds"),
     (["--workers", "0"], "--workers must be >= 1"),
     (["--seeds", "0"], "--seeds must be >= 1"),
+    (["--planners", "rl", "astar"], "not 'astar'"),
 ])
 def test_bench_cli_bad_input(tmp_path, capsys, argv, message):
     assert main(["bench", "paper", "--quick", "--out", str(tmp_path / "x"), "--quiet", *argv]) == 2

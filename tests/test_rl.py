@@ -211,3 +211,54 @@ def test_n_step_windows():
     assert len(buf) == 4 and pending == []
     assert buf.reward[1:4].tolist() == [2.0 + 0.5 * 4 + 0.25 * 8, 4.0 + 0.5 * 8, 8.0]
     assert buf.done[1:4].all() and buf.s_len[1:4].tolist() == [2, 3, 4]
+
+
+# ------------------------------------------------------------------------- fine-tuning (issue 6)
+
+
+@pytest.fixture(scope="module")
+def base_checkpoint(model, tmp_path_factory):
+    """A base run on <0, 0, 25> whose network later runs fine-tune from."""
+    ck = tmp_path_factory.mktemp("base") / "base.pt"
+    run_planner("rl", Problem(model, 0, 0, 25.0), np.random.default_rng(0), make_options("rl", episodes=600, checkpoint=str(ck)))
+    return ck
+
+
+def test_fine_tuning_keeps_the_new_problem_buffers_and_valid_replay(model, base_checkpoint):
+    from robot_ipp.planners.replay import PrioritizedReplay
+    from robot_ipp.planners.rl import init_state, valid_transitions
+
+    problem = Problem(model, 0, 26, 22.0)
+    opts = make_options("rl", episodes=10, init_from=str(base_checkpoint), init_replay=True)
+    st, opts2 = init_state(problem, opts, np.random.default_rng(0), torch.device("cpu"), 40)
+    blob = load_checkpoint(base_checkpoint)
+    assert torch.equal(st.qnet.head.weight, blob["qnet"]["head.weight"])  # learned parameters copied
+    assert torch.allclose(st.qnet.to_end, torch.tensor(model.world.shortest[:, 26], dtype=torch.float32))  # not the base's
+    assert st.qnet.budget == 22.0 and opts2.budget_input == blob["network"]["budget_input"]
+    base_rep = PrioritizedReplay.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in blob["replay"].items()})
+    # of a tour's replay, a 0 -> 26 run can use only the steps that keep 26 within reach of 22 m and
+    # never end an episode (the tour's episodes ended at 0, not at 26)
+    assert 0 <= len(st.replay) < len(base_rep) and not st.replay.done[: len(st.replay)].any()
+    assert valid_transitions(st.replay, problem).all()
+    tour = Problem(model, 0, 0, 22.0)
+    kept = valid_transitions(base_rep, tour)
+    assert 0 < kept.sum() < len(base_rep)  # budget 22 < 25 drops the walks that no longer fit
+    for i in np.flatnonzero(kept)[:200]:
+        seq = base_rep.seq[i, : base_rep.boot[i]].tolist()
+        assert model.world.check_path(seq) + model.world.shortest[seq[-1], 0] <= 22.0 + 1e-9
+
+
+def test_init_from_refuses_other_worlds_and_shapes(model, base_checkpoint, tmp_path):
+    blob = load_checkpoint(base_checkpoint)
+    other = dict(blob, world={**blob["world"], "name": "area_two", "fingerprint": "0" * 16})
+    torch.save(other, tmp_path / "other.pt")
+    problem = Problem(model, 0, 0, 22.0)
+    with pytest.raises(UserError, match="belongs to world area_two"):
+        run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, init_from=str(tmp_path / "other.pt")))
+    bigger = dict(blob, network={**blob["network"], "hidden": 2 * blob["network"]["hidden"]})
+    torch.save(bigger, tmp_path / "shape.pt")
+    with pytest.raises(UserError, match="another network shape"):
+        run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, init_from=str(tmp_path / "shape.pt")))
+    with pytest.raises(UserError, match="give one"):
+        run_planner("rl", problem, np.random.default_rng(0),
+                    make_options("rl", episodes=10, init_from=str(base_checkpoint), resume=str(base_checkpoint)))

@@ -56,14 +56,15 @@ PROFILES = {
 }
 
 
-def make_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None) -> list[dict]:
+def make_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None,
+               planners: tuple[str, ...] = PLANNERS) -> list[dict]:
     """Every cell of the sweep: {world, start, end, budget, planner, seed, options}."""
     seeds = profile.seeds if seeds is None else seeds
     out = []
     for world in worlds:
         for end in profile.ends[world]:
             for budget in profile.budgets[world]:
-                for planner in PLANNERS:
+                for planner in planners:
                     if planner == "brute" and budget > profile.brute_budgets.get(world, -1.0):
                         continue
                     options = {"rl": {"episodes": profile.rl_episodes[world]},
@@ -249,14 +250,18 @@ def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict)
 
 
 def run_paper(out_dir: Path, profile: Profile, workers: int, backend: str, ray_address: str | None,
-              worlds: tuple[str, ...], seeds: int | None, on_done=None, run=run_cell) -> tuple[list[dict], list[Path], dict]:
+              worlds: tuple[str, ...], seeds: int | None, on_done=None, run=run_cell,
+              planners: tuple[str, ...] = PLANNERS) -> tuple[list[dict], list[Path], dict]:
     """The whole command: sweep, then reports. Returns (this invocation's rows, written paths, metadata)."""
     for w in worlds:
         if w not in WORLDS:
             raise UserError(f"bench paper covers worlds {', '.join(WORLDS)}, not '{w}'")
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
-    cells = make_cells(profile, worlds, seeds)
+    for p in planners:
+        if p not in PLANNERS:
+            raise UserError(f"bench paper compares planners {', '.join(PLANNERS)}, not '{p}'")
+    cells = make_cells(profile, worlds, seeds, tuple(planners))
     meta_path = out_dir / "sweep.json"
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = {"profile": asdict(profile), "wall_s": 0.0, "invocations": 0}

@@ -120,6 +120,24 @@ class PrioritizedReplay:
         self.max_priority = max(self.max_priority, float(pr.max()))
         self.tree.update(idx, pr ** self.alpha)
 
+    def subset(self, keep: np.ndarray, capacity: int, max_len: int) -> PrioritizedReplay:
+        """A new buffer of the transitions where ``keep`` is True (newest last), priorities kept,
+        for sequences of up to ``max_len`` vertices (longer ones are dropped)."""
+        idx = np.flatnonzero(keep[: self.count] & (self.boot[: self.count] <= max_len))
+        if self.count == self.capacity:  # ring buffer: oldest first from pos
+            idx = idx[np.argsort((idx - self.pos) % self.capacity, kind="stable")]
+        idx = idx[-capacity:]
+        out = PrioritizedReplay(capacity, max_len, self.alpha, self.eps)
+        n = len(idx)
+        width = min(self.max_len, max_len)
+        out.seq[:n, :width] = self.seq[idx, :width]
+        out.s_len[:n], out.boot[:n], out.action[:n] = self.s_len[idx], self.boot[idx], self.action[idx]
+        out.reward[:n], out.done[:n] = self.reward[idx], self.done[idx]
+        if n:
+            out.tree.update(np.arange(n), self.tree.tree[self.tree.size + idx])
+        out.max_priority, out.count, out.pos = self.max_priority, n, n % capacity
+        return out
+
     def state_dict(self) -> dict:
         n = self.count
         return {"capacity": self.capacity, "max_len": self.max_len, "alpha": self.alpha, "eps": self.eps,

@@ -111,6 +111,12 @@ class RLOptions:
     """episodes between periodic checkpoints."""
     resume: str | None = None
     """continue the run saved in this checkpoint."""
+    init_from: str | None = None
+    """fine-tune: start from the trained network of this checkpoint (a run of another budget, start
+    or terminal on the same world) instead of a random one; its network shape is adopted."""
+    init_replay: bool = False
+    """with ``init_from``: also start from its replay buffer, keeping the transitions that are
+    valid in this configuration (same start, budget and terminal rules)."""
     stop: Callable[[], bool] | None = field(default=None, compare=False, repr=False)
     """polled between rounds; True checkpoints and returns early (Ctrl-C)."""
 
@@ -336,6 +342,51 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
     return st
 
 
+def init_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device, max_len: int) -> tuple[TrainState, RLOptions]:
+    """A fresh run whose Q-network (and target) starts from ``opts.init_from``'s trained network.
+
+    The problem's own buffers (coordinates, edge lengths, distances to v_t, B) are kept; only the
+    learned parameters are copied. Returns the state and the options with the checkpoint's network
+    shape. One-line UserError for a checkpoint of another world or of another shape."""
+    path = opts.init_from
+    src = load_checkpoint(path)
+    check_compatible(src, problem, path)
+    opts = replace(opts, **{"budget_input": False, **src["network"]})
+    st = new_state(problem, opts, rng, device, max_len)
+    learned = dict(st.qnet.named_parameters())
+    params = {k: v for k, v in src["qnet"].items() if k in learned}
+    if set(params) != set(learned):
+        raise UserError(f"checkpoint {path} has another network shape (parameters {sorted(set(learned) ^ set(params))} "
+                        "differ); train a new base run")
+    try:
+        st.qnet.load_state_dict(params, strict=False)
+    except RuntimeError:
+        raise UserError(f"checkpoint {path} has another network shape than this world's Q-network; "
+                        "train a new base run") from None
+    st.target.load_state_dict(st.qnet.state_dict())
+    if opts.init_replay:
+        rep = PrioritizedReplay.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in src["replay"].items()})
+        st.replay = rep.subset(valid_transitions(rep, problem), opts.buffer_size, max_len)
+    return st, opts
+
+
+def valid_transitions(rep: PrioritizedReplay, problem: Problem) -> np.ndarray:
+    """Mask of stored transitions that are transitions of ``problem``'s MDP too: the walk starts at
+    v_s, meets v_t only as its last vertex and then is done, ends an episode only at v_t, and every
+    step kept the budget rule B_r >= Length + ShortestPath(a, v_t)."""
+    w = problem.world
+    el, sp, end = w.adjacency, w.shortest[:, problem.end], problem.end
+    keep = np.zeros(len(rep), dtype=bool)
+    for i in range(len(rep)):
+        seq = rep.seq[i, : rep.boot[i]].astype(np.int64)
+        last_is_end = seq[-1] == end and len(seq) > 1
+        if seq[0] != problem.start or (end in seq[1:-1]) or bool(rep.done[i]) != last_is_end:
+            continue
+        spent = np.concatenate([[0.0], np.cumsum(el[seq[:-1], seq[1:]])])
+        keep[i] = bool(np.all(spent + sp[seq] <= problem.budget + 1e-9))
+    return keep
+
+
 # ------------------------------------------------------------------------------ the loop
 
 
@@ -419,6 +470,10 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
     if opts.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
+    if opts.resume and opts.init_from:
+        raise UserError("--resume continues a run and --init-from starts a new one from a trained network; give one")
+    if opts.init_replay and not opts.init_from:
+        raise UserError("--init-replay needs --init-from CHECKPOINT")
     device = resolve_device(opts.device)
     t0 = time.perf_counter()
     model, n = problem.model, problem.world.n_vertices
@@ -427,6 +482,8 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     max_len = envs[0].max_len
     if blob is not None:
         st = restore_state(blob, problem, opts, rng, device, opts.resume)
+    elif opts.init_from:
+        st, opts = init_state(problem, opts, rng, device, max_len)
     else:
         st = new_state(problem, opts, rng, device, max_len)
         if problem.start == problem.end:
