@@ -199,8 +199,11 @@ def markdown_table(summary: dict, title: str) -> str:
                 opt = cells["brute"]["mean"]
                 rl_opt += sum(abs(v - opt) <= 1e-9 * opt for v in cells["rl"]["values"])
     n_rl = sum("rl" in cells for cells in summary.values())
-    seeds = sorted({(w, cells[p]["n"]) for (w, *_), cells in summary.items() for p in ("rl", "ga") if p in cells})
-    lines += ["", "Mean ± std over seeds (RL, GA: " + ", ".join(f"{w} {n}" for w, n in seeds) + " seeds); greedy, RG "
+    counts: dict[str, set[int]] = {}
+    for (w, *_), cells in summary.items():
+        counts.setdefault(w, set()).update(cells[p]["n"] for p in ("rl", "ga") if p in cells)
+    seeds = ", ".join(f"{w} {min(n)}" + (f"–{max(n)}" if max(n) > min(n) else "") for w, n in sorted(counts.items()) if n)
+    lines += ["", f"Mean ± std over seeds (RL, GA: {seeds} seeds); greedy, RG "
               "and brute force run once; bold: the best mean; † brute force stopped at its time cap (best walk so "
               "far, not the optimum).", "",
               f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
