@@ -482,10 +482,9 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     max_len = envs[0].max_len
     if blob is not None:
         st = restore_state(blob, problem, opts, rng, device, opts.resume)
-    elif opts.init_from:
-        st, opts = init_state(problem, opts, rng, device, max_len)
     else:
-        st = new_state(problem, opts, rng, device, max_len)
+        st, opts = init_state(problem, opts, rng, device, max_len) if opts.init_from else \
+            (new_state(problem, opts, rng, device, max_len), opts)
         if problem.start == problem.end:
             st.offer(envs[0].f0, [problem.start])  # the empty tour is valid
     mask_np = np.full((n, n), opts.mask_value, dtype=np.float32)
