@@ -516,17 +516,13 @@ def cmd_bench_paper(args) -> None:
 
     from tqdm import tqdm
 
-    from robot_ipp.bench.paper import PLANNERS, PROFILES, WORLDS, make_cells, run_paper
+    from robot_ipp.bench.paper import PLANNERS, PROFILES, WORLDS, plan_cells, run_paper
 
     profile = PROFILES["quick" if args.quick else "full"]
     out = Path(args.out or f"recordings/bench_paper{'_quick' if args.quick else ''}")
-    worlds = tuple(args.worlds or WORLDS)
     workers = args.workers if args.workers is not None else os.cpu_count() or 1
-    if args.seeds is not None and args.seeds < 1:
-        raise UserError(f"--seeds must be >= 1, got {args.seeds}")
-    planners = tuple(args.planners or PLANNERS)
-    total = len(make_cells(profile, tuple(w for w in worlds if w in WORLDS), args.seeds,
-                           tuple(p for p in planners if p in PLANNERS)))
+    cells = plan_cells(profile, tuple(args.worlds or WORLDS), args.seeds, tuple(args.planners or PLANNERS))
+    total = len(cells)
     bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc="bench paper")
     counts = {"read back": 0, "computed": 0}
 
@@ -538,8 +534,7 @@ def cmd_bench_paper(args) -> None:
                                 f"{row['mi']:.4f}", refresh=False)
 
     try:
-        rows, paths, meta = run_paper(out, profile, workers, args.backend, args.ray_address, worlds, args.seeds, on_done,
-                                      planners=planners)
+        rows, paths, meta = run_paper(out, profile, cells, workers, args.backend, args.ray_address, on_done)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()

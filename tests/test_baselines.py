@@ -76,7 +76,7 @@ def test_walk_space_legs_avoid_the_terminal(model):
             continue
         leg = space.leg(a, b)
         assert leg[0] == a and leg[-1] == b and 26 not in leg
-        assert space.cost(leg) == pytest.approx(nx.dijkstra_path_length(g, a, b)) == pytest.approx(space.dist[a, b])
+        assert model.world.check_path(leg) == pytest.approx(nx.dijkstra_path_length(g, a, b)) == pytest.approx(space.dist[a, b])
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -86,7 +86,7 @@ def test_random_walk_stays_in_budget_and_stops_at_its_goal(model, seed):
     for src, dst, budget in ((0, 26, 40.0), (5, 12, 15.0), (3, 3, 10.0)):
         walk = space.random_walk(src, dst, budget, rng)
         assert walk[0] == src and walk[-1] == dst and dst not in walk[1:-1]
-        assert 26 not in walk[1:-1] and space.cost(walk) <= budget + 1e-9
+        assert 26 not in walk[1:-1] and model.world.check_path(walk) <= budget + 1e-9
         model.world.check_path(walk)
     # a detour that cannot fit says so
     assert space.random_walk(0, 12, space.dist[0, 12] - 0.5, rng) is None
@@ -116,7 +116,7 @@ def _reference_rg(model, space, prefix, s, t, budget, depth, step):
             if first is None:
                 continue
             p1 = prefix + first[1]
-            second = _reference_rg(model, space, p1, v, t, budget - space.cost(p1) + space.cost(prefix), depth - 1, step)
+            second = _reference_rg(model, space, p1, v, t, budget - model.world.check_path(p1) + model.world.check_path(prefix), depth - 1, step)
             if second is not None and f(p1 + second[1]) - base > best[0] + 1e-12:
                 best = (f(p1 + second[1]) - base, first[1] + second[1])
     return best

@@ -70,14 +70,15 @@ def test_table_bolds_winners_counts_rl_and_states_losses():
 
 
 def test_run_paper_writes_csv_table_figures_and_keeps_wall_time(tmp_path):
-    rows, paths, meta = run_paper(tmp_path, PROFILES["quick"], 2, "process", None, ("area_one",), None, run=fake_run)
+    cells = make_cells(PROFILES["quick"], ("area_one",))
+    rows, paths, meta = run_paper(tmp_path, PROFILES["quick"], cells, 2, run=fake_run)
     names = {p.name for p in paths}
     assert names == {"runs.csv", "table.md", "mi_vs_budget.png", "runtime.png"}
     assert all(p.stat().st_size > 0 for p in paths)
     with (tmp_path / "runs.csv").open() as fh:
         table = list(csv.DictReader(fh))
     assert len(table) == len(rows) == 28 and set(table[0]) >= {"planner", "seed", "mi", "cost", "wall_s", "path"}
-    _, _, meta2 = run_paper(tmp_path, PROFILES["quick"], 2, "process", None, ("area_one",), None, run=fake_run)
+    _, _, meta2 = run_paper(tmp_path, PROFILES["quick"], cells, 2, run=fake_run)
     assert meta2["invocations"] == 2 and meta2["wall_s"] >= meta["wall_s"]
 
 

@@ -225,8 +225,7 @@ def base_checkpoint(model, tmp_path_factory):
 
 
 def test_fine_tuning_keeps_the_new_problem_buffers_and_valid_replay(model, base_checkpoint):
-    from robot_ipp.planners.replay import PrioritizedReplay
-    from robot_ipp.planners.rl import init_state, valid_transitions
+    from robot_ipp.planners.rl import checkpoint_replay, init_state, valid_transitions
 
     problem = Problem(model, 0, 26, 22.0)
     opts = make_options("rl", episodes=10, init_from=str(base_checkpoint), init_replay=True)
@@ -235,7 +234,7 @@ def test_fine_tuning_keeps_the_new_problem_buffers_and_valid_replay(model, base_
     assert torch.equal(st.qnet.head.weight, blob["qnet"]["head.weight"])  # learned parameters copied
     assert torch.allclose(st.qnet.to_end, torch.tensor(model.world.shortest[:, 26], dtype=torch.float32))  # not the base's
     assert st.qnet.budget == 22.0 and opts2.budget_input == blob["network"]["budget_input"]
-    base_rep = PrioritizedReplay.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in blob["replay"].items()})
+    base_rep = checkpoint_replay(blob)
     # of a tour's replay, a 0 -> 26 run can use only the steps that keep 26 within reach of 22 m and
     # never end an episode (the tour's episodes ended at 0, not at 26)
     assert 0 <= len(st.replay) < len(base_rep) and not st.replay.done[: len(st.replay)].any()

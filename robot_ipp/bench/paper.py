@@ -172,7 +172,7 @@ def markdown_table(summary: dict, title: str) -> str:
     planners = [p for p in PLANNERS if any(p in cells for cells in summary.values())]
     lines = [f"### {title}", "", "| world | v_s → v_t | B [m] | " + " | ".join(planners) + " |",
              "|---|---|---:|" + "---:|" * len(planners)]
-    rl_best = rl_opt = brute_done = 0
+    rl_best = rl_opt = brute_done = brute_runs = 0
     losses = []
     for (world, s, t, b), cells in summary.items():
         best = _best(cells)
@@ -196,6 +196,7 @@ def markdown_table(summary: dict, title: str) -> str:
                               f"({100 * (r - w) / w:+.2f} %)")
             if "brute" in cells and cells["brute"]["complete"]:
                 brute_done += 1
+                brute_runs += cells["rl"]["n"]
                 opt = cells["brute"]["mean"]
                 rl_opt += sum(abs(v - opt) <= 1e-9 * opt for v in cells["rl"]["values"])
     n_rl = sum("rl" in cells for cells in summary.values())
@@ -208,9 +209,7 @@ def markdown_table(summary: dict, title: str) -> str:
               "far, not the optimum).", "",
               f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
     if brute_done:
-        runs = sum(summary[k]["rl"]["n"] for k in summary if "brute" in summary[k] and summary[k]["brute"]["complete"]
-                    and "rl" in summary[k])
-        lines.append(f"RL equals the brute-force optimum in {rl_opt} of {runs} runs on the {brute_done} "
+        lines.append(f"RL equals the brute-force optimum in {rl_opt} of {brute_runs} runs on the {brute_done} "
                      "configurations where brute force completed.")
     if losses:
         lines += ["", "Where RL loses (RL mean vs the best other planner):", *losses]
@@ -252,19 +251,26 @@ def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict)
     return paths
 
 
-def run_paper(out_dir: Path, profile: Profile, workers: int, backend: str, ray_address: str | None,
-              worlds: tuple[str, ...], seeds: int | None, on_done=None, run=run_cell,
-              planners: tuple[str, ...] = PLANNERS) -> tuple[list[dict], list[Path], dict]:
-    """The whole command: sweep, then reports. Returns (this invocation's rows, written paths, metadata)."""
+def plan_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None,
+               planners: tuple[str, ...] = PLANNERS) -> list[dict]:
+    """The cells a ``bench paper`` invocation asks for; one-line UserError for an unknown world or planner."""
     for w in worlds:
         if w not in WORLDS:
             raise UserError(f"bench paper covers worlds {', '.join(WORLDS)}, not '{w}'")
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
     for p in planners:
         if p not in PLANNERS:
             raise UserError(f"bench paper compares planners {', '.join(PLANNERS)}, not '{p}'")
-    cells = make_cells(profile, worlds, seeds, tuple(planners))
+    if seeds is not None and seeds < 1:
+        raise UserError(f"--seeds must be >= 1, got {seeds}")
+    return make_cells(profile, tuple(worlds), seeds, tuple(planners))
+
+
+def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, backend: str = "process",
+              ray_address: str | None = None, on_done=None, run=run_cell) -> tuple[list[dict], list[Path], dict]:
+    """The whole command for ``cells`` (from ``plan_cells``): sweep, then reports.
+    Returns (this invocation's rows, written paths, metadata)."""
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
     meta_path = out_dir / "sweep.json"
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = {"profile": asdict(profile), "wall_s": 0.0, "invocations": 0}
@@ -283,6 +289,8 @@ def run_paper(out_dir: Path, profile: Profile, workers: int, backend: str, ray_a
         write_json_atomic(meta_path, meta)
     # the reports cover every finished run of the profile in the folder, also those of earlier
     # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts
-    every = make_cells(profile, WORLDS, max(profile.seeds, seeds or 0))
-    done = [r for c in every if (r := _read_cell(out_dir / "cells" / f"{cell_id(c)}.json", c))]
+    seen = {cell_id(r) for r in rows}
+    every = make_cells(profile, WORLDS, max([profile.seeds] + [c["seed"] + 1 for c in cells]))
+    done = rows + [r for c in every if cell_id(c) not in seen
+                   and (r := _read_cell(out_dir / "cells" / f"{cell_id(c)}.json", c))]
     return rows, write_reports(out_dir, done, profile, meta), meta

@@ -64,7 +64,7 @@ class _GA:
         return f
 
     def cost(self, walk) -> float:
-        return self.space.cost(list(walk))
+        return self.problem.world.check_path(list(walk))
 
     def random_walk(self) -> tuple[int, ...]:
         p = self.problem

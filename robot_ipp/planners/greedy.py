@@ -58,7 +58,7 @@ class SteinerRouter:
         if order is None:
             return [], np.inf
         walk = self.space.join([self.start, *order, self.end])
-        return walk, self.space.cost(walk)
+        return walk, self.space.world.check_path(walk)
 
     def _order(self, inner: list[int]) -> list[int] | None:
         d = self.space.dist

@@ -141,5 +141,5 @@ def plan_rg(problem: Problem, rng: np.random.Generator, opts: RGOptions, progres
     if progress is not None:
         progress(1, 1, {"best_mi": f0 + gain})
     mi = problem.model.f(path)
-    return PlanResult(path, mi, rg.space.cost(path), time.perf_counter() - t0, None,
+    return PlanResult(path, mi, problem.world.check_path(path), time.perf_counter() - t0, None,
                       {"evaluations": rg.evaluations, "depth": opts.depth, "split_step": opts.split_step})

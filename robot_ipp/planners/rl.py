@@ -314,6 +314,11 @@ def load_checkpoint(path: str | Path) -> dict:
     return blob
 
 
+def checkpoint_replay(blob: dict) -> PrioritizedReplay:
+    """The replay buffer saved in a checkpoint read by ``load_checkpoint``."""
+    return PrioritizedReplay.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in blob["replay"].items()})
+
+
 def check_compatible(blob: dict, problem: Problem, path: str | Path) -> None:
     w = blob["world"]
     if w["name"] != problem.world.name or w["fingerprint"] != world_fingerprint(problem):
@@ -332,7 +337,7 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
     st.qnet.load_state_dict(blob["qnet"])
     st.target.load_state_dict(blob["target"])
     st.optim.load_state_dict(blob["optim"])
-    st.replay = PrioritizedReplay.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in blob["replay"].items()})
+    st.replay = checkpoint_replay(blob)
     rng.bit_generator.state = blob["rng"]
     c = blob["counters"]
     st.episodes, st.env_steps, st.updates = int(c["episodes"]), int(c["env_steps"]), int(c["updates"])
@@ -365,7 +370,7 @@ def init_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, devi
                         "train a new base run") from None
     st.target.load_state_dict(st.qnet.state_dict())
     if opts.init_replay:
-        rep = PrioritizedReplay.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in src["replay"].items()})
+        rep = checkpoint_replay(src)
         st.replay = rep.subset(valid_transitions(rep, problem), opts.buffer_size, max_len)
     return st, opts
 

@@ -65,10 +65,6 @@ class WalkSpace:
             walk.extend(self.leg(a, b)[1:])
         return walk
 
-    def cost(self, walk: list[int]) -> float:
-        el = self.world.edge_length
-        return float(sum(el[(u, v)] for u, v in zip(walk[:-1], walk[1:])))
-
     def random_walk(self, src: int, dst: int, budget: float, rng: np.random.Generator) -> list[int] | None:
         """A random walk src -> dst within ``budget`` [m] that stops at its first arrival at dst.
 
