@@ -4,6 +4,8 @@ A transition (s, a, R, s'', done) of the path MDP is stored compactly: the verte
 up to the bootstrap state s'' (n steps on, or the episode's end), |s| and |s''|. Q(s) and Q(s'')
 are then read off one LSTM pass over the stored sequence, at positions |s| - 1 and |s''| - 1.
 With n = 1, s'' = s' = s + [a] (or s itself after an invalid action, which ends the episode).
+Each transition also keeps its configuration's v_t and B, which a conditioned Q-network (one
+policy trained across many configurations) reads as input; a single-configuration one ignores them.
 
 Sampling probability P(i) = p_i^alpha / sum_j p_j^alpha with p_i = |TD error| + eps; importance
 weights w_i = (N P(i))^-beta / max_j w_j, beta annealed to 1 by the caller. A sum tree keeps sampling
@@ -19,7 +21,8 @@ import numpy as np
 
 class Batch(NamedTuple):
     """A sampled mini-batch. seq: (B, L) vertex ids padded with -1; s_len: (B,) |s|; boot: (B,) |s''|;
-    action: (B,); reward: (B,) n-step return [nats]; done: (B,) bool; weight: (B,) IS weights; index: (B,) slots."""
+    action: (B,); reward: (B,) n-step return [nats]; done: (B,) bool; weight: (B,) IS weights; index: (B,) slots;
+    end: (B,) v_t and budget: (B,) B [m] of each transition's configuration."""
 
     seq: np.ndarray
     s_len: np.ndarray
@@ -29,6 +32,8 @@ class Batch(NamedTuple):
     done: np.ndarray
     weight: np.ndarray
     index: np.ndarray
+    end: np.ndarray
+    budget: np.ndarray
 
 
 class SumTree:
@@ -82,6 +87,8 @@ class PrioritizedReplay:
         self.action = np.zeros(capacity, dtype=np.int16)
         self.reward = np.zeros(capacity, dtype=np.float64)
         self.done = np.zeros(capacity, dtype=bool)
+        self.end = np.full(capacity, -1, dtype=np.int16)
+        self.budget = np.zeros(capacity, dtype=np.float64)
         self.tree = SumTree(capacity)
         self.max_priority = 1.0
         self.pos = 0
@@ -90,14 +97,16 @@ class PrioritizedReplay:
     def __len__(self) -> int:
         return self.count
 
-    def add(self, seq: list[int], s_len: int, action: int, reward: float, done: bool) -> None:
+    def add(self, seq: list[int], s_len: int, action: int, reward: float, done: bool, end: int = -1,
+            budget: float = 0.0) -> None:
         """Store one transition with the highest priority seen so far (so it is replayed soon).
 
-        seq: the path up to the bootstrap state (its length is |s''|)."""
+        seq: the path up to the bootstrap state (its length is |s''|); end, budget: its configuration's v_t and B."""
         i = self.pos
         self.seq[i] = -1
         self.seq[i, : len(seq)] = seq
         self.s_len[i], self.boot[i], self.action[i], self.reward[i], self.done[i] = s_len, len(seq), action, reward, done
+        self.end[i], self.budget[i] = end, budget
         self.tree.update(np.array([i]), np.array([self.max_priority ** self.alpha]))
         self.pos = (i + 1) % self.capacity
         self.count = min(self.count + 1, self.capacity)
@@ -113,7 +122,8 @@ class PrioritizedReplay:
         w /= w.max()
         longest = int(self.boot[idx].max())
         return Batch(self.seq[idx, :longest].astype(np.int64), self.s_len[idx].astype(np.int64), self.boot[idx].astype(np.int64),
-                     self.action[idx].astype(np.int64), self.reward[idx], self.done[idx], w, idx)
+                     self.action[idx].astype(np.int64), self.reward[idx], self.done[idx], w, idx,
+                     self.end[idx].astype(np.int64), self.budget[idx])
 
     def update_priorities(self, idx: np.ndarray, td: np.ndarray) -> None:
         pr = np.abs(td) + self.eps
@@ -133,6 +143,7 @@ class PrioritizedReplay:
         out.seq[:n, :width] = self.seq[idx, :width]
         out.s_len[:n], out.boot[:n], out.action[:n] = self.s_len[idx], self.boot[idx], self.action[idx]
         out.reward[:n], out.done[:n] = self.reward[idx], self.done[idx]
+        out.end[:n], out.budget[:n] = self.end[idx], self.budget[idx]
         if n:
             out.tree.update(np.arange(n), self.tree.tree[self.tree.size + idx])
         out.max_priority, out.count, out.pos = self.max_priority, n, n % capacity
@@ -143,6 +154,7 @@ class PrioritizedReplay:
         return {"capacity": self.capacity, "max_len": self.max_len, "alpha": self.alpha, "eps": self.eps,
                 "seq": self.seq[:n].copy(), "s_len": self.s_len[:n].copy(), "boot": self.boot[:n].copy(), "action": self.action[:n].copy(),
                 "reward": self.reward[:n].copy(), "done": self.done[:n].copy(),
+                "end": self.end[:n].copy(), "budget": self.budget[:n].copy(),
                 "priority": self.tree.tree[self.tree.size : self.tree.size + n].copy(),
                 "max_priority": self.max_priority, "pos": self.pos, "count": self.count}
 
@@ -152,6 +164,8 @@ class PrioritizedReplay:
         n = int(d["count"])
         buf.seq[:n], buf.s_len[:n], buf.boot[:n], buf.action[:n] = d["seq"], d["s_len"], d["boot"], d["action"]
         buf.reward[:n], buf.done[:n] = d["reward"], d["done"]
+        if "end" in d:  # buffers saved before configurations were stored have none
+            buf.end[:n], buf.budget[:n] = d["end"], d["budget"]
         if n:
             buf.tree.update(np.arange(n), np.asarray(d["priority"], dtype=np.float64))
         buf.max_priority, buf.pos, buf.count = float(d["max_priority"]), int(d["pos"]), n

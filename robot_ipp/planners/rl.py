@@ -64,6 +64,11 @@ class RLOptions:
     budget_input: bool = True
     """feed the remaining budget and the slack to v_t with each vertex (see ``QNet``); False: the
     paper's coordinates-only input."""
+    conditioned: bool = False
+    """a ``CondQNet`` (v_t's coordinates and the budget as input: one network for every
+    configuration) instead of a network for this configuration; set by a policy checkpoint."""
+    budget_scale: float = 0.0
+    """the conditioned network's budget scale S [m] (its training distribution's largest B)."""
     lr: float = 1e-3
     """Adam learning rate."""
     gamma: float = 1.0
@@ -135,12 +140,13 @@ class QNet(nn.Module):
     path, so the state is unchanged; the network is told what it would otherwise have to infer
     by summing edge lengths inside the LSTM, which is what decides how long a detour still fits.
 
-    The recurrent state returned by ``step`` is (h, c, last vertex, length so far); select rows
-    of it with ``select_state``.
+    The recurrent state returned by ``step`` is (h, c, last vertex, length so far, v_t, B); select
+    rows of it with ``select_state``. ``forward`` and ``step`` take each sequence's v_t and B
+    (``end``, ``budget``), which only ``CondQNet`` reads.
     """
 
     def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True,
-                 budget: BudgetContext | None = None):
+                 budget: BudgetContext | None = None, in_features: int | None = None):
         super().__init__()
         self.register_buffer("coords", coords)
         self.with_budget = budget is not None
@@ -148,7 +154,7 @@ class QNet(nn.Module):
             self.register_buffer("edge_len", budget.edge_len)
             self.register_buffer("to_end", budget.to_end)
             self.budget = float(budget.budget)
-        self.embed = nn.Sequential(nn.Linear(4 if self.with_budget else 2, embed), nn.ReLU())
+        self.embed = nn.Sequential(nn.Linear(in_features or (4 if self.with_budget else 2), embed), nn.ReLU())
         self.lstm = nn.LSTM(embed, hidden, batch_first=True)
         self.head = nn.Linear(hidden, coords.shape[0])
         self.value = nn.Linear(hidden, 1) if dueling else None
@@ -159,39 +165,71 @@ class QNet(nn.Module):
             return adv
         return self.value(out) + adv - adv.mean(dim=-1, keepdim=True)
 
-    def _features(self, ids: torch.Tensor, spent: torch.Tensor) -> torch.Tensor:
+    def _features(self, ids: torch.Tensor, spent: torch.Tensor, end: torch.Tensor | None = None,
+                  budget: torch.Tensor | None = None) -> torch.Tensor:
         x = self.coords[ids]
         if not self.with_budget:
             return x
         rem = (self.budget - spent) / self.budget
         return torch.cat([x, rem.unsqueeze(-1), (rem - self.to_end[ids] / self.budget).unsqueeze(-1)], dim=-1)
 
-    def forward(self, seq: torch.Tensor) -> torch.Tensor:
+    def forward(self, seq: torch.Tensor, end: torch.Tensor | None = None, budget: torch.Tensor | None = None) -> torch.Tensor:
         """seq: (B, L) vertex ids (padding anywhere after the real ids) -> Q (B, L, n)."""
         ids = seq.clamp(min=0)
         spent = torch.zeros(ids.shape, dtype=torch.float32, device=ids.device)
         if self.with_budget:
             spent[:, 1:] = torch.cumsum(self.edge_len[ids[:, :-1], ids[:, 1:]], dim=1)
-        out, _ = self.lstm(self.embed(self._features(ids, spent)))
+        out, _ = self.lstm(self.embed(self._features(ids, spent, end, budget)))
         return self._q(out)
 
-    def step(self, ids: torch.Tensor, state=None):
-        """Feed one vertex per sequence: ids (B,) -> Q (B, n) and the new recurrent state."""
+    def step(self, ids: torch.Tensor, state=None, end: torch.Tensor | None = None, budget: torch.Tensor | None = None):
+        """Feed one vertex per sequence: ids (B,) -> Q (B, n) and the new recurrent state. The first
+        step (state None) takes v_t and B of each sequence; later steps carry them in the state."""
         if state is None:
             hc, spent = None, torch.zeros(ids.shape, dtype=torch.float32, device=ids.device)
         else:
-            h, c, last, spent = state
+            h, c, last, spent, end, budget = state
             hc = (h, c)
             if self.with_budget:
                 spent = spent + self.edge_len[last, ids]
-        out, (h, c) = self.lstm(self.embed(self._features(ids, spent)).unsqueeze(1), hc)
-        return self._q(out[:, 0]), (h, c, ids, spent)
+        out, (h, c) = self.lstm(self.embed(self._features(ids, spent, end, budget)).unsqueeze(1), hc)
+        return self._q(out[:, 0]), (h, c, ids, spent, end, budget)
+
+
+class CondQNet(QNet):
+    """One Q-network for every <v_s, v_t, B> of a world (what the paper leaves as future work).
+
+    Each step's input is the vertex's coordinates, v_t's coordinates, the remaining budget
+    B_r / S and the slack (B_r - ShortestPath(v, v_t)) / S, with one world-wide budget scale S [m]
+    (not the run's B, so that budgets stay comparable across configurations). v_s is the first
+    vertex of the sequence, so the LSTM sees it too. Trained by ``train_policy`` on configurations
+    drawn at random; plans an unseen one zero-shot (``plan_zero_shot``) or fine-tunes from there.
+    """
+
+    def __init__(self, coords: torch.Tensor, edge_len: torch.Tensor, shortest: torch.Tensor, scale: float,
+                 hidden: int, embed: int, dueling: bool = True):
+        super().__init__(coords, hidden, embed, dueling, in_features=6)
+        self.with_budget = True
+        self.register_buffer("edge_len", edge_len)
+        self.register_buffer("shortest", shortest)
+        self.scale = float(scale)
+
+    def _features(self, ids, spent, end=None, budget=None):
+        if end is None or budget is None:
+            raise ValueError("a conditioned Q-network needs each sequence's v_t and B")
+        shape = (-1,) + (1,) * (ids.dim() - 1)  # ids: (B,) one step or (B, L) sequences
+        end, budget = end.view(shape), budget.view(shape)
+        x, xt = self.coords[ids], self.coords[end].expand(*ids.shape, 2)
+        rem = (budget - spent) / self.scale
+        slack = rem - self.shortest[ids, end] / self.scale
+        return torch.cat([x, xt, rem.unsqueeze(-1), slack.unsqueeze(-1)], dim=-1)
 
 
 def select_state(state, rows: torch.Tensor):
     """The recurrent state of ``QNet.step`` for the given batch rows."""
-    h, c, last, spent = state
-    return h[:, rows], c[:, rows], last[rows], spent[rows]
+    h, c, last, spent, end, budget = state
+    pick = (lambda t: None if t is None else t[rows])
+    return h[:, rows], c[:, rows], last[rows], spent[rows], pick(end), pick(budget)
 
 
 @dataclass(frozen=True)
@@ -253,23 +291,44 @@ class TrainState:
     epoch_valid: list[bool] = field(default_factory=list)
     elapsed_s: float = 0.0
     """training time [s] before this process picked the run up (non-zero after --resume)."""
+    start: int = -1
+    end: int = -1
+    budget: float = float("nan")
+    """the configuration whose valid walks ``offer`` keeps (none while training a policy)."""
 
     def offer(self, f: float, path: list[int]) -> None:
         if f > self.best_mi:
             self.best_mi, self.best_path = float(f), list(path)
 
 
+NETWORK_OPTIONS = ("hidden", "embed", "dueling", "budget_input", "conditioned", "budget_scale")
+"""The RLOptions that fix a Q-network's shape: a checkpoint's are adopted by runs that load it."""
+
+
 def _network_options(opts: RLOptions) -> dict:
-    return {"hidden": opts.hidden, "embed": opts.embed, "dueling": opts.dueling, "budget_input": opts.budget_input}
+    return {k: getattr(opts, k) for k in NETWORK_OPTIONS}
+
+
+def checkpoint_network(blob: dict) -> dict:
+    """A checkpoint's network options (checkpoints written before an option existed lack it)."""
+    return {"budget_input": False, "conditioned": False, "budget_scale": 0.0, **blob["network"]}
+
+
+def make_qnet(problem: Problem, opts: RLOptions) -> QNet:
+    coords = normalised_coords(problem)
+    if opts.conditioned:
+        w = problem.world
+        return CondQNet(coords, torch.tensor(w.adjacency, dtype=torch.float32), torch.tensor(w.shortest, dtype=torch.float32),
+                        opts.budget_scale, opts.hidden, opts.embed, opts.dueling)
+    return QNet(coords, opts.hidden, opts.embed, opts.dueling, BudgetContext.of(problem) if opts.budget_input else None)
 
 
 def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device: torch.device, max_len: int) -> TrainState:
-    coords = normalised_coords(problem)
-    budget = BudgetContext.of(problem) if opts.budget_input else None
+    """Fresh networks, optimiser and replay; a conditioned network reads only ``problem``'s world."""
     with torch.random.fork_rng(devices=[]):  # no global torch RNG state leaks out
         torch.manual_seed(int(rng.integers(2**31)))
-        qnet = QNet(coords, opts.hidden, opts.embed, opts.dueling, budget).to(device)
-    target = QNet(coords, opts.hidden, opts.embed, opts.dueling, budget).to(device)
+        qnet = make_qnet(problem, opts).to(device)
+    target = make_qnet(problem, opts).to(device)
     target.load_state_dict(qnet.state_dict())
     optim = torch.optim.Adam(qnet.parameters(), lr=opts.lr)
     return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha))
@@ -328,12 +387,14 @@ def check_compatible(blob: dict, problem: Problem, path: str | Path) -> None:
 def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.Generator, device, path) -> TrainState:
     check_compatible(blob, problem, path)
     p = blob["problem"]
+    if p is None:
+        raise UserError(f"checkpoint {path} is a policy trained across configurations; fine-tune from it with "
+                        "--init-from instead of --resume")
     if (p["start"], p["end"]) != (problem.start, problem.end) or abs(p["budget"] - problem.budget) > 1e-9:
         raise UserError(f"checkpoint {path} is a run of <{p['start']}, {p['end']}, {p['budget']:g}>; resume it with those "
                         f"--start/--end/--budget")
     # the network's shape is the checkpoint's, whatever the current options say
-    network = {"budget_input": False, **blob["network"]}  # checkpoints from before the option had none
-    st = new_state(problem, replace(opts, **network), np.random.default_rng(0), device, 1)
+    st = new_state(problem, replace(opts, **checkpoint_network(blob)), np.random.default_rng(0), device, 1)
     st.qnet.load_state_dict(blob["qnet"])
     st.target.load_state_dict(blob["target"])
     st.optim.load_state_dict(blob["optim"])
@@ -356,7 +417,7 @@ def init_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, devi
     path = opts.init_from
     src = load_checkpoint(path)
     check_compatible(src, problem, path)
-    opts = replace(opts, **{"budget_input": False, **src["network"]})
+    opts = replace(opts, **checkpoint_network(src))
     st = new_state(problem, opts, rng, device, max_len)
     learned = dict(st.qnet.named_parameters())
     params = {k: v for k, v in src["qnet"].items() if k in learned}
@@ -420,13 +481,14 @@ def train_step(st: TrainState, opts: RLOptions, rng: np.random.Generator, mask: 
     rows = torch.arange(len(seq), device=device)
     s_len = torch.from_numpy(b.s_len).to(device)
     boot = torch.from_numpy(b.boot).to(device)
-    q_all = st.qnet(seq)
+    ctx = (torch.from_numpy(b.end).to(device), torch.from_numpy(b.budget).to(device, torch.float32))
+    q_all = st.qnet(seq, *ctx)
     q_sa = q_all[rows, s_len - 1, torch.from_numpy(b.action).to(device)]
     with torch.no_grad():
         nxt = boot - 1  # s'' is read at |s''| - 1; done rows are ignored below
         last = seq[rows, nxt].clamp(min=0)
         a_star = (q_all[rows, nxt] + mask[last]).argmax(dim=1)
-        q_next = st.target(seq)[rows, nxt, a_star]
+        q_next = st.target(seq, *ctx)[rows, nxt, a_star]
         done = torch.from_numpy(b.done).to(device)
         disc = opts.gamma ** (boot - s_len).float()
         y = torch.from_numpy(b.reward).to(device, torch.float32) + disc * (~done).float() * q_next
@@ -444,74 +506,78 @@ def train_step(st: TrainState, opts: RLOptions, rng: np.random.Generator, mask: 
 
 
 def store_n_step(replay: PrioritizedReplay, pending: list[tuple[int, int, float]], path: list[int], done: bool,
-                 opts: RLOptions) -> None:
-    """Move finished n-step windows from ``pending`` into the replay (all of them when done)."""
+                 opts: RLOptions, end: int = -1, budget: float = 0.0) -> None:
+    """Move finished n-step windows from ``pending`` into the replay (all of them when done);
+    end, budget: the episode's v_t and B."""
     while pending and (done or len(pending) >= opts.n_step):
         s_len, a, _ = pending[0]
         ret = sum(opts.gamma**j * r for j, (_, _, r) in enumerate(pending))
-        replay.add(path, s_len, a, ret, done)
+        replay.add(path, s_len, a, ret, done, end, budget)
         pending.pop(0)
 
 
 @torch.no_grad()
-def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray, device) -> tuple[bool, float, list[int]]:
-    """Follow argmax(Q_o + Q_m) from v_s; returns (valid, f_D, path)."""
+def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray, device, constrained: bool = False) -> tuple[bool, float, list[int]]:
+    """Follow argmax(Q_o + Q_m) from v_s; returns (valid, f_D, path). constrained: the argmax runs
+    over A' only (the zero-shot rollout of a policy), so the walk is always valid."""
     env.reset()
-    q, hc = qnet.step(torch.tensor([env.start], device=device))
+    q, hc = qnet.step(torch.tensor([env.start], device=device), None, *config_tensors([env], device))
     while True:
-        a = int((q[0].cpu().numpy() + mask_np[env.path[-1]]).argmax())
+        u = env.path[-1]
+        if constrained:
+            valid = env.valid_actions()
+            if not valid:  # a tour whose budget fits no loop: the empty tour
+                return True, float(env.f0), [env.start]
+            qv = q[0].cpu().numpy()
+            a = int(max(valid, key=lambda v: qv[v]))
+        else:
+            a = int((q[0].cpu().numpy() + mask_np[u]).argmax())
         _, _, done, _, info = env.step(a)
         if done:
             return bool(info["valid"]), float(info["f"]), list(env.path)
         q, hc = qnet.step(torch.tensor([a], device=device), hc)
 
 
-def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
-    """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
-    blob = load_checkpoint(opts.resume) if opts.resume else None
-    if opts.episodes is None:
-        opts = replace(opts, episodes=int(blob["options"]["episodes"]) if blob else DEFAULT_EPISODES)
-    if opts.exploration not in ("constrained", "naive"):
-        raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
-    if opts.episodes < 1:
-        raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
-    if opts.resume and opts.init_from:
-        raise UserError("--resume continues a run and --init-from starts a new one from a trained network; give one")
-    if opts.init_replay and not opts.init_from:
-        raise UserError("--init-replay needs --init-from CHECKPOINT")
-    device = resolve_device(opts.device)
-    t0 = time.perf_counter()
-    model, n = problem.model, problem.world.n_vertices
-    envs = [IPPEnv(model, problem.start, problem.end, problem.budget) for _ in range(opts.envs)]
-    probe = IPPEnv(model, problem.start, problem.end, problem.budget)
-    max_len = envs[0].max_len
-    if blob is not None:
-        st = restore_state(blob, problem, opts, rng, device, opts.resume)
-    else:
-        st, opts = init_state(problem, opts, rng, device, max_len) if opts.init_from else \
-            (new_state(problem, opts, rng, device, max_len), opts)
-        if problem.start == problem.end:
-            st.offer(envs[0].f0, [problem.start])  # the empty tour is valid
+def config_tensors(envs: list[IPPEnv], device) -> tuple[torch.Tensor, torch.Tensor]:
+    """(v_t, B) of each environment's configuration, the context of ``QNet.step``."""
+    return (torch.tensor([e.end for e in envs], dtype=torch.long, device=device),
+            torch.tensor([e.budget for e in envs], dtype=torch.float32, device=device))
+
+
+def neighbour_mask(problem: Problem, opts: RLOptions) -> np.ndarray:
+    """Q_m: 0 on the neighbours of each vertex, M elsewhere; (n, n) float32."""
+    n = problem.world.n_vertices
     mask_np = np.full((n, n), opts.mask_value, dtype=np.float32)
     for u, nb in enumerate(problem.world.neighbours):
         mask_np[u, nb] = 0.0
+    return mask_np
+
+
+def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, draw: Callable[[int], list[IPPEnv]],
+          after_round: Callable[[int, int], None], save: Callable[[], None] | None, progress: Progress | None,
+          mask_np: np.ndarray) -> bool:
+    """Algorithm 2's loop until ``st.episodes`` reaches ``opts.episodes``: rounds of ``opts.envs``
+    episodes in lockstep on the environments ``draw(k)`` returns (reset, one per episode), epsilon-
+    greedy acting, n-step transitions into the replay, ``replay_ratio`` gradient steps per step,
+    learning-curve epochs. ``after_round(before, k)`` runs after each round (greedy rollouts);
+    ``save`` writes a checkpoint every ``checkpoint_every`` episodes and on a stop. Returns True
+    when ``opts.stop`` ended the run early."""
+    t0 = time.perf_counter()
     mask = torch.from_numpy(mask_np).to(device)
     naive = opts.exploration == "naive"
     last_ckpt = st.episodes // opts.checkpoint_every
-    interrupted = False
-
     while st.episodes < opts.episodes:
         eps = epsilon(opts, st.episodes)
         beta = opts.per_beta0 + (1.0 - opts.per_beta0) * min(1.0, st.episodes / opts.episodes)
         k = min(opts.envs, opts.episodes - st.episodes)
+        envs = draw(k)
         active = list(range(k))
-        for i in active:
-            envs[i].reset()
-        visited = [{problem.start} for _ in range(k)]
+        visited = [{e.start} for e in envs]
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
-        ret = [envs[i].f0 for i in range(k)]
+        ret = [e.f0 for e in envs]
         with torch.no_grad():
-            q, hc = st.qnet.step(torch.full((k,), problem.start, dtype=torch.long, device=device))
+            starts = torch.tensor([e.start for e in envs], dtype=torch.long, device=device)
+            q, hc = st.qnet.step(starts, None, *config_tensors(envs, device))
         while active:
             q_np = q.cpu().numpy()
             cont, cont_rows, fed = [], [], []
@@ -524,11 +590,11 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                 s_len = len(env.path)
                 _, r, done, _, info = env.step(a)
                 pending[i].append((s_len, a, r))
-                store_n_step(st.replay, pending[i], env.path, done, opts)
+                store_n_step(st.replay, pending[i], env.path, done, opts, env.end, env.budget)
                 st.env_steps += 1
                 ret[i] += r
                 if done:
-                    if info["valid"]:
+                    if info["valid"] and env.start == st.start and env.end == st.end and env.budget == st.budget:
                         st.offer(info["f"], env.path)
                     st.epoch_rewards.append(ret[i])
                     st.epoch_valid.append(bool(info["valid"]))
@@ -548,10 +614,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                     q, hc = st.qnet.step(torch.tensor(fed, device=device), select_state(hc, sel))
         before = st.episodes
         st.episodes += k
-        if st.episodes // opts.greedy_every > before // opts.greedy_every:
-            valid, f, path = greedy_rollout(probe, st.qnet, mask_np, device)
-            if valid:
-                st.offer(f, path)
+        after_round(before, k)
         while len(st.epoch_rewards) >= opts.epoch_episodes:
             m = opts.epoch_episodes
             st.curve.append({"epoch": len(st.curve) + 1, "episodes": before + k - len(st.epoch_rewards) + m,
@@ -562,13 +625,62 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         if progress is not None:
             progress(st.episodes, opts.episodes, {"best_mi": st.best_mi, "eps": eps})
         stop = opts.stop is not None and opts.stop()
-        if opts.checkpoint and (st.episodes // opts.checkpoint_every > last_ckpt or stop):
+        if save is not None and (st.episodes // opts.checkpoint_every > last_ckpt or stop):
             last_ckpt = st.episodes // opts.checkpoint_every
-            save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
+            save()
         if stop:
-            interrupted = True
-            break
+            return True
+    return False
 
+
+def check_options(opts: RLOptions) -> None:
+    if opts.exploration not in ("constrained", "naive"):
+        raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
+    if opts.episodes < 1:
+        raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
+    if opts.resume and opts.init_from:
+        raise UserError("--resume continues a run and --init-from starts a new one from a trained network; give one")
+    if opts.init_replay and not opts.init_from:
+        raise UserError("--init-replay needs --init-from CHECKPOINT")
+
+
+def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
+    """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
+    blob = load_checkpoint(opts.resume) if opts.resume else None
+    if opts.episodes is None:
+        opts = replace(opts, episodes=int(blob["options"]["episodes"]) if blob else DEFAULT_EPISODES)
+    check_options(opts)
+    device = resolve_device(opts.device)
+    t0 = time.perf_counter()
+    model = problem.model
+    envs = [IPPEnv(model, problem.start, problem.end, problem.budget) for _ in range(opts.envs)]
+    probe = IPPEnv(model, problem.start, problem.end, problem.budget)
+    max_len = envs[0].max_len
+    if blob is not None:
+        st = restore_state(blob, problem, opts, rng, device, opts.resume)
+    else:
+        st, opts = init_state(problem, opts, rng, device, max_len) if opts.init_from else \
+            (new_state(problem, opts, rng, device, max_len), opts)
+        if problem.start == problem.end:
+            st.offer(envs[0].f0, [problem.start])  # the empty tour is valid
+    st.start, st.end, st.budget = problem.start, problem.end, problem.budget
+    mask_np = neighbour_mask(problem, opts)
+
+    def draw(k: int) -> list[IPPEnv]:
+        for e in envs[:k]:
+            e.reset()
+        return envs[:k]
+
+    def after_round(before: int, k: int) -> None:
+        if st.episodes // opts.greedy_every > before // opts.greedy_every:
+            valid, f, path = greedy_rollout(probe, st.qnet, mask_np, device)
+            if valid:
+                st.offer(f, path)
+
+    def save() -> None:
+        save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
+
+    interrupted = learn(st, opts, rng, device, draw, after_round, save if opts.checkpoint else None, progress, mask_np)
     wall = st.elapsed_s + time.perf_counter() - t0
     if opts.checkpoint:
         save_checkpoint(opts.checkpoint, st, problem, opts, rng, wall)
