@@ -187,20 +187,33 @@ class _StopFlag:
         return False
 
 
+class _LazyBar:
+    """A tqdm bar that appears with the first progress report (so a run that fails its checks
+    prints its one error line and no empty bar)."""
+
+    def __init__(self, unit: str):
+        self.unit, self.bar = unit, None
+
+    def __call__(self, done: int, total: int, stats: dict) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(unit=self.unit, dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
+        if total and self.bar.total != total:
+            self.bar.total = total
+        self.bar.update(done - self.bar.n)
+        self.bar.set_postfix({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in stats.items()}, refresh=False)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def _progress_bar(quiet: bool, planner: str):
     if quiet:
         return None, None
-    from tqdm import tqdm
-
-    bar = tqdm(unit="ep" if planner.startswith("rl") else "walk", dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
-
-    def progress(done: int, total: int, stats: dict) -> None:
-        if total and bar.total != total:
-            bar.total = total
-        bar.update(done - bar.n)
-        bar.set_postfix({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in stats.items()}, refresh=False)
-
-    return bar, progress
+    bar = _LazyBar("ep" if planner.startswith("rl") else "walk")
+    return bar, bar
 
 
 def cmd_plan(args) -> None:
@@ -508,13 +521,134 @@ def cmd_run(args) -> None:
         raise SystemExit(1)
 
 
+def cmd_bench_transfer(args) -> None:
+    import os
+
+    from robot_ipp.bench.transfer import PROFILES, check_worlds, make_cells, run_transfer
+
+    profile = PROFILES["quick" if args.quick else "full"]
+    out = Path(args.out or f"recordings/bench_transfer{'_quick' if args.quick else ''}")
+    workers = args.workers if args.workers is not None else os.cpu_count() or 1
+    worlds = check_worlds(profile, tuple(args.worlds) if args.worlds else None)
+    bar, counts, on_done = _bench_bar(args.quiet, "bench transfer")
+    if bar is not None:
+        bar.total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
+    try:
+        rows, paths, meta = run_transfer(out, profile, worlds, args.seed, workers,
+                                         args.backend, args.ray_address, on_done)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        print(f"robot-ipp: interrupted; {counts['computed']} runs were saved in {out}/cells: rerun the same command "
+              "to continue", file=sys.stderr)
+        raise SystemExit(130) from None
+    if bar is not None:
+        bar.close()
+    print(f"{len(rows)} runs ({counts['computed']} computed, {counts['read back']} read back) in "
+          f"{meta['wall_s'] / 60:.1f} min; wrote " + ", ".join(str(p) for p in paths))
+    print((out / "table.md").read_text())
+
+
+def cmd_bench_policy(args) -> None:
+    import os
+
+    from robot_ipp.bench.policy import PROFILES, check_worlds, make_cells, rl_reference, run_policy_bench
+
+    profile = PROFILES["quick" if args.quick else "full"]
+    out = Path(args.out or f"recordings/bench_policy{'_quick' if args.quick else ''}")
+    workers = args.workers if args.workers is not None else os.cpu_count() or 1
+    worlds = check_worlds(profile, tuple(args.worlds) if args.worlds else None)
+    reference = Path(args.reference or f"recordings/bench_paper{'_quick' if args.quick else ''}")
+    if args.reference is None and not (reference / "cells").is_dir():
+        reference = None  # no bench paper results yet: zero-shot only
+    rl_reference(reference, profile)  # a bad folder fails here, before any bar
+    bar, counts, on_done = _bench_bar(args.quiet, "bench policy")
+    if bar is not None:
+        bar.total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
+    try:
+        rows, paths, meta = run_policy_bench(out, profile, worlds, args.seed, reference, workers, args.backend,
+                                             args.ray_address, on_done)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        print(f"robot-ipp: interrupted; {counts['computed']} runs were saved in {out}/cells: rerun the same command "
+              "to continue", file=sys.stderr)
+        raise SystemExit(130) from None
+    if bar is not None:
+        bar.close()
+    if reference is None:
+        print("robot-ipp: no bench paper results to compare with (give --reference DIR): zero-shot MI only",
+              file=sys.stderr)
+    print(f"{len(rows)} runs ({counts['computed']} computed, {counts['read back']} read back) in "
+          f"{meta['wall_s'] / 60:.1f} min; wrote " + ", ".join(str(p) for p in paths))
+    print((out / "table.md").read_text())
+
+
+def _id_list(text: str | None, what: str) -> tuple[int, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(int(t) for t in text.replace(" ", "").split(",") if t != "")
+    except ValueError:
+        raise UserError(f"{what} must be comma-separated vertex ids such as 0,5,26, got '{text}'") from None
+
+
+def cmd_policy_train(args) -> None:
+    from robot_ipp.planners.policy import ConfigSpace, train_policy
+    from robot_ipp.planners.rl import RLOptions
+    from robot_ipp.plots import plot_policy_evals
+    from robot_ipp.reward import RewardModel, world_kernel
+    from robot_ipp.world import load_world, write_json_atomic
+
+    world = load_world(args.world)
+    model = RewardModel(world, world_kernel(world, args.kernel))
+    space = ConfigSpace(args.budgets[0], args.budgets[1], _id_list(args.starts, "--starts"), _id_list(args.ends, "--ends"),
+                        args.tour_frac)
+    out = Path(args.out)
+    with _StopFlag() as stop:
+        opts = RLOptions(episodes=args.episodes, device=args.device or "cpu", stop=stop)
+        bar, progress = _progress_bar(args.quiet, "rl")
+        try:
+            res = train_policy(model, space, opts, np.random.default_rng(args.seed), str(out), progress, args.eval_every)
+        finally:
+            if bar is not None:
+                bar.close()
+    evals = out.with_name(out.stem + ".evals.json")
+    write_json_atomic(evals, {"world": world.name, "space": vars(space), "episodes": res.episodes, "wall_s": res.wall_s,
+                              "evals": res.evals})
+    png = plot_policy_evals(res.evals, out.with_name(out.stem + ".evals.png"))
+    if res.interrupted:
+        print(f"robot-ipp: interrupted after {res.episodes} episodes; the policy so far is in {out} (it plans and "
+              "fine-tunes as it is)", file=sys.stderr)
+        raise SystemExit(130)
+    last = res.evals[-1]
+    print(f"policy for {world.name}: {res.episodes} episodes in {res.wall_s:.0f} s; zero-shot mean MI on the "
+          f"validation configurations {res.evals[0]['mean_mi']:.4f} (untrained) -> "
+          f"{last['mean_mi']:.4f} nats\nwrote {out}, {evals}, {png}")
+
+
 # ---------------------------------------------------------------------------------- parser
+
+
+def _bench_bar(quiet: bool, desc: str):
+    """A progress bar over a sweep's runs and its on_done callback (counts computed / read back)."""
+    from tqdm import tqdm
+
+    bar = None if quiet else tqdm(unit="run", dynamic_ncols=True, desc=desc)
+    counts = {"read back": 0, "computed": 0}
+
+    def on_done(row, computed):
+        counts["computed" if computed else "read back"] += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{row.get('init') or row['planner']} {row['world']} {row['start']}->{row['end']} "
+                                f"B{row['budget']:g}: {row['mi']:.4f}", refresh=False)
+
+    return bar, counts, on_done
 
 
 def cmd_bench_paper(args) -> None:
     import os
-
-    from tqdm import tqdm
 
     from robot_ipp.bench.paper import PLANNERS, PROFILES, WORLDS, plan_cells, run_paper
 
@@ -522,17 +656,9 @@ def cmd_bench_paper(args) -> None:
     out = Path(args.out or f"recordings/bench_paper{'_quick' if args.quick else ''}")
     workers = args.workers if args.workers is not None else os.cpu_count() or 1
     cells = plan_cells(profile, tuple(args.worlds or WORLDS), args.seeds, tuple(args.planners or PLANNERS))
-    total = len(cells)
-    bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc="bench paper")
-    counts = {"read back": 0, "computed": 0}
-
-    def on_done(row, computed):
-        counts["computed" if computed else "read back"] += 1
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(f"{row['planner']} {row['world']} {row['start']}->{row['end']} B{row['budget']:g}: "
-                                f"{row['mi']:.4f}", refresh=False)
-
+    bar, counts, on_done = _bench_bar(args.quiet, "bench paper")
+    if bar is not None:
+        bar.total = len(cells)
     try:
         rows, paths, meta = run_paper(out, profile, cells, workers, args.backend, args.ray_address, on_done)
     except KeyboardInterrupt:
@@ -696,6 +822,50 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--planners", nargs="+", default=None, help="only these planners (default rl ga greedy rg brute)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench_paper)
+
+    q = bsub.add_parser("transfer", help="Figs. 10-12: fine-tuning a base network vs random initialisation "
+                        "on other budgets, terminals and starts")
+    q.add_argument("--quick", action="store_true", help="area_one only, one target per experiment, short runs")
+    q.add_argument("--out", default=None, help="results folder (default recordings/bench_transfer[_quick]); rerun to resume")
+    q.add_argument("--workers", type=int, default=None, help="parallel runs (default: one per core)")
+    q.add_argument("--backend", choices=("process", "ray"), default="process")
+    q.add_argument("--ray-address", default=None)
+    q.add_argument("--worlds", nargs="+", default=None, help="only these worlds (default: the profile's)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_bench_transfer)
+
+    q = bsub.add_parser("policy", help="one conditioned policy per world on the paper's 20 configurations: zero-shot "
+                        "MI vs per-configuration RL, and fine-tuning episodes to match it")
+    q.add_argument("--quick", action="store_true", help="area_one, the quick profile's 4 configurations, short training")
+    q.add_argument("--out", default=None, help="results folder (default recordings/bench_policy[_quick]); rerun to resume")
+    q.add_argument("--reference", default=None, help="bench paper results folder whose RL runs are the reference "
+                   "(default recordings/bench_paper[_quick] when it exists)")
+    q.add_argument("--workers", type=int, default=None, help="parallel runs (default: one per core)")
+    q.add_argument("--backend", choices=("process", "ray"), default="process")
+    q.add_argument("--ray-address", default=None)
+    q.add_argument("--worlds", nargs="+", default=None, help="only these worlds (default: the profile's)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=cmd_bench_policy)
+
+    q = sub.add_parser("policy", help="one Q-network for many configurations <v_s, v_t, B>")
+    psub = q.add_subparsers(dest="policy_cmd", required=True)
+    q = psub.add_parser("train", help="train a conditioned Q-network on configurations drawn at random; plan with "
+                        "`plan --planner policy --init-from OUT` (zero-shot) or fine-tune with `--planner rl --init-from OUT`")
+    q.add_argument("--world", required=True)
+    q.add_argument("--budgets", nargs=2, type=float, required=True, metavar=("LO", "HI"), help="B drawn uniformly in [LO, HI] m")
+    q.add_argument("--starts", default=None, help="v_s drawn from these ids, e.g. 0,5 (default: every vertex)")
+    q.add_argument("--ends", default=None, help="v_t of non-tours drawn from these ids (default: every vertex)")
+    q.add_argument("--tour-frac", type=float, default=0.5, help="share of tours v_t = v_s (default 0.5)")
+    q.add_argument("--episodes", type=int, default=None, help="training episodes (default 20000)")
+    q.add_argument("--eval-every", type=int, default=500, help="episodes between zero-shot validations")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--device", default=None, help="torch device: cpu (default) or cuda")
+    q.add_argument("--out", required=True, help="policy checkpoint to write (NAME.pt; NAME.evals.json/png beside it)")
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    kernel_opt(q)
+    q.set_defaults(func=cmd_policy_train)
 
     q = sub.add_parser("reward", help="f_D of a walk: MI, cost, number of samples")
     q.add_argument("--world", required=True)

@@ -45,17 +45,11 @@ class IPPEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, model: RewardModel, start: int, end: int, budget: float):
-        check_problem(model, start, end, budget)
         self.model = model
         self.world = model.world
-        self.start, self.end, self.budget = int(start), int(end), float(budget)
+        self.start = int(start)
+        self._configure(end, budget)
         n = self.world.n_vertices
-        self.max_len = int(np.floor(budget / float(self.world.lengths.min()) + BUDGET_EPS)) + 1
-        self.observation_space = spaces.Dict({
-            "path": spaces.Box(-1, n - 1, (self.max_len,), dtype=np.int64),
-            "remaining": spaces.Box(0.0, self.budget, (1,), dtype=np.float64),
-        })
-        self.action_space = spaces.Discrete(n)
         self._nbr_mask = np.zeros((n, n), dtype=np.int8)
         for u, nb in enumerate(self.world.neighbours):
             self._nbr_mask[u, nb] = 1
@@ -64,6 +58,16 @@ class IPPEnv(gym.Env):
         self.f0 = self.evaluator.f
         self.collected = 0.0
         self.done = True
+
+    def _configure(self, end: int, budget: float) -> None:
+        check_problem(self.model, self.start, end, budget)
+        self.end, self.budget = int(end), float(budget)
+        n = self.world.n_vertices
+        self.max_len = int(np.floor(budget / float(self.world.lengths.min()) + BUDGET_EPS)) + 1
+        self.observation_space = spaces.Dict({
+            "path": spaces.Box(-1, n - 1, (self.max_len,), dtype=np.int64),
+            "remaining": spaces.Box(0.0, self.budget, (1,), dtype=np.float64),
+        })
 
     # -- state helpers ---------------------------------------------------------------------
     @property
@@ -99,7 +103,11 @@ class IPPEnv(gym.Env):
 
     # -- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """options {"end": v_t, "budget": B} re-targets the environment (same v_s): what a policy
+        trained across configurations does between episodes."""
         super().reset(seed=seed)
+        if options:
+            self._configure(options.get("end", self.end), options.get("budget", self.budget))
         self.evaluator.rewind(self._root)
         self.collected = 0.0
         self.done = False

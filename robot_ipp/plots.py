@@ -113,6 +113,60 @@ def plot_curves(runs: list[tuple[str, list[dict]]], out: str | Path) -> Path:
     return _save(fig, out)
 
 
+def plot_policy_evals(evals: list[dict], out: str | Path) -> Path:
+    """A policy's learning curve: zero-shot mean MI on its validation configurations vs episodes."""
+    fig, ax = plt.subplots(figsize=(6.5, 4), dpi=110)
+    ax.plot([e["episodes"] for e in evals], [e["mean_mi"] for e in evals], marker="o", ms=3)
+    ax.set_xlabel("training episodes (configurations drawn at random)")
+    ax.set_ylabel("zero-shot mean MI, validation set [nats]")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, Path(out))
+
+
+def plot_transfer(rows: list[dict], title: str, out: str | Path) -> Path:
+    """Figs. 10-12: one panel per target configuration, average episode reward per epoch of the
+    random-initialised and the fine-tuned run (best MI so far dotted)."""
+    targets = sorted({(r["start"], r["end"], r["budget"]) for r in rows})
+    fig, axes = plt.subplots(1, len(targets), figsize=(4.2 * len(targets), 3.8), dpi=110, squeeze=False)
+    for ax, (s, t, b) in zip(axes[0], targets):
+        for r in rows:
+            if (r["start"], r["end"], r["budget"]) != (s, t, b):
+                continue
+            colour = "tab:orange" if r.get("init") == "fine-tune" else "tab:blue"
+            ep = [c["episodes"] for c in r["curve"]]
+            ax.plot(ep, [c["avg_reward"] for c in r["curve"]], color=colour, label=r.get("init"))
+            ax.plot(ep, [c["best_mi"] for c in r["curve"]], color=colour, ls=":", lw=1)
+        ax.set_title(f"<{s}, {t}, {b:g} m>", fontsize=9)
+        ax.set_xlabel("episodes")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("average reward per epoch [nats] (dotted: best MI)")
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, Path(out))
+
+
+def plot_zero_shot(rows: list[dict], out: str | Path) -> Path:
+    """Zero-shot MI of one policy per world vs the per-configuration RL result, per configuration."""
+    worlds = sorted({r["world"] for r in rows})
+    fig, axes = plt.subplots(1, max(len(worlds), 1), figsize=(6.5 * max(len(worlds), 1), 4), dpi=110, squeeze=False)
+    for ax, w in zip(axes[0], worlds):
+        rs = sorted((r for r in rows if r["world"] == w), key=lambda r: (r["end"] != r["start"], r["budget"]))
+        x = np.arange(len(rs))
+        labels = [f"{'tour' if r['end'] == r['start'] else 'to ' + str(r['end'])}\n{r['budget']:g} m" for r in rs]
+        ax.bar(x - 0.2, [r["zero_shot_mi"] for r in rs], 0.4, label="zero-shot (one policy)")
+        ax.bar(x + 0.2, [r["target"] if r["target"] is not None else np.nan for r in rs], 0.4,
+               label="RL trained per configuration")
+        ax.set_xticks(x, labels, fontsize=7)
+        ax.set_ylabel("MI [nats]")
+        ax.set_title(w)
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, Path(out))
+
+
 def plot_validation(world: World, post, field, xs: np.ndarray, ys: np.ndarray, traj: np.ndarray,
                     out: str | Path) -> Path:
     """Four panels: ground truth (strongest AP), samples on the trajectory, posterior mean, std."""

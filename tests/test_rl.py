@@ -261,3 +261,18 @@ def test_init_from_refuses_other_worlds_and_shapes(model, base_checkpoint, tmp_p
     with pytest.raises(UserError, match="give one"):
         run_planner("rl", problem, np.random.default_rng(0),
                     make_options("rl", episodes=10, init_from=str(base_checkpoint), resume=str(base_checkpoint)))
+
+
+def test_fine_tuning_starts_above_random_init_on_a_nearby_budget(model, base_checkpoint):
+    """The base network (<0, 0, 25>) fine-tuned to <0, 0, 27>: its first epoch's average reward is
+    well above a random network's, at the default schedule and at fine-tuning's own epsilon."""
+    problem = Problem(model, 0, 0, 27.0)
+
+    def first_epoch(**kw):
+        res = run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=100, **kw))
+        return res.extra["curve"][0]
+
+    tuned = first_epoch(init_from=str(base_checkpoint))
+    random, random_low_eps = first_epoch(), first_epoch(eps_start=0.3)
+    assert tuned["avg_reward"] > max(random["avg_reward"], random_low_eps["avg_reward"]) + 2.0
+    assert tuned["best_mi"] >= random["best_mi"]

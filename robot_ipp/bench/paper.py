@@ -101,21 +101,26 @@ def run_cell(cell: dict) -> dict:
 
 
 def _read_cell(path: Path, cell: dict) -> dict | None:
+    """The finished row of ``cell`` saved at ``path``, or None (missing, damaged or another cell's).
+    Keys of the cell that start with '_' (file locations) are not part of its identity."""
     try:
         row = json.loads(path.read_text())
     except (OSError, ValueError):
         return None  # unreadable (e.g. the machine died mid-write): run it again
-    keys = ("world", "start", "end", "budget", "planner", "seed", "options")
-    if not isinstance(row, dict) or any(row.get(k) != cell[k] for k in keys) or "mi" not in row:
+    if not isinstance(row, dict) or "mi" not in row:
+        return None
+    if any(row.get(k) != v for k, v in cell.items() if not k.startswith("_")):
         return None
     return row
 
 
 def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "process", ray_address: str | None = None,
-          on_done: Callable[[dict, bool], None] | None = None, run: Callable[[dict], dict] = run_cell) -> list[dict]:
+          on_done: Callable[[dict, bool], None] | None = None, run: Callable[[dict], dict] = run_cell,
+          ident: Callable[[dict], str] = cell_id) -> list[dict]:
     """Run the cells not already in ``out_dir/cells``; returns every row (finished before or now).
 
-    on_done(row, computed) is called for each row as it becomes available.
+    on_done(row, computed) is called for each row as it becomes available; ``ident`` names a
+    cell's file.
     """
     from robot_ipp.bench.runner import run_cells
 
@@ -123,7 +128,7 @@ def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "proces
     cdir.mkdir(parents=True, exist_ok=True)
     rows, todo = [], []
     for cell in cells:
-        row = _read_cell(cdir / f"{cell_id(cell)}.json", cell)
+        row = _read_cell(cdir / f"{ident(cell)}.json", cell)
         if row is None:
             todo.append(cell)
         else:
@@ -133,7 +138,7 @@ def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "proces
     # longest first keeps the pool busy to the end (RL and RG on area_two dominate)
     todo.sort(key=lambda c: (c["planner"] not in ("rl", "rg", "brute"), c["world"] != "area_two", -c["budget"]))
     for cell, row in run_cells(run, todo, workers, backend, ray_address):
-        write_json_atomic(cdir / f"{cell_id(cell)}.json", row)
+        write_json_atomic(cdir / f"{ident(cell)}.json", row)
         rows.append(row)
         if on_done:
             on_done(row, True)

@@ -96,6 +96,8 @@ REGISTRY: dict[str, PlannerSpec] = {
                     "add the vertex of best marginal MI per metre of Steiner-TSP route (Wei et al.)"),
         PlannerSpec("ga", "robot_ipp.planners.genetic", "plan_ga", "GAOptions",
                     "genetic algorithm over valid walks: tournament, crossover at common vertices, detours"),
+        PlannerSpec("policy", "robot_ipp.planners.policy", "plan_zero_shot", "ZeroShotOptions",
+                    "zero-shot: one greedy rollout of a policy trained across configurations (--init-from POLICY)"),
     )
 }
 

@@ -44,6 +44,8 @@ from robot_ipp.planners.replay import PrioritizedReplay
 
 CHECKPOINT_FORMAT = "robot_ipp.rl/1"
 DEFAULT_EPISODES = 5000
+EPS_START = 0.9
+FINE_TUNE_EPS_START = 0.3
 
 
 @dataclass(frozen=True)
@@ -92,8 +94,9 @@ class RLOptions:
     """prioritisation exponent alpha."""
     per_beta0: float = 0.4
     """initial importance-sampling exponent, annealed to 1."""
-    eps_start: float = 0.9
-    """initial exploration rate."""
+    eps_start: float | None = None
+    """initial exploration rate (None: 0.9, the paper's; 0.3 when fine-tuning with ``init_from``,
+    whose network already acts well: at 0.9 its first epochs would be mostly random walks)."""
     eps_end: float = 0.1
     """final exploration rate."""
     eps_decay_epochs: int = 50
@@ -140,10 +143,12 @@ class QNet(nn.Module):
     path, so the state is unchanged; the network is told what it would otherwise have to infer
     by summing edge lengths inside the LSTM, which is what decides how long a detour still fits.
 
-    The recurrent state returned by ``step`` is (h, c, last vertex, length so far, v_t, B); select
-    rows of it with ``select_state``. ``forward`` and ``step`` take each sequence's v_t and B
-    (``end``, ``budget``), which only ``CondQNet`` reads.
+    The recurrent state returned by ``step`` is (h, c, last vertex, length so far, v_t, B, visit
+    counts); select rows of it with ``select_state``. ``forward`` and ``step`` take each sequence's
+    v_t and B (``end``, ``budget``), which only ``CondQNet`` reads (and only it counts visits).
     """
+
+    with_visits = False
 
     def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True,
                  budget: BudgetContext | None = None, in_features: int | None = None):
@@ -159,7 +164,7 @@ class QNet(nn.Module):
         self.head = nn.Linear(hidden, coords.shape[0])
         self.value = nn.Linear(hidden, 1) if dueling else None
 
-    def _q(self, out: torch.Tensor) -> torch.Tensor:
+    def _q(self, out: torch.Tensor, visits: torch.Tensor | None = None) -> torch.Tensor:
         adv = self.head(out)
         if self.value is None:
             return adv
@@ -180,20 +185,25 @@ class QNet(nn.Module):
         if self.with_budget:
             spent[:, 1:] = torch.cumsum(self.edge_len[ids[:, :-1], ids[:, 1:]], dim=1)
         out, _ = self.lstm(self.embed(self._features(ids, spent, end, budget)))
-        return self._q(out)
+        visits = torch.cumsum(F.one_hot(ids, self.coords.shape[0]).float(), dim=1) if self.with_visits else None
+        return self._q(out, visits)
 
     def step(self, ids: torch.Tensor, state=None, end: torch.Tensor | None = None, budget: torch.Tensor | None = None):
         """Feed one vertex per sequence: ids (B,) -> Q (B, n) and the new recurrent state. The first
         step (state None) takes v_t and B of each sequence; later steps carry them in the state."""
+        visits = None
         if state is None:
             hc, spent = None, torch.zeros(ids.shape, dtype=torch.float32, device=ids.device)
         else:
-            h, c, last, spent, end, budget = state
+            h, c, last, spent, end, budget, visits = state
             hc = (h, c)
             if self.with_budget:
                 spent = spent + self.edge_len[last, ids]
+        if self.with_visits:
+            hot = F.one_hot(ids, self.coords.shape[0]).float()
+            visits = hot if visits is None else visits + hot
         out, (h, c) = self.lstm(self.embed(self._features(ids, spent, end, budget)).unsqueeze(1), hc)
-        return self._q(out[:, 0]), (h, c, ids, spent, end, budget)
+        return self._q(out[:, 0], visits), (h, c, ids, spent, end, budget, visits)
 
 
 class CondQNet(QNet):
@@ -202,9 +212,13 @@ class CondQNet(QNet):
     Each step's input is the vertex's coordinates, v_t's coordinates, the remaining budget
     B_r / S and the slack (B_r - ShortestPath(v, v_t)) / S, with one world-wide budget scale S [m]
     (not the run's B, so that budgets stay comparable across configurations). v_s is the first
-    vertex of the sequence, so the LSTM sees it too. Trained by ``train_policy`` on configurations
+    vertex of the sequence, so the LSTM sees it too. The head also reads how often each vertex has
+    been visited (capped at 3): revisits gain little MI, and a policy for every configuration
+    cannot learn that per configuration. Trained by ``train_policy`` on configurations
     drawn at random; plans an unseen one zero-shot (``plan_zero_shot``) or fine-tunes from there.
     """
+
+    with_visits = True
 
     def __init__(self, coords: torch.Tensor, edge_len: torch.Tensor, shortest: torch.Tensor, scale: float,
                  hidden: int, embed: int, dueling: bool = True):
@@ -213,6 +227,14 @@ class CondQNet(QNet):
         self.register_buffer("edge_len", edge_len)
         self.register_buffer("shortest", shortest)
         self.scale = float(scale)
+        n = coords.shape[0]
+        self.head = nn.Linear(hidden + n, n)
+        self.value = nn.Linear(hidden + n, 1) if dueling else None
+
+    def _q(self, out, visits=None):
+        # how often each vertex has been visited: what a revisit is worth (little) is then read off
+        # the input instead of being remembered by the LSTM, across every configuration
+        return super()._q(torch.cat([out, torch.clamp(visits, max=3.0) / 3.0], dim=-1))
 
     def _features(self, ids, spent, end=None, budget=None):
         if end is None or budget is None:
@@ -227,9 +249,9 @@ class CondQNet(QNet):
 
 def select_state(state, rows: torch.Tensor):
     """The recurrent state of ``QNet.step`` for the given batch rows."""
-    h, c, last, spent, end, budget = state
+    h, c, last, spent, end, budget, visits = state
     pick = (lambda t: None if t is None else t[rows])
-    return h[:, rows], c[:, rows], last[rows], spent[rows], pick(end), pick(budget)
+    return h[:, rows], c[:, rows], last[rows], spent[rows], pick(end), pick(budget), pick(visits)
 
 
 @dataclass(frozen=True)
@@ -335,15 +357,18 @@ def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, devic
 
 
 def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RLOptions, rng: np.random.Generator,
-                    elapsed_s: float) -> None:
-    """Atomic write: a crash mid-save leaves the previous checkpoint intact. elapsed_s: training time so far [s]."""
+                    elapsed_s: float, policy: dict | None = None) -> None:
+    """Atomic write: a crash mid-save leaves the previous checkpoint intact. elapsed_s: training time so far [s].
+    policy: a conditioned network trained across configurations (``planners.policy``) saves its
+    configuration space and evaluations here, and no problem."""
     path = Path(path)
     rep = {k: (torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else v)
            for k, v in st.replay.state_dict().items()}
     blob = {
         "format": CHECKPOINT_FORMAT,
         "world": {"name": problem.world.name, "n_vertices": problem.world.n_vertices, "fingerprint": world_fingerprint(problem)},
-        "problem": {"start": problem.start, "end": problem.end, "budget": problem.budget},
+        "problem": None if policy is not None else {"start": problem.start, "end": problem.end, "budget": problem.budget},
+        "policy": policy,
         "network": _network_options(opts),
         "options": {f.name: getattr(opts, f.name) for f in fields(opts) if f.name not in ("stop", "resume", "checkpoint")},
         "qnet": st.qnet.state_dict(), "target": st.target.state_dict(), "optim": st.optim.state_dict(),
@@ -458,7 +483,8 @@ def valid_transitions(rep: PrioritizedReplay, problem: Problem) -> np.ndarray:
 
 def epsilon(opts: RLOptions, episode: int) -> float:
     decay = max(1, min(opts.eps_decay_epochs * opts.epoch_episodes, opts.episodes // 2))
-    return opts.eps_start + (opts.eps_end - opts.eps_start) * min(1.0, episode / decay)
+    start = EPS_START if opts.eps_start is None else opts.eps_start
+    return start + (opts.eps_end - start) * min(1.0, episode / decay)
 
 
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
@@ -649,6 +675,10 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     blob = load_checkpoint(opts.resume) if opts.resume else None
     if opts.episodes is None:
         opts = replace(opts, episodes=int(blob["options"]["episodes"]) if blob else DEFAULT_EPISODES)
+    if opts.eps_start is None:  # a resumed run keeps its schedule
+        saved = blob["options"].get("eps_start") if blob else None
+        opts = replace(opts, eps_start=saved if saved is not None else
+                       (FINE_TUNE_EPS_START if opts.init_from else EPS_START))
     check_options(opts)
     device = resolve_device(opts.device)
     t0 = time.perf_counter()
@@ -663,6 +693,8 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             (new_state(problem, opts, rng, device, max_len), opts)
         if problem.start == problem.end:
             st.offer(envs[0].f0, [problem.start])  # the empty tour is valid
+        if opts.init_from:  # fine-tuning starts from the trained network's own walk (always valid)
+            st.offer(*greedy_rollout(probe, st.qnet, neighbour_mask(problem, opts), device, constrained=True)[1:])
     st.start, st.end, st.budget = problem.start, problem.end, problem.budget
     mask_np = neighbour_mask(problem, opts)
 

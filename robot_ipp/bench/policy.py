@@ -1,0 +1,211 @@
+"""One policy for the paper's 20 configurations: zero-shot quality and fine-tuning effort.
+
+Per world, one conditioned Q-network (``planners.policy``) is trained on configurations drawn at
+random (every v_s, every v_t, half of them tours, B uniform on a range around the paper's
+budgets), so the 20 configurations of ``bench paper`` are unseen (a drawn B is never exactly
+30.0). Then for each configuration:
+
+- zero-shot: the policy's greedy walk within A' (no training), as a fraction of the RL planner's
+  per-configuration result (the mean over seeds of ``bench paper``'s RL runs, read from its
+  results folder);
+- fine-tuning: the RL planner from the policy's network (``--init-from``), stopped as soon as its
+  best walk matches that result; the episodes it took (capped at the paper's RL effort: 5000 on
+  area_one, 10000 on area_two; "> cap" when it does not get there).
+
+Outputs: ``cells/*.json`` (resumable), ``policies/WORLD.pt`` (+ evals), ``table.md``,
+``summary.json``, ``zero_shot.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robot_ipp.bench import paper
+from robot_ipp.errors import UserError
+from robot_ipp.world import write_json_atomic
+
+
+@dataclass(frozen=True)
+class PolicyProfile:
+    name: str
+    worlds: tuple[str, ...]
+    budget_range: dict[str, tuple[float, float]]
+    train_episodes: dict[str, int]
+    configs: paper.Profile
+    """the configurations (and the RL effort that caps fine-tuning) of this profile of bench paper."""
+
+
+PROFILES = {
+    "full": PolicyProfile("full", paper.WORLDS, {"area_one": (25.0, 55.0), "area_two": (90.0, 150.0)},
+                          {"area_one": 20000, "area_two": 20000}, paper.PROFILES["full"]),
+    "quick": PolicyProfile("quick", ("area_one",), {"area_one": (25.0, 40.0)}, {"area_one": 600}, paper.PROFILES["quick"]),
+}
+
+
+def make_cells(profile: PolicyProfile, worlds: tuple[str, ...], seed: int, out_dir: Path) -> tuple[list[dict], list[dict]]:
+    """(policy-training cells, one per world; configuration cells, one per configuration)."""
+    trains, configs = [], []
+    for w in worlds:
+        lo, hi = profile.budget_range[w]
+        train = {"world": w, "start": -1, "end": -1, "budget": hi, "planner": "policy-train", "seed": seed,
+                 "options": {"episodes": profile.train_episodes[w], "budgets": [lo, hi]}}
+        train["_out"] = str(out_dir / "policies" / f"{policy_id(train)}.pt")
+        trains.append(train)
+        cap = profile.configs.rl_episodes[w]
+        for end in profile.configs.ends[w]:
+            for b in profile.configs.budgets[w]:
+                configs.append({"world": w, "start": 0, "end": end, "budget": float(b), "planner": "policy", "seed": seed,
+                                "options": {"cap": cap}, "policy": policy_id(train), "_policy": train["_out"],
+                                "target": None})
+    return trains, configs
+
+
+def policy_id(cell: dict) -> str:
+    if cell["planner"] == "policy-train":
+        lo, hi = cell["options"]["budgets"]
+        return f"{cell['world']}-policy-B{lo:g}-{hi:g}-ep{cell['options']['episodes']}-s{cell['seed']}"
+    target = "none" if cell["target"] is None else f"{cell['target']:.4f}"
+    return f"{cell['world']}-{cell['start']}-{cell['end']}-B{cell['budget']:g}-{cell['policy']}-target{target}"
+
+
+_MODELS: dict[str, object] = {}
+
+
+def _model(world: str):
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world
+
+    if world not in _MODELS:
+        _MODELS[world] = RewardModel.for_world(load_world(world), "paper")
+    return _MODELS[world]
+
+
+def run_policy_cell(cell: dict) -> dict:
+    """Train a policy, or evaluate one on a configuration (zero-shot, then fine-tune to the target)."""
+    from robot_ipp.planners import Problem, make_options, run_planner
+
+    model = _model(cell["world"])
+    if cell["planner"] == "policy-train":
+        from robot_ipp.planners.policy import ConfigSpace, train_policy
+        from robot_ipp.planners.rl import RLOptions
+
+        lo, hi = cell["options"]["budgets"]
+        res = train_policy(model, ConfigSpace(lo, hi), RLOptions(episodes=cell["options"]["episodes"]),
+                           np.random.default_rng(cell["seed"]), cell["_out"])
+        return {**cell, "mi": res.evals[-1]["mean_mi"], "wall_s": res.wall_s, "evals": res.evals, "complete": True}
+    problem = Problem(model, cell["start"], cell["end"], cell["budget"])
+    zs = run_planner("policy", problem, np.random.default_rng(cell["seed"]), make_options("policy", init_from=cell["_policy"]))
+    row = {**cell, "zero_shot_mi": zs.mi, "zero_shot_path": zs.path, "zero_shot_s": zs.wall_s}
+    target = cell["target"]
+    if target is None or zs.mi >= target - 1e-9:
+        return {**row, "mi": zs.mi, "path": zs.path, "episodes": 0, "matched": target is not None, "wall_s": zs.wall_s,
+                "complete": True}
+    hit = {}
+
+    def progress(done: int, total: int, stats: dict) -> None:
+        if stats["best_mi"] >= target - 1e-9 and "at" not in hit:
+            hit["at"] = done
+
+    t0 = time.perf_counter()
+    res = run_planner("rl", problem, np.random.default_rng(cell["seed"]),
+                      make_options("rl", episodes=cell["options"]["cap"], init_from=cell["_policy"],
+                                   stop=lambda: "at" in hit), progress)
+    return {**row, "mi": res.mi, "path": res.path, "episodes": hit.get("at"), "matched": "at" in hit,
+            "wall_s": time.perf_counter() - t0, "complete": True}
+
+
+def rl_reference(ref_dir: Path | None, profile: PolicyProfile) -> dict[tuple, float]:
+    """(world, start, end, budget) -> mean MI of the RL runs of ``bench paper`` in ``ref_dir``."""
+    if ref_dir is None:
+        return {}
+    if not (ref_dir / "cells").is_dir():
+        raise UserError(f"--reference {ref_dir} holds no bench paper results (no cells/ folder); run "
+                        f"`robot-ipp bench paper --out {ref_dir}` first, or leave --reference out")
+    cells = paper.make_cells(profile.configs, paper.WORLDS, planners=("rl",))
+    rows = [r for c in cells if (r := paper._read_cell(ref_dir / "cells" / f"{paper.cell_id(c)}.json", c))]
+    return {k: v["rl"]["mean"] for k, v in paper.summarise(rows).items()}
+
+
+def markdown(rows: list[dict], trains: list[dict], profile: PolicyProfile, meta: dict) -> str:
+    out = [f"### One policy for the paper's configurations ({profile.name} profile)", "",
+           f"Machine: {meta['machine']}; wall time {meta['wall_s'] / 60:.1f} min over {meta['invocations']} invocation(s).",
+           ""]
+    for t in trains:
+        lo, hi = t["options"]["budgets"]
+        out.append(f"- {t['world']}: one conditioned network trained for {t['options']['episodes']} episodes on "
+                   f"<any v_s, any v_t (half tours), B ~ U[{lo:g}, {hi:g}] m> in {t['wall_s'] / 60:.1f} min; "
+                   f"zero-shot mean MI on its 20 validation configurations {t['evals'][0]['mean_mi']:.3f} (untrained) -> "
+                   f"{t['evals'][-1]['mean_mi']:.3f}.")
+    out += ["", "| world | v_s → v_t | B [m] | RL (per configuration) | zero-shot | zero-shot / RL | "
+            "fine-tuning episodes to match RL |", "|---|---|---:|---:|---:|---:|---:|"]
+    fracs = []
+    for r in sorted(rows, key=paper.config_key):
+        ref = r["target"]
+        frac = r["zero_shot_mi"] / ref if ref else None
+        if frac is not None:
+            fracs.append(frac)
+        eps = "—" if ref is None else (str(r["episodes"]) if r["matched"] else f"> {r['options']['cap']} "
+                                       f"(best {r['mi']:.4f})")
+        out.append(f"| {r['world']} | {r['start']} → {r['end']} | {r['budget']:g} | "
+                   f"{'—' if ref is None else f'{ref:.4f}'} | {r['zero_shot_mi']:.4f} | "
+                   f"{'—' if frac is None else f'{100 * frac:.1f} %'} | {eps} |")
+    if fracs:
+        matched = [r for r in rows if r["target"] is not None]
+        n_m = sum(r["matched"] for r in matched)
+        eps = [r["episodes"] for r in matched if r["matched"]]
+        out += ["", f"**Zero-shot: {100 * np.mean(fracs):.1f} % of the per-configuration RL result on average "
+                f"(min {100 * min(fracs):.1f} %, max {100 * max(fracs):.1f} %) over {len(fracs)} configurations; "
+                f"fine-tuning matched RL in {n_m} of {len(matched)}"
+                + (f", median {int(np.median(eps))} episodes" if eps else "") + ".**"]
+    return "\n".join(out) + "\n"
+
+
+def check_worlds(profile: PolicyProfile, worlds: tuple[str, ...] | None) -> tuple[str, ...]:
+    worlds = tuple(worlds or profile.worlds)
+    for w in worlds:
+        if w not in profile.budget_range:
+            raise UserError(f"the {profile.name} policy profile covers worlds {', '.join(profile.worlds)}, not '{w}'")
+    return worlds
+
+
+def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, ...] | None = None, seed: int = 0,
+                     reference: Path | None = None, workers: int = 1, backend: str = "process",
+                     ray_address: str | None = None, on_done=None) -> tuple[list[dict], list[Path], dict]:
+    from robot_ipp.plots import plot_zero_shot
+
+    worlds = check_worlds(profile, worlds)
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    ref = rl_reference(reference, profile)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    trains, configs = make_cells(profile, worlds, seed, out_dir)
+    for c in configs:
+        c["target"] = ref.get(paper.config_key(c))
+    meta_path = out_dir / "sweep.json"
+    meta = {"wall_s": 0.0, "invocations": 0}
+    if meta_path.is_file():
+        try:
+            old = json.loads(meta_path.read_text())
+            meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    t0 = time.perf_counter()
+    try:
+        for t in trains:  # a policy whose file went missing is trained again (its cells need it)
+            if not Path(t["_out"]).is_file():
+                (out_dir / "cells" / f"{policy_id(t)}.json").unlink(missing_ok=True)
+        done_trains = paper.sweep(out_dir, trains, workers, backend, ray_address, on_done, run_policy_cell, policy_id)
+        rows = paper.sweep(out_dir, configs, workers, backend, ray_address, on_done, run_policy_cell, policy_id)
+    finally:
+        meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
+                     "machine": paper.machine(), "workers": workers, "backend": backend})
+        write_json_atomic(meta_path, meta)
+    (out_dir / "table.md").write_text(markdown(rows, done_trains, profile, meta))
+    write_json_atomic(out_dir / "summary.json", {"profile": asdict(profile), "policies": done_trains, "configs": rows})
+    paths = [out_dir / "table.md", out_dir / "summary.json", plot_zero_shot(rows, out_dir / "zero_shot.png")]
+    return done_trains + rows, paths, meta

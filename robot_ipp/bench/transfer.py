@@ -1,0 +1,286 @@
+"""Transfer learning (Section V.D, Figs. 10-12): random initialisation vs fine-tuning a base network.
+
+For each world a base Q-network is trained on one configuration, then every target configuration
+is learnt twice with the same seed and episodes: from a random network, and from the base's
+(``--init-from``: its learned parameters; the run starts from the base network's own walk, and
+explores from epsilon 0.3 instead of 0.9). The experiments are the paper's:
+
+- budgets: base <0, 0, 50> on area_one -> B = 30, 35, 40, 45 (tours); area_two <0, 0, 140> -> 100-130;
+- terminals: base <0, 26, 50> (area_one), <0, 60, 140> (area_two) -> three other v_t;
+- starts: the same bases -> three other v_s.
+
+The paper does not list its other vertices; here they are the feasible vertices nearest to the
+10th, 50th and 90th percentile of shortest-path distance from the base's vertex (near, middle,
+far), so "distance from the base" is what varies, as in the paper's discussion.
+
+Outputs: ``cells/*.json`` (one per run, resumable like ``bench paper``), ``curves.csv`` (every
+epoch of every run), ``table.md`` (final best MI and episodes to 95 % for each pair, a verdict
+per target), and one PNG per world and experiment, like Figs. 10-12.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robot_ipp.bench.paper import machine, sweep
+from robot_ipp.errors import UserError
+from robot_ipp.world import write_json_atomic
+
+EXPERIMENTS = ("budget", "terminal", "start")
+WORLDS = ("area_one", "area_two")
+THRESHOLD = 0.95
+
+
+@dataclass(frozen=True)
+class TransferProfile:
+    name: str
+    worlds: tuple[str, ...]
+    tour_base: dict[str, tuple[int, int, float]]
+    path_base: dict[str, tuple[int, int, float]]
+    budgets: dict[str, tuple[float, ...]]
+    others: int
+    """other terminals and starts per experiment (near, middle, far)."""
+    base_episodes: dict[str, int]
+    episodes: dict[str, int]
+    """episodes of each target run (random and fine-tuned alike)."""
+
+
+PROFILES = {
+    "full": TransferProfile("full", WORLDS, {"area_one": (0, 0, 50.0), "area_two": (0, 0, 140.0)},
+                            {"area_one": (0, 26, 50.0), "area_two": (0, 60, 140.0)},
+                            {"area_one": (30.0, 35.0, 40.0, 45.0), "area_two": (100.0, 110.0, 120.0, 130.0)}, 3,
+                            {"area_one": 5000, "area_two": 10000}, {"area_one": 3000, "area_two": 4000}),
+    "quick": TransferProfile("quick", ("area_one",), {"area_one": (0, 0, 30.0)}, {"area_one": (0, 26, 30.0)},
+                             {"area_one": (32.0,)}, 1, {"area_one": 600}, {"area_one": 200}),
+}
+
+
+def spread_vertices(world, anchor: int, exclude: set[int], k: int, feasible) -> list[int]:
+    """k vertices at the 10th/50th/90th-style percentiles of shortest distance from ``anchor``
+    (near to far), among those not excluded that satisfy ``feasible(v)``."""
+    cand = sorted((float(world.shortest[anchor, v]), v) for v in range(world.n_vertices) if v not in exclude and feasible(v))
+    if not cand:
+        return []
+    qs = [0.5] if k == 1 else list(np.linspace(0.1, 0.9, k))
+    out: list[int] = []
+    for q in qs:
+        target = np.quantile([d for d, _ in cand], q)
+        for _, v in sorted(cand, key=lambda dv: (abs(dv[0] - target), dv[1])):
+            if v not in out:
+                out.append(v)
+                break
+    return out
+
+
+def make_cells(profile: TransferProfile, worlds: tuple[str, ...], seed: int, out_dir: Path) -> tuple[list[dict], list[dict]]:
+    """(base cells, target cells). A target cell names its base by ``base`` (the base's cell id)."""
+    from robot_ipp.world import load_world
+
+    bases, targets = [], []
+    for w in worlds:
+        world = load_world(w)
+        sp = world.shortest
+        ep, bep = profile.episodes[w], profile.base_episodes[w]
+
+        def base(cfg, kind):
+            s, t, b = cfg
+            cell = {"world": w, "start": s, "end": t, "budget": b, "planner": "rl", "seed": seed,
+                    "options": {"episodes": bep}, "role": f"base-{kind}"}
+            cell["_checkpoint"] = str(out_dir / "bases" / f"{transfer_id(cell)}.pt")
+            bases.append(cell)
+            return cell
+
+        def target(b_cell, experiment, s, t, b):
+            for init in ("random", "fine-tune"):
+                cell = {"world": w, "start": s, "end": t, "budget": b, "planner": "rl", "seed": seed,
+                        "options": {"episodes": ep}, "role": experiment, "init": init,
+                        "base": transfer_id(b_cell) if init == "fine-tune" else None}
+                if init == "fine-tune":
+                    cell["_init_from"] = b_cell["_checkpoint"]
+                targets.append(cell)
+
+        tb = base(profile.tour_base[w], "tour")
+        for b in profile.budgets[w]:
+            target(tb, "budget", tb["start"], tb["end"], b)
+        pb = base(profile.path_base[w], "path")
+        s0, t0, b0 = pb["start"], pb["end"], pb["budget"]
+        for t in spread_vertices(world, t0, {s0, t0}, profile.others, lambda v: sp[s0, v] <= b0):
+            target(pb, "terminal", s0, t, b0)
+        for s in spread_vertices(world, s0, {s0, t0}, profile.others, lambda v: sp[v, t0] <= b0):
+            target(pb, "start", s, t0, b0)
+    return bases, targets
+
+
+def transfer_id(cell: dict) -> str:
+    init = cell.get("init") or "base"
+    return (f"{cell['world']}-{cell['role']}-{cell['start']}-{cell['end']}-B{cell['budget']:g}-{init}"
+            f"-ep{cell['options']['episodes']}-s{cell['seed']}")
+
+
+_MODELS: dict[str, object] = {}
+
+
+def run_transfer_cell(cell: dict) -> dict:
+    """One base or target run (in a worker process): the cell with its result and learning curve."""
+    from robot_ipp.planners import Problem, make_options, run_planner
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world
+
+    if cell["world"] not in _MODELS:
+        _MODELS[cell["world"]] = RewardModel.for_world(load_world(cell["world"]), "paper")
+    problem = Problem(_MODELS[cell["world"]], cell["start"], cell["end"], cell["budget"])
+    extra = {"checkpoint": cell["_checkpoint"]} if "_checkpoint" in cell else {}
+    if cell.get("_init_from"):
+        extra["init_from"] = cell["_init_from"]
+    res = run_planner("rl", problem, np.random.default_rng(cell["seed"]), make_options("rl", **cell["options"], **extra))
+    return {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path, "complete": True,
+            "effort": res.episodes, "curve": res.extra["curve"]}
+
+
+# ------------------------------------------------------------------------------ reports
+
+
+def episodes_to(curve: list[dict], target: float, key: str) -> int | None:
+    """Episodes until ``key`` of an epoch first reaches ``target`` (None: never)."""
+    for row in curve:
+        if row[key] >= target - 1e-12:
+            return int(row["episodes"])
+    return None
+
+
+def pair_summary(rows: list[dict]) -> list[dict]:
+    """One line per target: both runs' final best MI and episodes to 95 % of the better one."""
+    runs: dict[tuple, dict[str, dict]] = {}
+    for r in rows:
+        if r.get("init"):
+            runs.setdefault((r["world"], r["role"], r["start"], r["end"], r["budget"]), {})[r["init"]] = r
+    out = []
+    for key in sorted(runs, key=lambda k: (k[0], EXPERIMENTS.index(k[1]), k[2], k[3], k[4])):
+        pair = runs[key]
+        if set(pair) != {"random", "fine-tune"}:
+            continue
+        best = max(p["mi"] for p in pair.values())
+        line = {"world": key[0], "experiment": key[1], "start": key[2], "end": key[3], "budget": key[4], "best": best}
+        for init, p in pair.items():
+            line[init] = {"mi": p["mi"], "reward95": episodes_to(p["curve"], THRESHOLD * best, "avg_reward"),
+                          "best99": episodes_to(p["curve"], 0.99 * best, "best_mi"),
+                          "first_reward": p["curve"][0]["avg_reward"] if p["curve"] else None}
+        out.append(line)
+    return out
+
+
+def _fmt(n: int | None, total: int) -> str:
+    return f"> {total}" if n is None else str(n)
+
+
+def verdict(line: dict) -> str:
+    f, r = line["fine-tune"], line["random"]
+    inf = float("inf")
+    fr, rr = f["reward95"] or inf, r["reward95"] or inf
+    if fr < rr:
+        return "helps"
+    if fr > rr:
+        return "hurts"
+    return "no difference"
+
+
+def markdown(lines: list[dict], profile: TransferProfile, meta: dict) -> str:
+    out = [f"### Transfer learning ({profile.name} profile)", "",
+           f"Machine: {meta['machine']}; wall time {meta['wall_s'] / 60:.1f} min over {meta['invocations']} "
+           f"invocation(s); base runs {profile.base_episodes} episodes, target runs {profile.episodes} episodes each "
+           "(random and fine-tuned alike, same seed).", "",
+           "| world | experiment | v_s → v_t | B [m] | best MI random | best MI fine-tuned | episodes to 95 % (reward) "
+           "random / fine-tuned | episodes to 99 % (best) random / fine-tuned | first-epoch reward random / fine-tuned "
+           "| transfer |", "|---|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    for ln in lines:
+        total = profile.episodes[ln["world"]]
+        r, f = ln["random"], ln["fine-tune"]
+        out.append(f"| {ln['world']} | {ln['experiment']} | {ln['start']} → {ln['end']} | {ln['budget']:g} | "
+                   f"{r['mi']:.4f} | {f['mi']:.4f} | {_fmt(r['reward95'], total)} / {_fmt(f['reward95'], total)} | "
+                   f"{_fmt(r['best99'], total)} / {_fmt(f['best99'], total)} | {r['first_reward']:.2f} / "
+                   f"{f['first_reward']:.2f} | {verdict(ln)} |")
+    counts = {v: sum(verdict(ln) == v for ln in lines) for v in ("helps", "hurts", "no difference")}
+    out += ["", "Episodes to 95 % (reward): the first epoch whose average episode reward (the paper's y axis) "
+            "reaches 95 % of the better of the two final best MIs; 99 % (best): the same for the best MI so far. "
+            "Transfer helps when the fine-tuned run gets to 95 % in fewer episodes.", "",
+            f"**Transfer helps in {counts['helps']} of {len(lines)} targets, hurts in {counts['hurts']}, "
+            f"makes no difference in {counts['no difference']}.**"]
+    return "\n".join(out) + "\n"
+
+
+def write_curves(path: Path, rows: list[dict]) -> None:
+    cols = ["world", "experiment", "start", "end", "budget", "init", "epoch", "episodes", "avg_reward", "valid_frac",
+            "best_mi", "epsilon"]
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in sorted(rows, key=lambda r: (r["world"], r["role"], r["start"], r["end"], r["budget"], r.get("init") or "")):
+            for c in r["curve"]:
+                w.writerow([r["world"], r["role"], r["start"], r["end"], r["budget"], r.get("init") or "base",
+                            c["epoch"], c["episodes"], f"{c['avg_reward']:.6f}", f"{c['valid_frac']:.4f}",
+                            f"{c['best_mi']:.6f}", f"{c['epsilon']:.4f}"])
+    tmp.replace(path)
+
+
+def write_reports(out_dir: Path, rows: list[dict], profile: TransferProfile, meta: dict) -> list[Path]:
+    from robot_ipp.plots import plot_transfer
+
+    lines = pair_summary(rows)
+    write_curves(out_dir / "curves.csv", rows)
+    (out_dir / "table.md").write_text(markdown(lines, profile, meta))
+    write_json_atomic(out_dir / "summary.json", {"lines": lines, "profile": asdict(profile)})
+    paths = [out_dir / "curves.csv", out_dir / "table.md", out_dir / "summary.json"]
+    for w in sorted({r["world"] for r in rows}):
+        for exp in EXPERIMENTS:
+            pairs = [r for r in rows if r["world"] == w and r["role"] == exp]
+            if pairs:
+                paths.append(plot_transfer(pairs, f"{w}: {exp}", out_dir / f"{w}_{exp}.png"))
+    return paths
+
+
+def check_worlds(profile: TransferProfile, worlds: tuple[str, ...] | None) -> tuple[str, ...]:
+    """The worlds asked for (default: the profile's); one-line UserError for one the profile lacks."""
+    worlds = tuple(worlds or profile.worlds)
+    for w in worlds:
+        if w not in profile.tour_base:
+            raise UserError(f"the {profile.name} transfer profile covers worlds {', '.join(profile.worlds)}, not '{w}'")
+    return worlds
+
+
+def run_transfer(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...] | None = None, seed: int = 0,
+                 workers: int = 1, backend: str = "process", ray_address: str | None = None,
+                 on_done=None) -> tuple[list[dict], list[Path], dict]:
+    """Bases first (in parallel), then every target pair (in parallel); then the reports."""
+    worlds = check_worlds(profile, worlds)
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    bases, targets = make_cells(profile, worlds, seed, out_dir)
+    meta_path = out_dir / "sweep.json"
+    meta = {"wall_s": 0.0, "invocations": 0}
+    if meta_path.is_file():
+        try:
+            old = json.loads(meta_path.read_text())
+            meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    t0 = time.perf_counter()
+    try:
+        # a base whose checkpoint went missing is trained again (its targets need the file)
+        for b in bases:
+            if not Path(b["_checkpoint"]).is_file():
+                (out_dir / "cells" / f"{transfer_id(b)}.json").unlink(missing_ok=True)
+        rows = sweep(out_dir, bases, workers, backend, ray_address, on_done, run_transfer_cell, transfer_id)
+        rows += sweep(out_dir, targets, workers, backend, ray_address, on_done, run_transfer_cell, transfer_id)
+    finally:
+        meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
+                     "machine": machine(), "workers": workers, "backend": backend})
+        write_json_atomic(meta_path, meta)
+    return rows, write_reports(out_dir, rows, profile, meta), meta

@@ -1,0 +1,211 @@
+"""One policy for many configurations: a conditioned Q-network trained across <v_s, v_t, B>.
+
+What the paper leaves as future work (Section VI). ``train_policy`` runs the RL planner's loop
+(``rl.learn``: the same exploration, replay, double DQN and schedules) on a ``CondQNet`` whose
+input carries v_t and the budget, with every episode's configuration drawn at random from a
+``ConfigSpace``. The saved policy then
+
+- plans an unseen configuration zero-shot (``plan_zero_shot``, the registry's ``policy``): one
+  greedy rollout restricted to A', so the walk is valid and within budget by construction;
+- fine-tunes to one configuration: ``robot-ipp plan --planner rl --init-from POLICY`` (the RL
+  planner adopts the conditioned network and starts from the zero-shot walk).
+
+A fixed validation set of configurations, drawn once from the run's generator, is planned
+zero-shot every ``eval_every`` episodes: the policy's learning curve.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from robot_ipp.env import BUDGET_EPS, IPPEnv
+from robot_ipp.errors import UserError
+from robot_ipp.planners import PlanResult, Problem, Progress
+from robot_ipp.planners import rl
+from robot_ipp.reward import RewardModel
+
+DEFAULT_POLICY_EPISODES = 20_000
+
+
+@dataclass(frozen=True)
+class ConfigSpace:
+    """The configurations a policy trains on: v_s from ``starts``, v_t = v_s with probability
+    ``tour_frac`` and otherwise from ``ends`` (other than v_s), B uniform on [budget_lo, budget_hi]
+    [m]; draws whose v_t is out of reach within B are drawn again. None: every vertex."""
+
+    budget_lo: float
+    budget_hi: float
+    starts: tuple[int, ...] | None = None
+    ends: tuple[int, ...] | None = None
+    tour_frac: float = 0.5
+
+    def check(self, world) -> None:
+        """One-line UserError for a space that holds no valid configuration of ``world``."""
+        n = world.n_vertices
+        if not (0 < self.budget_lo <= self.budget_hi and np.isfinite(self.budget_hi)):
+            raise UserError(f"budgets must be 0 < LO <= HI metres, got {self.budget_lo:g} {self.budget_hi:g}")
+        if not 0.0 <= self.tour_frac <= 1.0:
+            raise UserError(f"--tour-frac must be in [0, 1], got {self.tour_frac:g}")
+        for name, ids in (("starts", self.starts), ("ends", self.ends)):
+            bad = [v for v in ids or () if not 0 <= v < n]
+            if bad or (ids is not None and not ids):
+                raise UserError(f"--{name} must be vertex ids of {world.name} (0-{n - 1}), got {list(ids or ())}")
+        starts, ends = self._starts(n), self._ends(n)
+        reach = world.shortest[np.ix_(starts, ends)]
+        if self.tour_frac < 1.0 and not (reach[reach > 0] <= self.budget_hi + BUDGET_EPS).any():
+            raise UserError(f"no v_t of --ends is within {self.budget_hi:g} m of a start; raise the budgets")
+
+    def _starts(self, n: int) -> list[int]:
+        return list(self.starts) if self.starts is not None else list(range(n))
+
+    def _ends(self, n: int) -> list[int]:
+        return list(self.ends) if self.ends is not None else list(range(n))
+
+    def draw(self, world, rng: np.random.Generator) -> tuple[int, int, float]:
+        starts, ends = self._starts(world.n_vertices), self._ends(world.n_vertices)
+        while True:
+            s = int(starts[rng.integers(len(starts))])
+            others = [e for e in ends if e != s]
+            e = s if (rng.random() < self.tour_frac or not others) else int(others[rng.integers(len(others))])
+            b = float(rng.uniform(self.budget_lo, self.budget_hi))
+            if world.shortest[s, e] <= b + BUDGET_EPS:
+                return s, e, b
+
+    def contains(self, problem: Problem) -> bool:
+        n = problem.world.n_vertices
+        return (problem.start in self._starts(n) and (problem.end == problem.start or problem.end in self._ends(n))
+                and self.budget_lo - BUDGET_EPS <= problem.budget <= self.budget_hi + BUDGET_EPS)
+
+
+@dataclass
+class PolicyResult:
+    episodes: int
+    wall_s: float
+    evals: list[dict]
+    """zero-shot validation: {"episodes", "mean_mi", "wall_s"} at the start and every ``eval_every`` episodes."""
+    interrupted: bool
+
+
+class EnvPool:
+    """Environments by start vertex (an environment's reward evaluator is rooted at v_s), re-targeted
+    to each episode's v_t and B by ``reset``."""
+
+    def __init__(self, model: RewardModel):
+        self.model = model
+        self.free: dict[int, list[IPPEnv]] = {}
+
+    def take(self, configs: list[tuple[int, int, float]]) -> list[IPPEnv]:
+        used: dict[int, int] = {}
+        out = []
+        for s, e, b in configs:
+            envs = self.free.setdefault(s, [])
+            i = used.get(s, 0)
+            if i == len(envs):
+                envs.append(IPPEnv(self.model, s, e, b))
+            used[s] = i + 1
+            envs[i].reset(options={"end": e, "budget": b})
+            out.append(envs[i])
+        return out
+
+
+def zero_shot(qnet, envs: list[IPPEnv], device) -> list[tuple[float, list[int]]]:
+    """The policy's walk for each environment's configuration: (f_D, walk)."""
+    out = []
+    for env in envs:
+        _, f, path = rl.greedy_rollout(env, qnet, None, device, constrained=True)
+        out.append((f, path))
+    return out
+
+
+def train_policy(model: RewardModel, space: ConfigSpace, opts: rl.RLOptions, rng: np.random.Generator, out: str,
+                 progress: Progress | None = None, eval_every: int = 500, n_eval: int = 20) -> PolicyResult:
+    """Train a conditioned Q-network on configurations drawn from ``space``; checkpoint to ``out``
+    (periodic and final, atomic). ``opts`` are the RL planner's knobs (episodes default 20000)."""
+    world = model.world
+    space.check(world)
+    opts = replace(opts, episodes=opts.episodes or DEFAULT_POLICY_EPISODES, conditioned=True,
+                   eps_start=rl.EPS_START if opts.eps_start is None else opts.eps_start,
+                   budget_scale=float(space.budget_hi), checkpoint=out)
+    rl.check_options(replace(opts, init_from=None, init_replay=False, resume=None))
+    if opts.init_from or opts.resume:
+        raise UserError("a policy trains from a random network; --init-from and --resume are for `robot-ipp plan`")
+    device = rl.resolve_device(opts.device)
+    t0 = time.perf_counter()
+    validation = [space.draw(world, rng) for _ in range(n_eval)]
+    anchor = Problem(model, *validation[0])
+    max_len = int(np.floor(space.budget_hi / float(world.lengths.min()) + BUDGET_EPS)) + 1
+    st = rl.new_state(anchor, opts, rng, device, max_len)
+    mask_np = rl.neighbour_mask(anchor, opts)
+    pool, probes = EnvPool(model), EnvPool(model)
+    evals: list[dict] = []
+    space_json = asdict(space)
+
+    def evaluate() -> None:
+        walks = zero_shot(st.qnet, probes.take(validation), device)
+        evals.append({"episodes": st.episodes, "mean_mi": float(np.mean([f for f, _ in walks])),
+                      "wall_s": time.perf_counter() - t0})
+
+    def draw(k: int) -> list[IPPEnv]:
+        return pool.take([space.draw(world, rng) for _ in range(k)])
+
+    def after_round(before: int, k: int) -> None:
+        if st.episodes // eval_every > before // eval_every or st.episodes == opts.episodes:
+            evaluate()
+
+    def save() -> None:
+        rl.save_checkpoint(out, st, anchor, opts, rng, time.perf_counter() - t0,
+                           policy={"space": space_json, "evals": evals, "validation": validation})
+
+    def report(done: int, total: int, stats: dict) -> None:
+        progress(done, total, {"zero_shot_mi": evals[-1]["mean_mi"], "eps": stats["eps"]})
+
+    evaluate()
+    interrupted = rl.learn(st, opts, rng, device, draw, after_round, save, report if progress else None, mask_np)
+    save()
+    return PolicyResult(st.episodes, time.perf_counter() - t0, evals, interrupted)
+
+
+# ------------------------------------------------------------------------ zero-shot planner
+
+
+@dataclass(frozen=True)
+class ZeroShotOptions:
+    init_from: str | None = None
+    """the policy checkpoint written by ``robot-ipp policy train``."""
+    device: str = "cpu"
+
+
+def load_policy(path: str | None, problem: Problem, device):
+    """The conditioned Q-network of a policy checkpoint, for ``problem``'s world; and the blob."""
+    if not path:
+        raise UserError("the policy planner needs --init-from POLICY (train one with `robot-ipp policy train`)")
+    blob = rl.load_checkpoint(path)
+    if blob.get("policy") is None:
+        raise UserError(f"checkpoint {path} is a run of one configuration, not a policy; train one with "
+                        "`robot-ipp policy train`, or fine-tune from it with --planner rl --init-from")
+    rl.check_compatible(blob, problem, path)
+    opts = replace(rl.RLOptions(), **rl.checkpoint_network(blob))
+    qnet = rl.make_qnet(problem, opts).to(device)
+    qnet.load_state_dict(blob["qnet"])
+    return qnet, blob
+
+
+def plan_zero_shot(problem: Problem, rng: np.random.Generator, opts: ZeroShotOptions,
+                   progress: Progress | None = None) -> PlanResult:
+    """One greedy rollout of a trained policy on <v_s, v_t, B>, within A' at every step: no training."""
+    device = rl.resolve_device(opts.device)
+    t0 = time.perf_counter()
+    qnet, blob = load_policy(opts.init_from, problem, device)
+    env = IPPEnv(problem.model, problem.start, problem.end, problem.budget)
+    (f, path), = zero_shot(qnet, [env], device)
+    space = ConfigSpace(**{**blob["policy"]["space"], "starts": _tuple(blob["policy"]["space"]["starts"]),
+                           "ends": _tuple(blob["policy"]["space"]["ends"])})
+    return PlanResult(path, f, problem.world.check_path(path), time.perf_counter() - t0, 0,
+                      {"policy": str(opts.init_from), "in_training_space": space.contains(problem)})
+
+
+def _tuple(ids):
+    return None if ids is None else tuple(int(v) for v in ids)
