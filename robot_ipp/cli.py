@@ -741,7 +741,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--checkpoint", default=None, help="RL: write checkpoints here (periodic and final)")
     q.add_argument("--resume", default=None, help="RL: continue the run saved in this checkpoint")
     q.add_argument("--init-from", default=None,
-                   help="RL: fine-tune from this checkpoint's network (a run of another budget/start/terminal, same world)")
+                   help="rl: fine-tune from this checkpoint's network (a run of another budget/start/terminal, or a "
+                   "policy, same world); policy: the policy to plan with")
     q.add_argument("--init-replay", action="store_true", default=None,
                    help="RL with --init-from: also start from its replay buffer (the transitions valid here)")
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
@@ -800,6 +801,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--episodes", type=int, default=None, help="RL training episodes (default 5000)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--device", default=None)
+    q.add_argument("--init-from", default=None,
+                   help="policy: the policy checkpoint to plan with; rl: fine-tune from this checkpoint")
     q.add_argument("--out-dir", default="recordings", help="the run goes into OUT_DIR/NAME/")
     q.add_argument("--name", default=None, help="run folder name (default: from the configuration)")
     q.add_argument("--json", action="store_true", help="print the validation report as JSON")

@@ -28,12 +28,26 @@ def optima(model):
             for end, b in ((0, 16.0), (0, 22.0), (26, 22.0), (26, 25.0))}
 
 
+@pytest.fixture(scope="module")
+def policy_path(model, tmp_path_factory):
+    """A short policy run for the zero-shot planner (it plans from a trained conditioned network)."""
+    from robot_ipp.planners.policy import ConfigSpace, train_policy
+    from robot_ipp.planners.rl import RLOptions
+
+    out = tmp_path_factory.mktemp("policy") / "policy.pt"
+    train_policy(model, ConfigSpace(10.0, 30.0), RLOptions(episodes=100), np.random.default_rng(0), str(out), n_eval=2)
+    return str(out)
+
+
 @pytest.mark.parametrize("name", sorted(REGISTRY))
 @pytest.mark.parametrize("end,budget", [(0, 16.0), (0, 22.0), (26, 22.0), (26, 25.0)])
-def test_every_planner_is_valid_and_at_most_the_brute_force_optimum(model, optima, name, end, budget):
+def test_every_planner_is_valid_and_at_most_the_brute_force_optimum(model, optima, name, end, budget, request):
     problem = Problem(model, 0, end, budget)
+    fast = dict(FAST.get(name, {}))
+    if name == "policy":
+        fast["init_from"] = request.getfixturevalue("policy_path")
     try:
-        res = run_planner(name, problem, np.random.default_rng(3), make_options(name, **FAST.get(name, {})))
+        res = run_planner(name, problem, np.random.default_rng(3), make_options(name, **fast))
     except UserError as e:
         # only the ablation may fail: it rarely stumbles on a walk ending at v_t within 2-5 m of slack
         assert name == "rl-naive" and end != 0 and "no valid path found" in str(e)
@@ -42,7 +56,7 @@ def test_every_planner_is_valid_and_at_most_the_brute_force_optimum(model, optim
     assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9)
     assert res.mi <= optima[(end, budget)].mi * (1 + 1e-9)
     if not name.startswith("rl"):  # (RL's determinism has its own test)
-        again = run_planner(name, problem, np.random.default_rng(3), make_options(name, **FAST.get(name, {})))
+        again = run_planner(name, problem, np.random.default_rng(3), make_options(name, **fast))
         assert again.path == res.path  # seeded and deterministic
 
 

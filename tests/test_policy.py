@@ -10,8 +10,7 @@ import torch
 from robot_ipp.cli import main
 from robot_ipp.env import BUDGET_EPS, IPPEnv
 from robot_ipp.errors import UserError
-from robot_ipp.planners import Problem, check_answer, make_options, run_planner
-from robot_ipp.planners import rl
+from robot_ipp.planners import Problem, check_answer, make_options, rl, run_planner
 from robot_ipp.planners.policy import ConfigSpace, EnvPool, train_policy
 from robot_ipp.reward import RewardModel
 

@@ -183,9 +183,11 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
         raise UserError(f"--workers must be >= 1, got {workers}")
     ref = rl_reference(reference, profile)
     out_dir.mkdir(parents=True, exist_ok=True)
-    trains, configs = make_cells(profile, worlds, seed, out_dir)
-    for c in configs:
+    all_trains, all_configs = make_cells(profile, profile.worlds, seed, out_dir)
+    for c in all_configs:
         c["target"] = ref.get(paper.config_key(c))
+    trains = [c for c in all_trains if c["world"] in worlds]
+    configs = [c for c in all_configs if c["world"] in worlds]
     meta_path = out_dir / "sweep.json"
     meta = {"wall_s": 0.0, "invocations": 0}
     if meta_path.is_file():
@@ -205,6 +207,10 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
         meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
                      "machine": paper.machine(), "workers": workers, "backend": backend})
         write_json_atomic(meta_path, meta)
+    # the reports cover the whole folder: finished runs of other worlds (earlier --worlds) too
+    for c in all_trains + all_configs:
+        if c["world"] not in worlds and (r := paper._read_cell(out_dir / "cells" / f"{policy_id(c)}.json", c)):
+            (done_trains if c in all_trains else rows).append(r)
     (out_dir / "table.md").write_text(markdown(rows, done_trains, profile, meta))
     write_json_atomic(out_dir / "summary.json", {"profile": asdict(profile), "policies": done_trains, "configs": rows})
     paths = [out_dir / "table.md", out_dir / "summary.json", plot_zero_shot(rows, out_dir / "zero_shot.png")]

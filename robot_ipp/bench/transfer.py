@@ -55,7 +55,7 @@ PROFILES = {
     "full": TransferProfile("full", WORLDS, {"area_one": (0, 0, 50.0), "area_two": (0, 0, 140.0)},
                             {"area_one": (0, 26, 50.0), "area_two": (0, 60, 140.0)},
                             {"area_one": (30.0, 35.0, 40.0, 45.0), "area_two": (100.0, 110.0, 120.0, 130.0)}, 3,
-                            {"area_one": 5000, "area_two": 10000}, {"area_one": 3000, "area_two": 4000}),
+                            {"area_one": 5000, "area_two": 10000}, {"area_one": 3000, "area_two": 2000}),
     "quick": TransferProfile("quick", ("area_one",), {"area_one": (0, 0, 30.0)}, {"area_one": (0, 26, 30.0)},
                              {"area_one": (32.0,)}, 1, {"area_one": 600}, {"area_one": 200}),
 }
@@ -78,6 +78,27 @@ def spread_vertices(world, anchor: int, exclude: set[int], k: int, feasible) -> 
     return out
 
 
+def _base_cell(world: str, cfg: tuple[int, int, float], kind: str, episodes: int, seed: int, out_dir: Path) -> dict:
+    s, t, b = cfg
+    cell = {"world": world, "start": s, "end": t, "budget": b, "planner": "rl", "seed": seed,
+            "options": {"episodes": episodes}, "role": f"base-{kind}"}
+    cell["_checkpoint"] = str(out_dir / "bases" / f"{transfer_id(cell)}.pt")
+    return cell
+
+
+def _target_pair(base: dict, experiment: str, s: int, t: int, b: float, episodes: int) -> list[dict]:
+    """The random-initialised and the fine-tuned run of one target (same seed and episodes)."""
+    out = []
+    for init in ("random", "fine-tune"):
+        cell = {"world": base["world"], "start": s, "end": t, "budget": b, "planner": "rl", "seed": base["seed"],
+                "options": {"episodes": episodes}, "role": experiment, "init": init,
+                "base": transfer_id(base) if init == "fine-tune" else None}
+        if init == "fine-tune":
+            cell["_init_from"] = base["_checkpoint"]
+        out.append(cell)
+    return out
+
+
 def make_cells(profile: TransferProfile, worlds: tuple[str, ...], seed: int, out_dir: Path) -> tuple[list[dict], list[dict]]:
     """(base cells, target cells). A target cell names its base by ``base`` (the base's cell id)."""
     from robot_ipp.world import load_world
@@ -87,33 +108,18 @@ def make_cells(profile: TransferProfile, worlds: tuple[str, ...], seed: int, out
         world = load_world(w)
         sp = world.shortest
         ep, bep = profile.episodes[w], profile.base_episodes[w]
-
-        def base(cfg, kind):
-            s, t, b = cfg
-            cell = {"world": w, "start": s, "end": t, "budget": b, "planner": "rl", "seed": seed,
-                    "options": {"episodes": bep}, "role": f"base-{kind}"}
-            cell["_checkpoint"] = str(out_dir / "bases" / f"{transfer_id(cell)}.pt")
-            bases.append(cell)
-            return cell
-
-        def target(b_cell, experiment, s, t, b):
-            for init in ("random", "fine-tune"):
-                cell = {"world": w, "start": s, "end": t, "budget": b, "planner": "rl", "seed": seed,
-                        "options": {"episodes": ep}, "role": experiment, "init": init,
-                        "base": transfer_id(b_cell) if init == "fine-tune" else None}
-                if init == "fine-tune":
-                    cell["_init_from"] = b_cell["_checkpoint"]
-                targets.append(cell)
-
-        tb = base(profile.tour_base[w], "tour")
+        tb = _base_cell(w, profile.tour_base[w], "tour", bep, seed, out_dir)
+        pb = _base_cell(w, profile.path_base[w], "path", bep, seed, out_dir)
+        bases += [tb, pb]
         for b in profile.budgets[w]:
-            target(tb, "budget", tb["start"], tb["end"], b)
-        pb = base(profile.path_base[w], "path")
+            targets += _target_pair(tb, "budget", tb["start"], tb["end"], b, ep)
         s0, t0, b0 = pb["start"], pb["end"], pb["budget"]
-        for t in spread_vertices(world, t0, {s0, t0}, profile.others, lambda v: sp[s0, v] <= b0):
-            target(pb, "terminal", s0, t, b0)
-        for s in spread_vertices(world, s0, {s0, t0}, profile.others, lambda v: sp[v, t0] <= b0):
-            target(pb, "start", s, t0, b0)
+        ends = spread_vertices(world, t0, {s0, t0}, profile.others, lambda v, s0=s0, b0=b0, sp=sp: sp[s0, v] <= b0)
+        starts = spread_vertices(world, s0, {s0, t0}, profile.others, lambda v, t0=t0, b0=b0, sp=sp: sp[v, t0] <= b0)
+        for t in ends:
+            targets += _target_pair(pb, "terminal", s0, t, b0, ep)
+        for s in starts:
+            targets += _target_pair(pb, "start", s, t0, b0, ep)
     return bases, targets
 
 
@@ -283,4 +289,17 @@ def run_transfer(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...
         meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
                      "machine": machine(), "workers": workers, "backend": backend})
         write_json_atomic(meta_path, meta)
-    return rows, write_reports(out_dir, rows, profile, meta), meta
+    return rows, write_reports(out_dir, rows + finished_elsewhere(out_dir, profile, worlds, seed, rows), profile, meta), meta
+
+
+def finished_elsewhere(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...], seed: int,
+                       rows: list[dict]) -> list[dict]:
+    """Finished runs in ``out_dir`` of the profile's other worlds (earlier invocations with other
+    --worlds): the reports cover the whole folder, so a long sweep can be run in parts."""
+    from robot_ipp.bench.paper import _read_cell
+
+    others = tuple(w for w in profile.worlds if w not in worlds)
+    if not others:
+        return []
+    bases, targets = make_cells(profile, others, seed, out_dir)
+    return [r for c in bases + targets if (r := _read_cell(out_dir / "cells" / f"{transfer_id(c)}.json", c))]

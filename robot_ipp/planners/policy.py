@@ -23,8 +23,7 @@ import numpy as np
 
 from robot_ipp.env import BUDGET_EPS, IPPEnv
 from robot_ipp.errors import UserError
-from robot_ipp.planners import PlanResult, Problem, Progress
-from robot_ipp.planners import rl
+from robot_ipp.planners import PlanResult, Problem, Progress, rl
 from robot_ipp.reward import RewardModel
 
 DEFAULT_POLICY_EPISODES = 20_000

@@ -250,7 +250,10 @@ class CondQNet(QNet):
 def select_state(state, rows: torch.Tensor):
     """The recurrent state of ``QNet.step`` for the given batch rows."""
     h, c, last, spent, end, budget, visits = state
-    pick = (lambda t: None if t is None else t[rows])
+
+    def pick(t):
+        return None if t is None else t[rows]
+
     return h[:, rows], c[:, rows], last[rows], spent[rows], pick(end), pick(budget), pick(visits)
 
 
