@@ -135,7 +135,7 @@ def plot_transfer(rows: list[dict], title: str, out: str | Path) -> Path:
                 continue
             colour = "tab:orange" if r.get("init") == "fine-tune" else "tab:blue"
             ep = [c["episodes"] for c in r["curve"]]
-            ax.plot(ep, [c["avg_reward"] for c in r["curve"]], color=colour, label=r.get("init"))
+            ax.plot(ep, [c["avg_reward"] for c in r["curve"]], color=colour, label=r.get("init"), marker=".", ms=3)
             ax.plot(ep, [c["best_mi"] for c in r["curve"]], color=colour, ls=":", lw=1)
         ax.set_title(f"<{s}, {t}, {b:g} m>", fontsize=9)
         ax.set_xlabel("episodes")

@@ -24,11 +24,12 @@ def brute_optima(model):
     return out
 
 
-@pytest.mark.parametrize("budget_input", [False, True])
-def test_qnet_step_by_step_equals_full_sequence(model, budget_input):
+@pytest.mark.parametrize("budget_input,visits", [(False, False), (True, False), (True, True)])
+def test_qnet_step_by_step_equals_full_sequence(model, budget_input, visits):
     torch.manual_seed(0)
     problem = Problem(model, 0, 0, 20.0)
-    net = QNet(normalised_coords(problem), hidden=16, embed=8, budget=BudgetContext.of(problem) if budget_input else None)
+    net = QNet(normalised_coords(problem), hidden=16, embed=8, budget=BudgetContext.of(problem) if budget_input else None,
+               visits=visits)
     seq = torch.tensor([[0, 1, 3, 4, 7]])
     full = net(seq)[0]
     q, hc = net.step(seq[:, 0])

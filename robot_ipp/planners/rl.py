@@ -21,6 +21,11 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   envs = 1. Batching and a lower replay ratio are what make the speed targets (README).
 - Learning and searching (Algorithm 2): a greedy rollout every ``greedy_every`` episodes; the
   answer is the best valid path ever seen, from exploration or rollouts.
+- One loop (``learn``) over environments drawn per round: the fixed configuration of a run, or
+  configurations drawn at random for a policy (``planners/policy.py``, whose ``CondQNet`` lives
+  here with the other torch code).
+- Fine-tuning (``init_from``): a trained network's parameters, its walk as the first incumbent,
+  epsilon from 0.3.
 """
 
 from __future__ import annotations
@@ -71,6 +76,8 @@ class RLOptions:
     configuration) instead of a network for this configuration; set by a policy checkpoint."""
     budget_scale: float = 0.0
     """the conditioned network's budget scale S [m] (its training distribution's largest B)."""
+    visit_input: bool = False
+    """the head also reads each vertex's visit count (a conditioned network always does)."""
     lr: float = 1e-3
     """Adam learning rate."""
     gamma: float = 1.0
@@ -144,14 +151,12 @@ class QNet(nn.Module):
     by summing edge lengths inside the LSTM, which is what decides how long a detour still fits.
 
     The recurrent state returned by ``step`` is (h, c, last vertex, length so far, v_t, B, visit
-    counts); select rows of it with ``select_state``. ``forward`` and ``step`` take each sequence's
-    v_t and B (``end``, ``budget``), which only ``CondQNet`` reads (and only it counts visits).
+    counts, None without ``visits``); select rows of it with ``select_state``. ``forward`` and
+    ``step`` take each sequence's v_t and B (``end``, ``budget``), which only ``CondQNet`` reads.
     """
 
-    with_visits = False
-
     def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True,
-                 budget: BudgetContext | None = None, in_features: int | None = None):
+                 budget: BudgetContext | None = None, in_features: int | None = None, visits: bool = False):
         super().__init__()
         self.register_buffer("coords", coords)
         self.with_budget = budget is not None
@@ -163,8 +168,21 @@ class QNet(nn.Module):
         self.lstm = nn.LSTM(embed, hidden, batch_first=True)
         self.head = nn.Linear(hidden, coords.shape[0])
         self.value = nn.Linear(hidden, 1) if dueling else None
+        self.with_visits = False
+        if visits:
+            self._read_visits()
+
+    def _read_visits(self) -> None:
+        """Widen the head to also read how often each vertex has been visited (capped at 3), so
+        what a revisit is worth (little) is read off the input instead of remembered by the LSTM."""
+        n, hidden = self.coords.shape[0], self.lstm.hidden_size
+        self.with_visits = True
+        self.head = nn.Linear(hidden + n, n)
+        self.value = nn.Linear(hidden + n, 1) if self.value is not None else None
 
     def _q(self, out: torch.Tensor, visits: torch.Tensor | None = None) -> torch.Tensor:
+        if self.with_visits:
+            out = torch.cat([out, torch.clamp(visits, max=3.0) / 3.0], dim=-1)
         adv = self.head(out)
         if self.value is None:
             return adv
@@ -212,29 +230,19 @@ class CondQNet(QNet):
     Each step's input is the vertex's coordinates, v_t's coordinates, the remaining budget
     B_r / S and the slack (B_r - ShortestPath(v, v_t)) / S, with one world-wide budget scale S [m]
     (not the run's B, so that budgets stay comparable across configurations). v_s is the first
-    vertex of the sequence, so the LSTM sees it too. The head also reads how often each vertex has
-    been visited (capped at 3): revisits gain little MI, and a policy for every configuration
-    cannot learn that per configuration. Trained by ``train_policy`` on configurations
+    vertex of the sequence, so the LSTM sees it too. The head also reads the visit counts (see
+    ``QNet``): revisits gain little MI, in every configuration alike. Trained by ``train_policy`` on configurations
     drawn at random; plans an unseen one zero-shot (``plan_zero_shot``) or fine-tunes from there.
     """
-
-    with_visits = True
 
     def __init__(self, coords: torch.Tensor, edge_len: torch.Tensor, shortest: torch.Tensor, scale: float,
                  hidden: int, embed: int, dueling: bool = True):
         super().__init__(coords, hidden, embed, dueling, in_features=6)
+        self._read_visits()
         self.with_budget = True
         self.register_buffer("edge_len", edge_len)
         self.register_buffer("shortest", shortest)
         self.scale = float(scale)
-        n = coords.shape[0]
-        self.head = nn.Linear(hidden + n, n)
-        self.value = nn.Linear(hidden + n, 1) if dueling else None
-
-    def _q(self, out, visits=None):
-        # how often each vertex has been visited: what a revisit is worth (little) is then read off
-        # the input instead of being remembered by the LSTM, across every configuration
-        return super()._q(torch.cat([out, torch.clamp(visits, max=3.0) / 3.0], dim=-1))
 
     def _features(self, ids, spent, end=None, budget=None):
         if end is None or budget is None:
@@ -326,7 +334,7 @@ class TrainState:
             self.best_mi, self.best_path = float(f), list(path)
 
 
-NETWORK_OPTIONS = ("hidden", "embed", "dueling", "budget_input", "conditioned", "budget_scale")
+NETWORK_OPTIONS = ("hidden", "embed", "dueling", "budget_input", "conditioned", "budget_scale", "visit_input")
 """The RLOptions that fix a Q-network's shape: a checkpoint's are adopted by runs that load it."""
 
 
@@ -336,7 +344,7 @@ def _network_options(opts: RLOptions) -> dict:
 
 def checkpoint_network(blob: dict) -> dict:
     """A checkpoint's network options (checkpoints written before an option existed lack it)."""
-    return {"budget_input": False, "conditioned": False, "budget_scale": 0.0, **blob["network"]}
+    return {"budget_input": False, "conditioned": False, "budget_scale": 0.0, "visit_input": False, **blob["network"]}
 
 
 def make_qnet(problem: Problem, opts: RLOptions) -> QNet:
@@ -345,7 +353,8 @@ def make_qnet(problem: Problem, opts: RLOptions) -> QNet:
         w = problem.world
         return CondQNet(coords, torch.tensor(w.adjacency, dtype=torch.float32), torch.tensor(w.shortest, dtype=torch.float32),
                         opts.budget_scale, opts.hidden, opts.embed, opts.dueling)
-    return QNet(coords, opts.hidden, opts.embed, opts.dueling, BudgetContext.of(problem) if opts.budget_input else None)
+    return QNet(coords, opts.hidden, opts.embed, opts.dueling, BudgetContext.of(problem) if opts.budget_input else None,
+                visits=opts.visit_input)
 
 
 def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device: torch.device, max_len: int) -> TrainState:
