@@ -521,67 +521,84 @@ def cmd_run(args) -> None:
         raise SystemExit(1)
 
 
-def cmd_bench_transfer(args) -> None:
-    import os
+# ---------------------------------------------------------------------------------- bench
 
-    from robot_ipp.bench.transfer import PROFILES, check_worlds, make_cells, run_transfer
 
-    profile = PROFILES["quick" if args.quick else "full"]
-    out = Path(args.out or f"recordings/bench_transfer{'_quick' if args.quick else ''}")
-    workers = args.workers if args.workers is not None else os.cpu_count() or 1
-    worlds = check_worlds(profile, tuple(args.worlds) if args.worlds else None)
-    bar, counts, on_done = _bench_bar(args.quiet, "bench transfer")
-    if bar is not None:
-        bar.total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
-    try:
-        rows, paths, meta = run_transfer(out, profile, worlds, args.seed, workers,
-                                         args.backend, args.ray_address, on_done)
-    except KeyboardInterrupt:
+def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
+    """A bench sweep under a progress bar: ``run(on_done)`` -> (rows, paths, meta); Ctrl-C keeps
+    the finished runs and exits 130; then the summary line and the table."""
+    from tqdm import tqdm
+
+    bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc=desc)
+    counts = {"read back": 0, "computed": 0}
+
+    def on_done(row, computed):
+        counts["computed" if computed else "read back"] += 1
         if bar is not None:
-            bar.close()
-        print(f"robot-ipp: interrupted; {counts['computed']} runs were saved in {out}/cells: rerun the same command "
+            bar.update(1)
+            bar.set_postfix_str(f"{row.get('init') or row['planner']} {row['world']} {row['start']}->{row['end']} "
+                                f"B{row['budget']:g}: {row['mi']:.4f}", refresh=False)
+
+    try:
+        rows, paths, meta = run(on_done)
+    except KeyboardInterrupt:
+        print(f"\nrobot-ipp: interrupted; {counts['computed']} runs were saved in {out}/cells: rerun the same command "
               "to continue", file=sys.stderr)
         raise SystemExit(130) from None
-    if bar is not None:
-        bar.close()
+    finally:
+        if bar is not None:
+            bar.close()
     print(f"{len(rows)} runs ({counts['computed']} computed, {counts['read back']} read back) in "
-          f"{meta['wall_s'] / 60:.1f} min; wrote " + ", ".join(str(p) for p in paths))
+          f"{meta['wall_s'] / 60:.1f} min of sweep time; wrote " + ", ".join(str(p) for p in paths))
     print((out / "table.md").read_text())
 
 
-def cmd_bench_policy(args) -> None:
+def _bench_setup(args, name: str) -> tuple[Path, int]:
     import os
 
+    out = Path(args.out or f"recordings/bench_{name}{'_quick' if args.quick else ''}")
+    return out, (args.workers if args.workers is not None else os.cpu_count() or 1)
+
+
+def cmd_bench_paper(args) -> None:
+    from robot_ipp.bench.paper import PLANNERS, PROFILES, WORLDS, plan_cells, run_paper
+
+    profile = PROFILES["quick" if args.quick else "full"]
+    out, workers = _bench_setup(args, "paper")
+    cells = plan_cells(profile, tuple(args.worlds or WORLDS), args.seeds, tuple(args.planners or PLANNERS))
+    _run_bench(args, "bench paper", out, len(cells),
+               lambda on_done: run_paper(out, profile, cells, workers, args.backend, args.ray_address, on_done))
+
+
+def cmd_bench_transfer(args) -> None:
+    from robot_ipp.bench.transfer import PROFILES, check_worlds, make_cells, run_transfer
+
+    profile = PROFILES["quick" if args.quick else "full"]
+    out, workers = _bench_setup(args, "transfer")
+    worlds = check_worlds(profile, tuple(args.worlds) if args.worlds else None)
+    total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
+    _run_bench(args, "bench transfer", out, total, lambda on_done: run_transfer(
+        out, profile, worlds, args.seed, workers, args.backend, args.ray_address, on_done))
+
+
+def cmd_bench_policy(args) -> None:
     from robot_ipp.bench.policy import PROFILES, check_worlds, make_cells, rl_reference, run_policy_bench
 
     profile = PROFILES["quick" if args.quick else "full"]
-    out = Path(args.out or f"recordings/bench_policy{'_quick' if args.quick else ''}")
-    workers = args.workers if args.workers is not None else os.cpu_count() or 1
+    out, workers = _bench_setup(args, "policy")
     worlds = check_worlds(profile, tuple(args.worlds) if args.worlds else None)
     reference = Path(args.reference or f"recordings/bench_paper{'_quick' if args.quick else ''}")
     if args.reference is None and not (reference / "cells").is_dir():
         reference = None  # no bench paper results yet: zero-shot only
-    rl_reference(reference, profile)  # a bad folder fails here, before any bar
-    bar, counts, on_done = _bench_bar(args.quiet, "bench policy")
-    if bar is not None:
-        bar.total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
-    try:
-        rows, paths, meta = run_policy_bench(out, profile, worlds, args.seed, reference, workers, args.backend,
-                                             args.ray_address, on_done)
-    except KeyboardInterrupt:
-        if bar is not None:
-            bar.close()
-        print(f"robot-ipp: interrupted; {counts['computed']} runs were saved in {out}/cells: rerun the same command "
-              "to continue", file=sys.stderr)
-        raise SystemExit(130) from None
-    if bar is not None:
-        bar.close()
-    if reference is None:
         print("robot-ipp: no bench paper results to compare with (give --reference DIR): zero-shot MI only",
               file=sys.stderr)
-    print(f"{len(rows)} runs ({counts['computed']} computed, {counts['read back']} read back) in "
-          f"{meta['wall_s'] / 60:.1f} min; wrote " + ", ".join(str(p) for p in paths))
-    print((out / "table.md").read_text())
+    rl_reference(reference, profile)  # a bad folder fails here, before any bar
+    total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
+    _run_bench(args, "bench policy", out, total, lambda on_done: run_policy_bench(
+        out, profile, worlds, args.seed, reference, workers, args.backend, args.ray_address, on_done))
+
+
+# --------------------------------------------------------------------------------- policy
 
 
 def _id_list(text: str | None, what: str) -> tuple[int, ...] | None:
@@ -628,50 +645,6 @@ def cmd_policy_train(args) -> None:
 
 
 # ---------------------------------------------------------------------------------- parser
-
-
-def _bench_bar(quiet: bool, desc: str):
-    """A progress bar over a sweep's runs and its on_done callback (counts computed / read back)."""
-    from tqdm import tqdm
-
-    bar = None if quiet else tqdm(unit="run", dynamic_ncols=True, desc=desc)
-    counts = {"read back": 0, "computed": 0}
-
-    def on_done(row, computed):
-        counts["computed" if computed else "read back"] += 1
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(f"{row.get('init') or row['planner']} {row['world']} {row['start']}->{row['end']} "
-                                f"B{row['budget']:g}: {row['mi']:.4f}", refresh=False)
-
-    return bar, counts, on_done
-
-
-def cmd_bench_paper(args) -> None:
-    import os
-
-    from robot_ipp.bench.paper import PLANNERS, PROFILES, WORLDS, plan_cells, run_paper
-
-    profile = PROFILES["quick" if args.quick else "full"]
-    out = Path(args.out or f"recordings/bench_paper{'_quick' if args.quick else ''}")
-    workers = args.workers if args.workers is not None else os.cpu_count() or 1
-    cells = plan_cells(profile, tuple(args.worlds or WORLDS), args.seeds, tuple(args.planners or PLANNERS))
-    bar, counts, on_done = _bench_bar(args.quiet, "bench paper")
-    if bar is not None:
-        bar.total = len(cells)
-    try:
-        rows, paths, meta = run_paper(out, profile, cells, workers, args.backend, args.ray_address, on_done)
-    except KeyboardInterrupt:
-        if bar is not None:
-            bar.close()
-        print(f"robot-ipp: interrupted; {counts['computed']} runs were saved in {out}/cells: rerun the same command "
-              "to continue", file=sys.stderr)
-        raise SystemExit(130) from None
-    if bar is not None:
-        bar.close()
-    print(f"{len(rows)} runs ({counts['computed']} computed, {counts['read back']} read back) in "
-          f"{meta['wall_s'] / 60:.1f} min of sweep time; wrote " + ", ".join(str(p) for p in paths))
-    print((out / "table.md").read_text())
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -19,6 +19,7 @@ import json
 import platform
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -100,7 +101,7 @@ def run_cell(cell: dict) -> dict:
             "complete": bool(res.extra.get("complete", True)), "effort": effort}
 
 
-def _read_cell(path: Path, cell: dict) -> dict | None:
+def read_cell(path: Path, cell: dict) -> dict | None:
     """The finished row of ``cell`` saved at ``path``, or None (missing, damaged or another cell's).
     Keys of the cell that start with '_' (file locations) are not part of its identity."""
     try:
@@ -128,7 +129,7 @@ def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "proces
     cdir.mkdir(parents=True, exist_ok=True)
     rows, todo = [], []
     for cell in cells:
-        row = _read_cell(cdir / f"{ident(cell)}.json", cell)
+        row = read_cell(cdir / f"{ident(cell)}.json", cell)
         if row is None:
             todo.append(cell)
         else:
@@ -256,6 +257,27 @@ def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict)
     return paths
 
 
+@contextmanager
+def sweep_clock(out_dir: Path, workers: int, backend: str, extra: dict | None = None):
+    """Yields the sweep's metadata (``sweep.json``: wall time and invocations summed over every
+    invocation on this folder, machine, workers) and writes it back, also after Ctrl-C or an error."""
+    meta_path = out_dir / "sweep.json"
+    meta = {**(extra or {}), "wall_s": 0.0, "invocations": 0}
+    if meta_path.is_file():
+        try:
+            old = json.loads(meta_path.read_text())
+            meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    t0 = time.perf_counter()
+    try:
+        yield meta
+    finally:
+        meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
+                     "machine": machine(), "workers": workers, "backend": backend})
+        write_json_atomic(meta_path, meta)
+
+
 def plan_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None,
                planners: tuple[str, ...] = PLANNERS) -> list[dict]:
     """The cells a ``bench paper`` invocation asks for; one-line UserError for an unknown world or planner."""
@@ -276,26 +298,13 @@ def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, 
     Returns (this invocation's rows, written paths, metadata)."""
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
-    meta_path = out_dir / "sweep.json"
     out_dir.mkdir(parents=True, exist_ok=True)
-    meta = {"profile": asdict(profile), "wall_s": 0.0, "invocations": 0}
-    if meta_path.is_file():
-        try:
-            old = json.loads(meta_path.read_text())
-            meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
-        except (OSError, ValueError, KeyError, TypeError):
-            pass
-    t0 = time.perf_counter()
-    try:
+    with sweep_clock(out_dir, workers, backend, {"profile": asdict(profile)}) as meta:
         rows = sweep(out_dir, cells, workers, backend, ray_address, on_done, run)
-    finally:
-        meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
-                     "machine": machine(), "workers": workers, "backend": backend})
-        write_json_atomic(meta_path, meta)
     # the reports cover every finished run of the profile in the folder, also those of earlier
     # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts
     seen = {cell_id(r) for r in rows}
     every = make_cells(profile, WORLDS, max([profile.seeds] + [c["seed"] + 1 for c in cells]))
     done = rows + [r for c in every if cell_id(c) not in seen
-                   and (r := _read_cell(out_dir / "cells" / f"{cell_id(c)}.json", c))]
+                   and (r := read_cell(out_dir / "cells" / f"{cell_id(c)}.json", c))]
     return rows, write_reports(out_dir, done, profile, meta), meta

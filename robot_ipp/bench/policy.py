@@ -18,7 +18,6 @@ Outputs: ``cells/*.json`` (resumable), ``policies/WORLD.pt`` (+ evals), ``table.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_ipp.bench import paper
+from robot_ipp.bench.paper import sweep_clock
 from robot_ipp.errors import UserError
 from robot_ipp.world import write_json_atomic
 
@@ -127,7 +127,7 @@ def rl_reference(ref_dir: Path | None, profile: PolicyProfile) -> dict[tuple, fl
         raise UserError(f"--reference {ref_dir} holds no bench paper results (no cells/ folder); run "
                         f"`robot-ipp bench paper --out {ref_dir}` first, or leave --reference out")
     cells = paper.make_cells(profile.configs, paper.WORLDS, planners=("rl",))
-    rows = [r for c in cells if (r := paper._read_cell(ref_dir / "cells" / f"{paper.cell_id(c)}.json", c))]
+    rows = [r for c in cells if (r := paper.read_cell(ref_dir / "cells" / f"{paper.cell_id(c)}.json", c))]
     return {k: v["rl"]["mean"] for k, v in paper.summarise(rows).items()}
 
 
@@ -188,28 +188,15 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
         c["target"] = ref.get(paper.config_key(c))
     trains = [c for c in all_trains if c["world"] in worlds]
     configs = [c for c in all_configs if c["world"] in worlds]
-    meta_path = out_dir / "sweep.json"
-    meta = {"wall_s": 0.0, "invocations": 0}
-    if meta_path.is_file():
-        try:
-            old = json.loads(meta_path.read_text())
-            meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
-        except (OSError, ValueError, KeyError, TypeError):
-            pass
-    t0 = time.perf_counter()
-    try:
+    with sweep_clock(out_dir, workers, backend) as meta:
         for t in trains:  # a policy whose file went missing is trained again (its cells need it)
             if not Path(t["_out"]).is_file():
                 (out_dir / "cells" / f"{policy_id(t)}.json").unlink(missing_ok=True)
         done_trains = paper.sweep(out_dir, trains, workers, backend, ray_address, on_done, run_policy_cell, policy_id)
         rows = paper.sweep(out_dir, configs, workers, backend, ray_address, on_done, run_policy_cell, policy_id)
-    finally:
-        meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
-                     "machine": paper.machine(), "workers": workers, "backend": backend})
-        write_json_atomic(meta_path, meta)
     # the reports cover the whole folder: finished runs of other worlds (earlier --worlds) too
     for c in all_trains + all_configs:
-        if c["world"] not in worlds and (r := paper._read_cell(out_dir / "cells" / f"{policy_id(c)}.json", c)):
+        if c["world"] not in worlds and (r := paper.read_cell(out_dir / "cells" / f"{policy_id(c)}.json", c)):
             (done_trains if c in all_trains else rows).append(r)
     (out_dir / "table.md").write_text(markdown(rows, done_trains, profile, meta))
     write_json_atomic(out_dir / "summary.json", {"profile": asdict(profile), "policies": done_trains, "configs": rows})

@@ -21,14 +21,12 @@ per target), and one PNG per world and experiment, like Figs. 10-12.
 from __future__ import annotations
 
 import csv
-import json
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from robot_ipp.bench.paper import machine, sweep
+from robot_ipp.bench.paper import sweep, sweep_clock
 from robot_ipp.errors import UserError
 from robot_ipp.world import write_json_atomic
 
@@ -269,26 +267,13 @@ def run_transfer(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...
         raise UserError(f"--workers must be >= 1, got {workers}")
     out_dir.mkdir(parents=True, exist_ok=True)
     bases, targets = make_cells(profile, worlds, seed, out_dir)
-    meta_path = out_dir / "sweep.json"
-    meta = {"wall_s": 0.0, "invocations": 0}
-    if meta_path.is_file():
-        try:
-            old = json.loads(meta_path.read_text())
-            meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
-        except (OSError, ValueError, KeyError, TypeError):
-            pass
-    t0 = time.perf_counter()
-    try:
+    with sweep_clock(out_dir, workers, backend) as meta:
         # a base whose checkpoint went missing is trained again (its targets need the file)
         for b in bases:
             if not Path(b["_checkpoint"]).is_file():
                 (out_dir / "cells" / f"{transfer_id(b)}.json").unlink(missing_ok=True)
         rows = sweep(out_dir, bases, workers, backend, ray_address, on_done, run_transfer_cell, transfer_id)
         rows += sweep(out_dir, targets, workers, backend, ray_address, on_done, run_transfer_cell, transfer_id)
-    finally:
-        meta.update({"wall_s": meta["wall_s"] + time.perf_counter() - t0, "invocations": meta["invocations"] + 1,
-                     "machine": machine(), "workers": workers, "backend": backend})
-        write_json_atomic(meta_path, meta)
     return rows, write_reports(out_dir, rows + finished_elsewhere(out_dir, profile, worlds, seed, rows), profile, meta), meta
 
 
@@ -296,10 +281,10 @@ def finished_elsewhere(out_dir: Path, profile: TransferProfile, worlds: tuple[st
                        rows: list[dict]) -> list[dict]:
     """Finished runs in ``out_dir`` of the profile's other worlds (earlier invocations with other
     --worlds): the reports cover the whole folder, so a long sweep can be run in parts."""
-    from robot_ipp.bench.paper import _read_cell
+    from robot_ipp.bench.paper import read_cell
 
     others = tuple(w for w in profile.worlds if w not in worlds)
     if not others:
         return []
     bases, targets = make_cells(profile, others, seed, out_dir)
-    return [r for c in bases + targets if (r := _read_cell(out_dir / "cells" / f"{transfer_id(c)}.json", c))]
+    return [r for c in bases + targets if (r := read_cell(out_dir / "cells" / f"{transfer_id(c)}.json", c))]
