@@ -786,43 +786,34 @@ def build_parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("bench", help="reproduce the paper's experiments")
     bsub = q.add_subparsers(dest="bench_cmd", required=True)
+    def sweep_opts(q, name: str, quick: str, worlds: str):
+        q.add_argument("--quick", action="store_true", help=quick)
+        q.add_argument("--out", default=None, help=f"results folder (default recordings/bench_{name}[_quick]); rerun to resume")
+        q.add_argument("--workers", type=int, default=None, help="parallel runs (default: one per core)")
+        q.add_argument("--backend", choices=("process", "ray"), default="process")
+        q.add_argument("--ray-address", default=None,
+                       help="ray: a running cluster's address (default: start a local one for this sweep)")
+        q.add_argument("--worlds", nargs="+", default=None, help=f"only these worlds (default {worlds})")
+        q.add_argument("--quiet", action="store_true", help="no progress bar")
+
     q = bsub.add_parser("paper", help="every planner on the paper's 20 configurations: CSV, table, figures")
-    q.add_argument("--quick", action="store_true", help="the quick profile: 2 budgets per area, short runs, 2 seeds")
-    q.add_argument("--out", default=None, help="results folder (default recordings/bench_paper[_quick]); rerun to resume")
-    q.add_argument("--workers", type=int, default=None, help="parallel runs (default: one per core)")
-    q.add_argument("--backend", choices=("process", "ray"), default="process")
-    q.add_argument("--ray-address", default=None,
-                   help="ray: a running cluster's address (default: start a local one for this sweep)")
-    q.add_argument("--worlds", nargs="+", default=None, help="only these worlds (default area_one area_two)")
+    sweep_opts(q, "paper", "the quick profile: 2 budgets per area, short runs, 2 seeds", "area_one area_two")
     q.add_argument("--seeds", type=int, default=None, help="seeds for RL and GA (default: 5, quick 2)")
     q.add_argument("--planners", nargs="+", default=None, help="only these planners (default rl ga greedy rg brute)")
-    q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench_paper)
 
     q = bsub.add_parser("transfer", help="Figs. 10-12: fine-tuning a base network vs random initialisation "
                         "on other budgets, terminals and starts")
-    q.add_argument("--quick", action="store_true", help="area_one only, one target per experiment, short runs")
-    q.add_argument("--out", default=None, help="results folder (default recordings/bench_transfer[_quick]); rerun to resume")
-    q.add_argument("--workers", type=int, default=None, help="parallel runs (default: one per core)")
-    q.add_argument("--backend", choices=("process", "ray"), default="process")
-    q.add_argument("--ray-address", default=None)
-    q.add_argument("--worlds", nargs="+", default=None, help="only these worlds (default: the profile's)")
+    sweep_opts(q, "transfer", "area_one only, one target per experiment, short runs", "the profile's")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench_transfer)
 
     q = bsub.add_parser("policy", help="one conditioned policy per world on the paper's 20 configurations: zero-shot "
                         "MI vs per-configuration RL, and fine-tuning episodes to match it")
-    q.add_argument("--quick", action="store_true", help="area_one, the quick profile's 4 configurations, short training")
-    q.add_argument("--out", default=None, help="results folder (default recordings/bench_policy[_quick]); rerun to resume")
+    sweep_opts(q, "policy", "area_one, the quick profile's 4 configurations, short training", "the profile's")
     q.add_argument("--reference", default=None, help="bench paper results folder whose RL runs are the reference "
                    "(default recordings/bench_paper[_quick] when it exists)")
-    q.add_argument("--workers", type=int, default=None, help="parallel runs (default: one per core)")
-    q.add_argument("--backend", choices=("process", "ray"), default="process")
-    q.add_argument("--ray-address", default=None)
-    q.add_argument("--worlds", nargs="+", default=None, help="only these worlds (default: the profile's)")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(func=cmd_bench_policy)
 
     q = sub.add_parser("policy", help="one Q-network for many configurations <v_s, v_t, B>")
