@@ -50,6 +50,7 @@ class IPPEnv(gym.Env):
         self.start = int(start)
         self._configure(end, budget)
         n = self.world.n_vertices
+        self.action_space = spaces.Discrete(n)
         self._nbr_mask = np.zeros((n, n), dtype=np.int8)
         for u, nb in enumerate(self.world.neighbours):
             self._nbr_mask[u, nb] = 1

@@ -71,3 +71,14 @@ def test_no_path_is_one_clear_error(model):
         IPPEnv(model, 0, 26, 15.0)
     with pytest.raises(UserError, match="not in world"):
         IPPEnv(model, 0, 99, 50.0)
+
+
+def test_reset_options_retarget_the_environment(model, area_one):
+    env = IPPEnv(model, 0, 0, 20.0)
+    obs, info = env.reset(options={"end": 26, "budget": 31.0})
+    assert (env.end, env.budget) == (26, 31.0) and env.observation_space.contains(obs)
+    assert obs["path"].shape == (env.max_len,) and env.max_len > IPPEnv(env.model, 0, 0, 20.0).max_len
+    sp = area_one.shortest
+    assert all(area_one.edge_length[(0, a)] + sp[a, 26] <= 31.0 for a in env.valid_actions())
+    with pytest.raises(UserError, match="no path from 0 to 26"):
+        env.reset(options={"end": 26, "budget": 5.0})
