@@ -94,6 +94,7 @@ def test_bench_policy_cli_quick_with_a_reference(tmp_path, capsys, monkeypatch):
     assert main(["bench", "policy", "--quick", "--out", str(out), "--reference", str(ref), "--workers", "1", "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "5 runs (5 computed" in text and (out / "zero_shot.png").stat().st_size > 1000
+    assert (out / "area_one_policy_training.png").stat().st_size > 1000
     rows = json.loads((out / "summary.json").read_text())["configs"]
     assert len(rows) == 4
     for r in rows:

@@ -12,8 +12,9 @@ budgets), so the 20 configurations of ``bench paper`` are unseen (a drawn B is n
   best walk matches that result; the episodes it took (capped at the paper's RL effort: 5000 on
   area_one, 10000 on area_two; "> cap" when it does not get there).
 
-Outputs: ``cells/*.json`` (resumable), ``policies/WORLD.pt`` (+ evals), ``table.md``,
-``summary.json``, ``zero_shot.png``.
+Outputs: ``cells/*.json`` (resumable), ``policies/*.pt``, ``table.md``, ``summary.json``,
+``zero_shot.png`` and ``WORLD_policy_training.png`` (zero-shot MI on the validation set while
+training).
 """
 
 from __future__ import annotations
@@ -176,7 +177,7 @@ def check_worlds(profile: PolicyProfile, worlds: tuple[str, ...] | None) -> tupl
 def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, ...] | None = None, seed: int = 0,
                      reference: Path | None = None, workers: int = 1, backend: str = "process",
                      ray_address: str | None = None, on_done=None) -> tuple[list[dict], list[Path], dict]:
-    from robot_ipp.plots import plot_zero_shot
+    from robot_ipp.plots import plot_policy_evals, plot_zero_shot
 
     worlds = check_worlds(profile, worlds)
     if workers < 1:
@@ -201,4 +202,5 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
     (out_dir / "table.md").write_text(markdown(rows, done_trains, profile, meta))
     write_json_atomic(out_dir / "summary.json", {"profile": asdict(profile), "policies": done_trains, "configs": rows})
     paths = [out_dir / "table.md", out_dir / "summary.json", plot_zero_shot(rows, out_dir / "zero_shot.png")]
+    paths += [plot_policy_evals(t["evals"], out_dir / f"{t['world']}_policy_training.png") for t in done_trains]
     return done_trains + rows, paths, meta
