@@ -175,3 +175,31 @@ def test_policy_cli_train_plan_and_bad_input(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and msg in err[0]
+
+
+def test_policy_training_ctrl_c_keeps_a_usable_policy(tmp_path):
+    """SIGINT while training: the checkpoint is written at the next round, exit 130, and the
+    policy so far plans."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.conftest import REPO
+
+    out, log = tmp_path / "p.pt", tmp_path / "stderr.txt"
+    with log.open("w") as fh:
+        proc = subprocess.Popen([sys.executable, "-m", "robot_ipp.cli", "policy", "train", "--world", "area_one",
+                                 "--budgets", "20", "40", "--episodes", "100000", "--out", str(out)], cwd=REPO, stderr=fh)
+        deadline = time.time() + 120  # until the progress bar shows the first rounds
+        while time.time() < deadline and proc.poll() is None and "zero_shot_mi" not in log.read_text():
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    err = log.read_text()
+    assert proc.returncode == 130, err
+    assert "the policy so far is in" in err and "Traceback" not in err
+    blob = rl.load_checkpoint(out)
+    assert 0 < blob["counters"]["episodes"] < 100000
+    assert main(["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "30", "--planner", "policy",
+                 "--init-from", str(out), "--quiet"]) == 0
