@@ -33,10 +33,14 @@ from robot_ipp.world import write_json_atomic
 
 @dataclass(frozen=True)
 class PolicyProfile:
+    """A policy benchmark's size, per world."""
+
     name: str
     worlds: tuple[str, ...]
     budget_range: dict[str, tuple[float, float]]
+    """the training space's B range [m] (every v_s, every v_t, half tours)."""
     train_episodes: dict[str, int]
+    """episodes of the policy's training."""
     configs: paper.Profile
     """the configurations (and the RL effort that caps fine-tuning) of this profile of bench paper."""
 

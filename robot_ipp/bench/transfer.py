@@ -37,11 +37,16 @@ THRESHOLD = 0.95
 
 @dataclass(frozen=True)
 class TransferProfile:
+    """A transfer sweep's size, per world."""
+
     name: str
     worlds: tuple[str, ...]
     tour_base: dict[str, tuple[int, int, float]]
+    """<v_s, v_t = v_s, B> of the base whose network the budget targets start from."""
     path_base: dict[str, tuple[int, int, float]]
+    """<v_s, v_t, B> of the base for the other terminals and starts."""
     budgets: dict[str, tuple[float, ...]]
+    """the budget targets [m] (tours)."""
     others: int
     """other terminals and starts per experiment (near, middle, far)."""
     base_episodes: dict[str, int]

@@ -36,10 +36,15 @@ class ConfigSpace:
     [m]; draws whose v_t is out of reach within B are drawn again. None: every vertex."""
 
     budget_lo: float
+    """smallest B [m]."""
     budget_hi: float
+    """largest B [m]; also the conditioned network's budget scale."""
     starts: tuple[int, ...] | None = None
+    """v_s drawn from these ids (None: every vertex)."""
     ends: tuple[int, ...] | None = None
+    """v_t of non-tours drawn from these ids (None: every vertex)."""
     tour_frac: float = 0.5
+    """probability of a tour, v_t = v_s."""
 
     def check(self, world) -> None:
         """One-line UserError for a space that holds no valid configuration of ``world``."""
@@ -81,6 +86,8 @@ class ConfigSpace:
 
 @dataclass
 class PolicyResult:
+    """What ``train_policy`` did: episodes run, wall time [s], validation curve, stopped early?"""
+
     episodes: int
     wall_s: float
     evals: list[dict]
@@ -175,6 +182,7 @@ class ZeroShotOptions:
     init_from: str | None = None
     """the policy checkpoint written by ``robot-ipp policy train``."""
     device: str = "cpu"
+    """torch device: cpu or cuda."""
 
 
 def load_policy(path: str | None, problem: Problem, device):
