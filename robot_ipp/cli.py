@@ -23,11 +23,15 @@ class _Parser(argparse.ArgumentParser):
         raise UserError(f"{message} (see `{self.prog} --help`)")
 
 
-def _ids(text: str) -> list[int]:
+def _parse_ids(text: str, flag: str, example: str) -> list[int]:
     try:
-        ids = [int(t) for t in text.replace(" ", "").split(",") if t != ""]
+        return [int(t) for t in text.replace(" ", "").split(",") if t != ""]
     except ValueError:
-        raise UserError(f"--path must be comma-separated vertex ids such as 0,1,3,1,0, got '{text}'") from None
+        raise UserError(f"{flag} must be comma-separated vertex ids such as {example}, got '{text}'") from None
+
+
+def _ids(text: str) -> list[int]:
+    ids = _parse_ids(text, "--path", "0,1,3,1,0")
     if not ids:
         raise UserError("the path is empty; give at least one vertex id, e.g. --path 0,1,0")
     return ids
@@ -592,22 +596,17 @@ def cmd_bench_policy(args) -> None:
         reference = None  # no bench paper results yet: zero-shot only
         print("robot-ipp: no bench paper results to compare with (give --reference DIR): zero-shot MI only",
               file=sys.stderr)
-    rl_reference(reference, profile)  # a bad folder fails here, before any bar
+    ref = rl_reference(reference, profile)  # a bad folder fails here, before any bar
     total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
     _run_bench(args, "bench policy", out, total, lambda on_done: run_policy_bench(
-        out, profile, worlds, args.seed, reference, workers, args.backend, args.ray_address, on_done))
+        out, profile, worlds, args.seed, ref, workers, args.backend, args.ray_address, on_done))
 
 
 # --------------------------------------------------------------------------------- policy
 
 
-def _id_list(text: str | None, what: str) -> tuple[int, ...] | None:
-    if text is None:
-        return None
-    try:
-        return tuple(int(t) for t in text.replace(" ", "").split(",") if t != "")
-    except ValueError:
-        raise UserError(f"{what} must be comma-separated vertex ids such as 0,5,26, got '{text}'") from None
+def _id_list(text: str | None, flag: str) -> tuple[int, ...] | None:
+    return None if text is None else tuple(_parse_ids(text, flag, "0,5,26"))
 
 
 def cmd_policy_train(args) -> None:

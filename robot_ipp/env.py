@@ -36,6 +36,12 @@ def check_problem(model: RewardModel, start: int, end: int, budget: float) -> No
         raise UserError(f"no path from {start} to {end} within {budget:g} m: the shortest is {sp:g} m; raise --budget")
 
 
+def max_walk_len(world, budget: float) -> int:
+    """The most vertices a walk within ``budget`` [m] can have: every step spends at least the
+    shortest edge."""
+    return int(np.floor(budget / float(world.lengths.min()) + BUDGET_EPS)) + 1
+
+
 class IPPEnv(gym.Env):
     """Informative path planning on a world graph for one configuration <v_s, v_t, B>.
 
@@ -64,7 +70,7 @@ class IPPEnv(gym.Env):
         check_problem(self.model, self.start, end, budget)
         self.end, self.budget = int(end), float(budget)
         n = self.world.n_vertices
-        self.max_len = int(np.floor(budget / float(self.world.lengths.min()) + BUDGET_EPS)) + 1
+        self.max_len = max_walk_len(self.world, budget)
         self.observation_space = spaces.Dict({
             "path": spaces.Box(-1, n - 1, (self.max_len,), dtype=np.int64),
             "remaining": spaces.Box(0.0, self.budget, (1,), dtype=np.float64),

@@ -278,12 +278,25 @@ def sweep_clock(out_dir: Path, workers: int, backend: str, extra: dict | None = 
         write_json_atomic(meta_path, meta)
 
 
+def pick_worlds(worlds: tuple[str, ...] | None, covered: tuple[str, ...], what: str) -> tuple[str, ...]:
+    """The worlds a sweep is asked for (default: all it covers); one-line UserError for another."""
+    worlds = tuple(worlds or covered)
+    for w in worlds:
+        if w not in covered:
+            raise UserError(f"{what} covers worlds {', '.join(covered)}, not '{w}'")
+    return worlds
+
+
+def read_back(out_dir: Path, cells: list[dict], ident: Callable[[dict], str] = cell_id,
+              skip: set[str] = frozenset()) -> list[dict]:
+    """The finished rows saved in ``out_dir/cells`` for ``cells`` (those whose id is not in ``skip``)."""
+    return [r for c in cells if ident(c) not in skip and (r := read_cell(out_dir / "cells" / f"{ident(c)}.json", c))]
+
+
 def plan_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None,
                planners: tuple[str, ...] = PLANNERS) -> list[dict]:
     """The cells a ``bench paper`` invocation asks for; one-line UserError for an unknown world or planner."""
-    for w in worlds:
-        if w not in WORLDS:
-            raise UserError(f"bench paper covers worlds {', '.join(WORLDS)}, not '{w}'")
+    pick_worlds(worlds, WORLDS, "bench paper")
     for p in planners:
         if p not in PLANNERS:
             raise UserError(f"bench paper compares planners {', '.join(PLANNERS)}, not '{p}'")
@@ -303,8 +316,6 @@ def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, 
         rows = sweep(out_dir, cells, workers, backend, ray_address, on_done, run)
     # the reports cover every finished run of the profile in the folder, also those of earlier
     # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts
-    seen = {cell_id(r) for r in rows}
     every = make_cells(profile, WORLDS, max([profile.seeds] + [c["seed"] + 1 for c in cells]))
-    done = rows + [r for c in every if cell_id(c) not in seen
-                   and (r := read_cell(out_dir / "cells" / f"{cell_id(c)}.json", c))]
+    done = rows + read_back(out_dir, every, skip={cell_id(r) for r in rows})
     return rows, write_reports(out_dir, done, profile, meta), meta

@@ -132,8 +132,7 @@ def rl_reference(ref_dir: Path | None, profile: PolicyProfile) -> dict[tuple, fl
         raise UserError(f"--reference {ref_dir} holds no bench paper results (no cells/ folder); run "
                         f"`robot-ipp bench paper --out {ref_dir}` first, or leave --reference out")
     cells = paper.make_cells(profile.configs, paper.WORLDS, planners=("rl",))
-    rows = [r for c in cells if (r := paper.read_cell(ref_dir / "cells" / f"{paper.cell_id(c)}.json", c))]
-    return {k: v["rl"]["mean"] for k, v in paper.summarise(rows).items()}
+    return {k: v["rl"]["mean"] for k, v in paper.summarise(paper.read_back(ref_dir, cells)).items()}
 
 
 def markdown(rows: list[dict], trains: list[dict], profile: PolicyProfile, meta: dict) -> str:
@@ -171,22 +170,20 @@ def markdown(rows: list[dict], trains: list[dict], profile: PolicyProfile, meta:
 
 
 def check_worlds(profile: PolicyProfile, worlds: tuple[str, ...] | None) -> tuple[str, ...]:
-    worlds = tuple(worlds or profile.worlds)
-    for w in worlds:
-        if w not in profile.budget_range:
-            raise UserError(f"the {profile.name} policy profile covers worlds {', '.join(profile.worlds)}, not '{w}'")
-    return worlds
+    return paper.pick_worlds(worlds, profile.worlds, f"the {profile.name} policy profile")
 
 
 def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, ...] | None = None, seed: int = 0,
-                     reference: Path | None = None, workers: int = 1, backend: str = "process",
+                     ref: dict[tuple, float] | None = None, workers: int = 1, backend: str = "process",
                      ray_address: str | None = None, on_done=None) -> tuple[list[dict], list[Path], dict]:
+    """Train the policies, then zero-shot + fine-tune on each configuration; ``ref`` is the RL
+    reference per configuration (``rl_reference``; none: zero-shot only). Then the reports."""
     from robot_ipp.plots import plot_policy_evals, plot_zero_shot
 
     worlds = check_worlds(profile, worlds)
     if workers < 1:
         raise UserError(f"--workers must be >= 1, got {workers}")
-    ref = rl_reference(reference, profile)
+    ref = ref or {}
     out_dir.mkdir(parents=True, exist_ok=True)
     all_trains, all_configs = make_cells(profile, profile.worlds, seed, out_dir)
     for c in all_configs:
@@ -200,9 +197,8 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
         done_trains = paper.sweep(out_dir, trains, workers, backend, ray_address, on_done, run_policy_cell, policy_id)
         rows = paper.sweep(out_dir, configs, workers, backend, ray_address, on_done, run_policy_cell, policy_id)
     # the reports cover the whole folder: finished runs of other worlds (earlier --worlds) too
-    for c in all_trains + all_configs:
-        if c["world"] not in worlds and (r := paper.read_cell(out_dir / "cells" / f"{policy_id(c)}.json", c)):
-            (done_trains if c in all_trains else rows).append(r)
+    done_trains += paper.read_back(out_dir, [c for c in all_trains if c["world"] not in worlds], policy_id)
+    rows += paper.read_back(out_dir, [c for c in all_configs if c["world"] not in worlds], policy_id)
     (out_dir / "table.md").write_text(markdown(rows, done_trains, profile, meta))
     write_json_atomic(out_dir / "summary.json", {"profile": asdict(profile), "policies": done_trains, "configs": rows})
     paths = [out_dir / "table.md", out_dir / "summary.json", plot_zero_shot(rows, out_dir / "zero_shot.png")]

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_ipp.bench.paper import sweep, sweep_clock
+from robot_ipp.bench.paper import pick_worlds, read_back, sweep, sweep_clock
 from robot_ipp.errors import UserError
 from robot_ipp.world import write_json_atomic
 
@@ -256,11 +256,7 @@ def write_reports(out_dir: Path, rows: list[dict], profile: TransferProfile, met
 
 def check_worlds(profile: TransferProfile, worlds: tuple[str, ...] | None) -> tuple[str, ...]:
     """The worlds asked for (default: the profile's); one-line UserError for one the profile lacks."""
-    worlds = tuple(worlds or profile.worlds)
-    for w in worlds:
-        if w not in profile.tour_base:
-            raise UserError(f"the {profile.name} transfer profile covers worlds {', '.join(profile.worlds)}, not '{w}'")
-    return worlds
+    return pick_worlds(worlds, profile.worlds, f"the {profile.name} transfer profile")
 
 
 def run_transfer(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...] | None = None, seed: int = 0,
@@ -279,17 +275,14 @@ def run_transfer(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...
                 (out_dir / "cells" / f"{transfer_id(b)}.json").unlink(missing_ok=True)
         rows = sweep(out_dir, bases, workers, backend, ray_address, on_done, run_transfer_cell, transfer_id)
         rows += sweep(out_dir, targets, workers, backend, ray_address, on_done, run_transfer_cell, transfer_id)
-    return rows, write_reports(out_dir, rows + finished_elsewhere(out_dir, profile, worlds, seed, rows), profile, meta), meta
+    return rows, write_reports(out_dir, rows + finished_elsewhere(out_dir, profile, worlds, seed), profile, meta), meta
 
 
-def finished_elsewhere(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...], seed: int,
-                       rows: list[dict]) -> list[dict]:
+def finished_elsewhere(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...], seed: int) -> list[dict]:
     """Finished runs in ``out_dir`` of the profile's other worlds (earlier invocations with other
     --worlds): the reports cover the whole folder, so a long sweep can be run in parts."""
-    from robot_ipp.bench.paper import read_cell
-
     others = tuple(w for w in profile.worlds if w not in worlds)
     if not others:
         return []
     bases, targets = make_cells(profile, others, seed, out_dir)
-    return [r for c in bases + targets if (r := read_cell(out_dir / "cells" / f"{transfer_id(c)}.json", c))]
+    return read_back(out_dir, bases + targets, transfer_id)

@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from robot_ipp.env import BUDGET_EPS, IPPEnv
+from robot_ipp.env import BUDGET_EPS, IPPEnv, max_walk_len
 from robot_ipp.errors import UserError
 from robot_ipp.planners import PlanResult, Problem, Progress, rl
 from robot_ipp.reward import RewardModel
@@ -57,19 +57,17 @@ class ConfigSpace:
             bad = [v for v in ids or () if not 0 <= v < n]
             if bad or (ids is not None and not ids):
                 raise UserError(f"--{name} must be vertex ids of {world.name} (0-{n - 1}), got {list(ids or ())}")
-        starts, ends = self._starts(n), self._ends(n)
+        starts, ends = self._pool(self.starts, n), self._pool(self.ends, n)
         reach = world.shortest[np.ix_(starts, ends)]
         if self.tour_frac < 1.0 and not (reach[reach > 0] <= self.budget_hi + BUDGET_EPS).any():
             raise UserError(f"no v_t of --ends is within {self.budget_hi:g} m of a start; raise the budgets")
 
-    def _starts(self, n: int) -> list[int]:
-        return list(self.starts) if self.starts is not None else list(range(n))
-
-    def _ends(self, n: int) -> list[int]:
-        return list(self.ends) if self.ends is not None else list(range(n))
+    @staticmethod
+    def _pool(ids: tuple[int, ...] | None, n: int) -> list[int]:
+        return list(ids) if ids is not None else list(range(n))
 
     def draw(self, world, rng: np.random.Generator) -> tuple[int, int, float]:
-        starts, ends = self._starts(world.n_vertices), self._ends(world.n_vertices)
+        starts, ends = self._pool(self.starts, world.n_vertices), self._pool(self.ends, world.n_vertices)
         while True:
             s = int(starts[rng.integers(len(starts))])
             others = [e for e in ends if e != s]
@@ -80,7 +78,8 @@ class ConfigSpace:
 
     def contains(self, problem: Problem) -> bool:
         n = problem.world.n_vertices
-        return (problem.start in self._starts(n) and (problem.end == problem.start or problem.end in self._ends(n))
+        return (problem.start in self._pool(self.starts, n)
+                and (problem.end == problem.start or problem.end in self._pool(self.ends, n))
                 and self.budget_lo - BUDGET_EPS <= problem.budget <= self.budget_hi + BUDGET_EPS)
 
 
@@ -135,15 +134,14 @@ def train_policy(model: RewardModel, space: ConfigSpace, opts: rl.RLOptions, rng
     opts = replace(opts, episodes=opts.episodes or DEFAULT_POLICY_EPISODES, conditioned=True,
                    eps_start=rl.EPS_START if opts.eps_start is None else opts.eps_start,
                    budget_scale=float(space.budget_hi), checkpoint=out)
-    rl.check_options(replace(opts, init_from=None, init_replay=False, resume=None))
     if opts.init_from or opts.resume:
         raise UserError("a policy trains from a random network; --init-from and --resume are for `robot-ipp plan`")
+    rl.check_options(opts)
     device = rl.resolve_device(opts.device)
     t0 = time.perf_counter()
     validation = [space.draw(world, rng) for _ in range(n_eval)]
     anchor = Problem(model, *validation[0])
-    max_len = int(np.floor(space.budget_hi / float(world.lengths.min()) + BUDGET_EPS)) + 1
-    st = rl.new_state(anchor, opts, rng, device, max_len)
+    st = rl.new_state(anchor, opts, rng, device, max_walk_len(world, space.budget_hi))
     mask_np = rl.neighbour_mask(anchor, opts)
     pool, probes = EnvPool(model), EnvPool(model)
     evals: list[dict] = []
@@ -169,7 +167,8 @@ def train_policy(model: RewardModel, space: ConfigSpace, opts: rl.RLOptions, rng
         progress(done, total, {"zero_shot_mi": evals[-1]["mean_mi"], "eps": stats["eps"]})
 
     evaluate()
-    interrupted = rl.learn(st, opts, rng, device, draw, after_round, save, report if progress else None, mask_np)
+    interrupted = rl.learn(st, opts, rng, device, draw, after_round, save, report if progress else None, mask_np,
+                           keep_best=False)
     save()
     return PolicyResult(st.episodes, time.perf_counter() - t0, evals, interrupted)
 
@@ -208,11 +207,7 @@ def plan_zero_shot(problem: Problem, rng: np.random.Generator, opts: ZeroShotOpt
     qnet, blob = load_policy(opts.init_from, problem, device)
     env = IPPEnv(problem.model, problem.start, problem.end, problem.budget)
     (f, path), = zero_shot(qnet, [env], device)
-    space = ConfigSpace(**{**blob["policy"]["space"], "starts": _tuple(blob["policy"]["space"]["starts"]),
-                           "ends": _tuple(blob["policy"]["space"]["ends"])})
+    space = ConfigSpace(**blob["policy"]["space"])
     return PlanResult(path, f, problem.world.check_path(path), time.perf_counter() - t0, 0,
                       {"policy": str(opts.init_from), "in_training_space": space.contains(problem)})
 
-
-def _tuple(ids):
-    return None if ids is None else tuple(int(v) for v in ids)

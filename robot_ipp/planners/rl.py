@@ -324,10 +324,6 @@ class TrainState:
     epoch_valid: list[bool] = field(default_factory=list)
     elapsed_s: float = 0.0
     """training time [s] before this process picked the run up (non-zero after --resume)."""
-    start: int = -1
-    end: int = -1
-    budget: float = float("nan")
-    """the configuration whose valid walks ``offer`` keeps (none while training a policy)."""
 
     def offer(self, f: float, path: list[int]) -> None:
         if f > self.best_mi:
@@ -555,13 +551,14 @@ def store_n_step(replay: PrioritizedReplay, pending: list[tuple[int, int, float]
 
 
 @torch.no_grad()
-def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray, device, constrained: bool = False) -> tuple[bool, float, list[int]]:
+def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray | None, device,
+                   constrained: bool = False) -> tuple[bool, float, list[int]]:
     """Follow argmax(Q_o + Q_m) from v_s; returns (valid, f_D, path). constrained: the argmax runs
-    over A' only (the zero-shot rollout of a policy), so the walk is always valid."""
+    over A' only (the zero-shot rollout of a policy; ``mask_np`` is then unused), so the walk is
+    always valid."""
     env.reset()
     q, hc = qnet.step(torch.tensor([env.start], device=device), None, *config_tensors([env], device))
     while True:
-        u = env.path[-1]
         if constrained:
             valid = env.valid_actions()
             if not valid:  # a tour whose budget fits no loop: the empty tour
@@ -569,7 +566,7 @@ def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray, device, constra
             qv = q[0].cpu().numpy()
             a = int(max(valid, key=lambda v: qv[v]))
         else:
-            a = int((q[0].cpu().numpy() + mask_np[u]).argmax())
+            a = int((q[0].cpu().numpy() + mask_np[env.path[-1]]).argmax())
         _, _, done, _, info = env.step(a)
         if done:
             return bool(info["valid"]), float(info["f"]), list(env.path)
@@ -593,13 +590,14 @@ def neighbour_mask(problem: Problem, opts: RLOptions) -> np.ndarray:
 
 def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, draw: Callable[[int], list[IPPEnv]],
           after_round: Callable[[int, int], None], save: Callable[[], None] | None, progress: Progress | None,
-          mask_np: np.ndarray) -> bool:
+          mask_np: np.ndarray, keep_best: bool = True) -> bool:
     """Algorithm 2's loop until ``st.episodes`` reaches ``opts.episodes``: rounds of ``opts.envs``
     episodes in lockstep on the environments ``draw(k)`` returns (reset, one per episode), epsilon-
     greedy acting, n-step transitions into the replay, ``replay_ratio`` gradient steps per step,
     learning-curve epochs. ``after_round(before, k)`` runs after each round (greedy rollouts);
-    ``save`` writes a checkpoint every ``checkpoint_every`` episodes and on a stop. Returns True
-    when ``opts.stop`` ended the run early."""
+    ``save`` writes a checkpoint every ``checkpoint_every`` episodes and on a stop. keep_best:
+    offer every valid episode's walk to ``st`` (False for a policy: its episodes are of many
+    configurations). Returns True when ``opts.stop`` ended the run early."""
     t0 = time.perf_counter()
     mask = torch.from_numpy(mask_np).to(device)
     naive = opts.exploration == "naive"
@@ -632,7 +630,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
                 st.env_steps += 1
                 ret[i] += r
                 if done:
-                    if info["valid"] and env.start == st.start and env.end == st.end and env.budget == st.budget:
+                    if keep_best and info["valid"]:
                         st.offer(info["f"], env.path)
                     st.epoch_rewards.append(ret[i])
                     st.epoch_valid.append(bool(info["valid"]))
@@ -706,8 +704,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         if problem.start == problem.end:
             st.offer(envs[0].f0, [problem.start])  # the empty tour is valid
         if opts.init_from:  # fine-tuning starts from the trained network's own walk (always valid)
-            st.offer(*greedy_rollout(probe, st.qnet, neighbour_mask(problem, opts), device, constrained=True)[1:])
-    st.start, st.end, st.budget = problem.start, problem.end, problem.budget
+            st.offer(*greedy_rollout(probe, st.qnet, None, device, constrained=True)[1:])
     mask_np = neighbour_mask(problem, opts)
 
     def draw(k: int) -> list[IPPEnv]:
