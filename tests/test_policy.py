@@ -116,6 +116,8 @@ def test_policy_training_is_deterministic_and_learns(model, policy, tmp_path):
     out, res = policy
     assert res.episodes == 300 and not res.interrupted
     assert [e["episodes"] for e in res.evals] == [0, 100, 200, 300]
+    # the zero-shot MI on the validation configurations rises from the untrained network's (14.8 -> 16.3 here)
+    assert res.evals[-1]["mean_mi"] > res.evals[0]["mean_mi"] + 0.5
     blob = rl.load_checkpoint(out)
     assert blob["problem"] is None and blob["network"]["conditioned"] and blob["network"]["budget_scale"] == 40.0
     assert len(blob["policy"]["validation"]) == 5
