@@ -49,6 +49,30 @@ def test_sweep_resumes_from_finished_cells(tmp_path):
     assert json.loads(victim.read_text())["mi"] == fake_run(cells[0])["mi"]
 
 
+def test_rows_of_other_planner_defaults_are_recomputed(tmp_path, monkeypatch):
+    """A saved row is read back only while the planner's options (defaults included) are the same."""
+    from robot_ipp.planners import options_fingerprint
+    from robot_ipp.planners import rl
+
+    cells = [c for c in make_cells(PROFILES["quick"], ("area_one",)) if c["planner"] in ("rl", "ga")][:4]
+    assert all(c["defaults"] == options_fingerprint(c["planner"], **c["options"]) for c in cells)
+    sweep(tmp_path, cells, workers=1, run=fake_run)
+    # an RL default changes (as when the RL issue adopts an improvement): only the RL rows are stale
+    monkeypatch.setattr(rl.RLOptions, "__init__", _with_default(rl.RLOptions.__init__, n_step=5))
+    cells2 = [c for c in make_cells(PROFILES["quick"], ("area_one",)) if c["planner"] in ("rl", "ga")][:4]
+    changed = {cell_id(a) for a, b in zip(cells, cells2) if a["defaults"] != b["defaults"]}
+    assert changed == {cell_id(c) for c in cells if c["planner"] == "rl"} and changed
+    seen = []
+    sweep(tmp_path, cells2, workers=1, on_done=lambda r, computed: seen.append((cell_id(r), computed)), run=fake_run)
+    assert {i for i, computed in seen if computed} == changed
+
+
+def _with_default(init, **defaults):
+    def wrapped(self, *args, **kw):
+        init(self, *args, **{**defaults, **kw})
+    return wrapped
+
+
 def test_ray_backend_on_a_local_cluster(tmp_path):
     pytest.importorskip("ray")
     cells = make_cells(PROFILES["quick"], ("area_one",))[:6]

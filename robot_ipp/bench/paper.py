@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_ipp.errors import UserError
+from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
 
 PLANNERS = ("rl", "ga", "greedy", "rg", "brute")
@@ -59,7 +60,9 @@ PROFILES = {
 
 def make_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None,
                planners: tuple[str, ...] = PLANNERS) -> list[dict]:
-    """Every cell of the sweep: {world, start, end, budget, planner, seed, options}."""
+    """Every cell of the sweep: {world, start, end, budget, planner, seed, options, defaults}; defaults:
+    the fingerprint of every option the planner runs with, so a saved row of other defaults (an
+    older RL planner) is not read back as this cell's."""
     seeds = profile.seeds if seeds is None else seeds
     out = []
     for world in worlds:
@@ -71,9 +74,10 @@ def make_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | 
                     options = {"rl": {"episodes": profile.rl_episodes[world]},
                                "ga": {"generations": profile.ga_generations[world]},
                                "brute": {"time_limit": profile.brute_cap_s}}.get(planner, {})
+                    defaults = options_fingerprint(planner, **options)
                     for seed in range(seeds if planner in SEEDED else 1):
                         out.append({"world": world, "start": 0, "end": end, "budget": float(budget),
-                                    "planner": planner, "seed": seed, "options": options})
+                                    "planner": planner, "seed": seed, "options": options, "defaults": defaults})
     return out
 
 

@@ -28,6 +28,7 @@ import numpy as np
 from robot_ipp.bench import paper
 from robot_ipp.bench.paper import sweep_clock
 from robot_ipp.errors import UserError
+from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
 
 
@@ -58,14 +59,16 @@ def make_cells(profile: PolicyProfile, worlds: tuple[str, ...], seed: int, out_d
     for w in worlds:
         lo, hi = profile.budget_range[w]
         train = {"world": w, "start": -1, "end": -1, "budget": hi, "planner": "policy-train", "seed": seed,
-                 "options": {"episodes": profile.train_episodes[w], "budgets": [lo, hi]}}
+                 "options": {"episodes": profile.train_episodes[w], "budgets": [lo, hi]},
+                 "defaults": options_fingerprint("rl", episodes=profile.train_episodes[w])}
         train["_out"] = str(out_dir / "policies" / f"{policy_id(train)}.pt")
         trains.append(train)
         cap = profile.configs.rl_episodes[w]
         for end in profile.configs.ends[w]:
             for b in profile.configs.budgets[w]:
                 configs.append({"world": w, "start": 0, "end": end, "budget": float(b), "planner": "policy", "seed": seed,
-                                "options": {"cap": cap}, "policy": policy_id(train), "_policy": train["_out"],
+                                "options": {"cap": cap}, "defaults": options_fingerprint("rl", episodes=cap),
+                                "policy": policy_id(train), "_policy": train["_out"],
                                 "target": None})
     return trains, configs
 

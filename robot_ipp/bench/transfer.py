@@ -28,6 +28,7 @@ import numpy as np
 
 from robot_ipp.bench.paper import pick_worlds, read_back, sweep, sweep_clock
 from robot_ipp.errors import UserError
+from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
 
 EXPERIMENTS = ("budget", "terminal", "start")
@@ -84,7 +85,7 @@ def spread_vertices(world, anchor: int, exclude: set[int], k: int, feasible) -> 
 def _base_cell(world: str, cfg: tuple[int, int, float], kind: str, episodes: int, seed: int, out_dir: Path) -> dict:
     s, t, b = cfg
     cell = {"world": world, "start": s, "end": t, "budget": b, "planner": "rl", "seed": seed,
-            "options": {"episodes": episodes}, "role": f"base-{kind}"}
+            "options": {"episodes": episodes}, "defaults": options_fingerprint("rl", episodes=episodes), "role": f"base-{kind}"}
     cell["_checkpoint"] = str(out_dir / "bases" / f"{transfer_id(cell)}.pt")
     return cell
 
@@ -94,7 +95,8 @@ def _target_pair(base: dict, experiment: str, s: int, t: int, b: float, episodes
     out = []
     for init in ("random", "fine-tune"):
         cell = {"world": base["world"], "start": s, "end": t, "budget": b, "planner": "rl", "seed": base["seed"],
-                "options": {"episodes": episodes}, "role": experiment, "init": init,
+                "options": {"episodes": episodes}, "defaults": options_fingerprint("rl", episodes=episodes),
+                "role": experiment, "init": init,
                 "base": transfer_id(base) if init == "fine-tune" else None}
         if init == "fine-tune":
             cell["_init_from"] = base["_checkpoint"]

@@ -8,7 +8,9 @@ so asking for the brute force never imports torch.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -115,6 +117,19 @@ def make_options(name: str, **given: Any):
     names = set(opts_cls.__dataclass_fields__)
     kw = {k: v for k, v in {**spec.defaults, **given}.items() if k in names and v is not None}
     return opts_cls(**kw)
+
+
+#: options that name files or callbacks of one run, not how it plans: left out of fingerprints
+RUN_ONLY_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume", "init_from"})
+
+
+def options_fingerprint(name: str, **given: Any) -> str:
+    """A short digest of every option the planner ``name`` will run with (its defaults included),
+    so that a benchmark can tell a saved result from one its current defaults would give."""
+    opts = make_options(name, **given)
+    values = {k: getattr(opts, k) for k in sorted(opts.__dataclass_fields__) if k not in RUN_ONLY_OPTIONS}
+    text = json.dumps({"planner": get_planner(name).function, "options": values}, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
 def run_planner(name: str, problem: Problem, rng: np.random.Generator, options=None,
