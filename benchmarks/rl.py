@@ -2,7 +2,9 @@
 
     python benchmarks/rl.py speed                 # area_one 5000 episodes, area_two 10000 (B = 140)
     python benchmarks/rl.py optimality            # area_one, tour 0->0 and 0->26, B = 30, 35, 40, 5 seeds
-    python benchmarks/rl.py optimality --budgets 30 35 --seeds 3
+    python benchmarks/rl.py optimality --budgets 30 35 --seeds 3 --out /tmp/opt
+
+optimality runs (and reads back) the cells of ``robot-ipp bench paper`` in ``--out``.
 
 Targets (2-core CPU): area_one 5000 episodes < 3 min, area_two 10000 episodes < 15 min; the RL
 answer equals the brute-force optimum in every seed.
@@ -13,11 +15,13 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import time
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import torch
 
+from robot_ipp.bench import paper
 from robot_ipp.planners import Problem, make_options, run_planner
 from robot_ipp.reward import RewardModel
 from robot_ipp.world import load_world
@@ -36,24 +40,35 @@ def speed(args):
 
 
 def optimality(args):
-    model = RewardModel.for_world(load_world("area_one"), "paper")
-    rows = []
+    """The paper sweep's cells for area_one, RL and brute force, B in ``--budgets``: read back from
+    ``--out`` when that folder already holds them (``robot-ipp bench paper`` writes the same cells),
+    computed (``--workers`` in parallel) and saved there otherwise."""
+    full = paper.PROFILES["full"]
+    prof = replace(full, budgets={"area_one": tuple(args.budgets)}, seeds=args.seeds,
+                   rl_episodes={**full.rl_episodes, "area_one": args.episodes},
+                   brute_budgets={"area_one": max(args.budgets)})
+    cells = paper.make_cells(prof, ("area_one",), planners=("rl", "brute"))
+    out = Path(args.out)
+    rows = paper.sweep(out, cells, args.workers)
+    by = {}
+    for r in rows:
+        by.setdefault((r["end"], r["budget"]), {}).setdefault(r["planner"], []).append(r)
+    print(f"results: {out}/cells; {len(rows)} runs")
     print(f"{'config':>12} {'brute MI':>10} {'walks':>9} {'brute [s]':>9} {'RL MI per seed':>44} {'RL [s]':>7} {'optimal':>8}")
-    for end in (0, 26):
-        for budget in args.budgets:
-            problem = Problem(model, 0, end, float(budget))
-            brute = run_planner("brute", problem, np.random.default_rng(0))
-            mis, t0 = [], time.perf_counter()
-            for seed in range(args.seeds):
-                res = run_planner("rl", problem, np.random.default_rng(seed), make_options("rl", episodes=args.episodes))
-                mis.append(res.mi)
-            t_rl = (time.perf_counter() - t0) / args.seeds
-            hits = sum(abs(m - brute.mi) <= 1e-9 * brute.mi for m in mis)
-            print(f"{f'<0,{end},{budget:g}>':>12} {brute.mi:10.4f} {brute.extra['walks']:9d} {brute.wall_s:9.1f} "
-                  f"{' '.join(f'{m:.4f}' for m in mis):>44} {t_rl:7.1f} {hits}/{args.seeds}", flush=True)
-            rows.append({"end": end, "budget": budget, "brute": brute.mi, "rl": mis, "optimal": hits})
+    table = []
+    for (end, budget), got in sorted(by.items()):
+        brute = got["brute"][0]
+        rl = sorted(got["rl"], key=lambda r: r["seed"])
+        mis = [r["mi"] for r in rl]
+        hits = sum(abs(m - brute["mi"]) <= 1e-9 * brute["mi"] for m in mis)
+        note = "" if brute["complete"] else " (brute force stopped at its cap: not the optimum)"
+        print(f"{f'<0,{end},{budget:g}>':>12} {brute['mi']:10.4f} {brute['effort']:9d} {brute['wall_s']:9.1f} "
+              f"{' '.join(f'{m:.4f}' for m in mis):>44} {np.mean([r['wall_s'] for r in rl]):7.1f} "
+              f"{hits}/{len(mis)}{note}", flush=True)
+        table.append({"end": end, "budget": budget, "brute": brute["mi"], "complete": brute["complete"], "rl": mis,
+                      "optimal": hits})
     if args.json:
-        print(json.dumps(rows))
+        print(json.dumps(table))
 
 
 def main(argv=None):
@@ -65,6 +80,8 @@ def main(argv=None):
     o.add_argument("--budgets", type=float, nargs="+", default=[30, 35, 40])
     o.add_argument("--seeds", type=int, default=5)
     o.add_argument("--episodes", type=int, default=5000)
+    o.add_argument("--workers", type=int, default=2)
+    o.add_argument("--out", default="benchmarks/results/paper", help="the cell folder (shared with bench paper)")
     o.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     speed(args) if args.what == "speed" else optimality(args)
