@@ -277,3 +277,24 @@ def test_fine_tuning_starts_above_random_init_on_a_nearby_budget(model, base_che
     random, random_low_eps = first_epoch(), first_epoch(eps_start=0.3)
     assert tuned["avg_reward"] > max(random["avg_reward"], random_low_eps["avg_reward"]) + 2.0
     assert tuned["best_mi"] >= random["best_mi"]
+
+
+def test_self_imitation_stores_the_walk_as_an_episode_would(model):
+    """store_walk: 1-step rewards along a walk add up to f(P) - f([v_s]) (the model's closed form);
+    n-step windows are sums of n of them, the last ones flagged done."""
+    from robot_ipp.planners.replay import PrioritizedReplay
+    from robot_ipp.planners.rl import store_walk, walk_rewards
+
+    problem = Problem(model, 0, 26, 25.0)
+    walk = run_planner("brute", problem, np.random.default_rng(0)).path
+    env = IPPEnv(model, 0, 26, 25.0)
+    rewards = walk_rewards(env, walk)
+    assert sum(rewards) == pytest.approx(model.f_direct(walk) - model.f_direct([0]), rel=1e-9)
+    buf = PrioritizedReplay(64, len(walk))
+    store_walk(buf, walk, rewards, RLOptions(n_step=3), 26, 25.0)
+    m = len(walk) - 1
+    assert len(buf) == m and buf.s_len[:m].tolist() == list(range(1, m + 1))
+    assert buf.action[:m].tolist() == walk[1:]
+    assert np.allclose(buf.reward[:m], [sum(rewards[i:i + 3]) for i in range(m)])
+    assert buf.done[:m].tolist() == [i + 3 >= m for i in range(m)]
+    assert (buf.end[:m] == 26).all() and buf.seq[m - 1, :m + 1].tolist() == walk

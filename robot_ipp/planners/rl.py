@@ -114,6 +114,17 @@ class RLOptions:
     """episodes run in lockstep."""
     greedy_every: int = 10
     """K: a greedy rollout every K episodes."""
+    imitate_every: int = 10
+    """self-imitation: every this many episodes the best walk so far goes into the replay again, as
+    the transitions of an episode that took it (0: never, the paper's loop). The best walk is often
+    found early, by exploration, and a FIFO replay would forget it (area_two: 50 000 transitions are
+    about 1200 episodes); replayed, it keeps the greedy policy near it, and epsilon-exploration then
+    searches around the best walk instead of around a worse one. No extra episodes or gradient steps."""
+    imitate_start: int = 0
+    """episodes before self-imitation begins. A trade-off on area_one <0, 26, 40> (5 seeds, 5000
+    episodes): from the start, 2 seeds reach the optimum (3 lock onto the first good walk they
+    found); from episode 2500 (epsilon at its end), 3 (the paper's loop: 3, other seeds). From the
+    start wins on the larger budgets and on area_two (README, RL planner)."""
     mask_value: float = -1e6
     """M: Q_m for non-neighbours."""
     grad_clip: float = 10.0
@@ -550,6 +561,22 @@ def store_n_step(replay: PrioritizedReplay, pending: list[tuple[int, int, float]
         pending.pop(0)
 
 
+def store_walk(replay: PrioritizedReplay, path: list[int], rewards: list[float], opts: RLOptions,
+               end: int, budget: float) -> None:
+    """Store a valid walk's transitions (rewards[i]: the reward of stepping to path[i + 1]) as an
+    episode that took it would have: n-step windows, the last one done."""
+    pending: list[tuple[int, int, float]] = []
+    for i, (a, r) in enumerate(zip(path[1:], rewards)):
+        pending.append((i + 1, a, r))
+        store_n_step(replay, pending, path[: i + 2], i == len(rewards) - 1, opts, end, budget)
+
+
+def walk_rewards(env: IPPEnv, path: list[int]) -> list[float]:
+    """The per-step rewards of a valid walk in ``env``'s configuration."""
+    env.reset()
+    return [env.step(a)[1] for a in path[1:]]
+
+
 @torch.no_grad()
 def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray | None, device,
                    constrained: bool = False) -> tuple[bool, float, list[int]]:
@@ -712,11 +739,18 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             e.reset()
         return envs[:k]
 
+    imitated: dict = {}  # the best walk's rewards, computed once per best walk
+
     def after_round(before: int, k: int) -> None:
         if st.episodes // opts.greedy_every > before // opts.greedy_every:
             valid, f, path = greedy_rollout(probe, st.qnet, mask_np, device)
             if valid:
                 st.offer(f, path)
+        if opts.imitate_every and len(st.best_path or ()) > 1 and st.episodes >= opts.imitate_start and \
+                st.episodes // opts.imitate_every > before // opts.imitate_every:
+            if imitated.get("path") != st.best_path:
+                imitated.update(path=list(st.best_path), rewards=walk_rewards(probe, st.best_path))
+            store_walk(st.replay, imitated["path"], imitated["rewards"], opts, problem.end, problem.budget)
 
     def save() -> None:
         save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
