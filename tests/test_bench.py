@@ -51,8 +51,7 @@ def test_sweep_resumes_from_finished_cells(tmp_path):
 
 def test_rows_of_other_planner_defaults_are_recomputed(tmp_path, monkeypatch):
     """A saved row is read back only while the planner's options (defaults included) are the same."""
-    from robot_ipp.planners import options_fingerprint
-    from robot_ipp.planners import rl
+    from robot_ipp.planners import options_fingerprint, rl
 
     cells = [c for c in make_cells(PROFILES["quick"], ("area_one",)) if c["planner"] in ("rl", "ga")][:4]
     assert all(c["defaults"] == options_fingerprint(c["planner"], **c["options"]) for c in cells)

@@ -298,3 +298,20 @@ def test_self_imitation_stores_the_walk_as_an_episode_would(model):
     assert np.allclose(buf.reward[:m], [sum(rewards[i:i + 3]) for i in range(m)])
     assert buf.done[:m].tolist() == [i + 3 >= m for i in range(m)]
     assert (buf.end[:m] == 26).all() and buf.seq[m - 1, :m + 1].tolist() == walk
+
+
+def test_self_imitation_replays_the_best_walk(model, tmp_path):
+    """With imitate_every the final replay holds the best walk's last transition many times (once per
+    re-insertion); the paper's loop (imitate_every=0) holds it at most once (the episode that found it)."""
+    def copies(imitate_every):
+        ck = tmp_path / f"im{imitate_every}.pt"
+        res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1),
+                          make_options("rl", episodes=200, imitate_every=imitate_every, checkpoint=str(ck)))
+        rep = load_checkpoint(ck)["replay"]
+        seq, s_len, done = rep["seq"].numpy(), rep["s_len"].numpy(), rep["done"].numpy()
+        m = len(res.path)
+        last = (s_len == m - 1) & done & (seq[:, :m] == np.array(res.path)).all(axis=1)
+        return int(last[: int(rep["count"])].sum())
+
+    assert copies(0) <= 1
+    assert copies(10) >= 10

@@ -122,9 +122,9 @@ class RLOptions:
     searches around the best walk instead of around a worse one. No extra episodes or gradient steps."""
     imitate_start: int = 0
     """episodes before self-imitation begins. A trade-off on area_one <0, 26, 40> (5 seeds, 5000
-    episodes): from the start, 2 seeds reach the optimum (3 lock onto the first good walk they
-    found); from episode 2500 (epsilon at its end), 3 (the paper's loop: 3, other seeds). From the
-    start wins on the larger budgets and on area_two (README, RL planner)."""
+    episodes): from the start, 2 of 5 seeds reach the optimum (3 lock onto the first good walk they
+    found); from episode 2500 (where epsilon reaches its end), 3 of 5, as many as the paper's loop.
+    From the start wins on the larger budgets and on area_two (README, RL planner)."""
     mask_value: float = -1e6
     """M: Q_m for non-neighbours."""
     grad_clip: float = 10.0
