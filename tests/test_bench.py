@@ -66,6 +66,18 @@ def test_rows_of_other_planner_defaults_are_recomputed(tmp_path, monkeypatch):
     assert {i for i, computed in seen if computed} == changed
 
 
+def test_an_option_at_its_neutral_value_leaves_the_fingerprint_as_it_was(monkeypatch):
+    """An option added later (``RLOptions.NEUTRAL``) at the value that plans as before is not part of
+    the fingerprint, so rows recorded before it existed stay current; any other value is."""
+    from robot_ipp.planners import options_fingerprint, rl
+
+    assert rl.RLOptions.NEUTRAL == {"eps_spread": 1.0}
+    base = options_fingerprint("rl", episodes=5000, eps_spread=1.0)
+    assert options_fingerprint("rl", episodes=5000, eps_spread=4.0) != base
+    monkeypatch.setattr(rl.RLOptions, "NEUTRAL", {})  # were it counted, the digest would move
+    assert options_fingerprint("rl", episodes=5000, eps_spread=1.0) != base
+
+
 def _with_default(init, **defaults):
     def wrapped(self, *args, **kw):
         init(self, *args, **{**defaults, **kw})

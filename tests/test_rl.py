@@ -191,6 +191,22 @@ def test_cuda_request_without_gpu_is_a_user_error(model):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, device="cuda"))
 
 
+def test_per_episode_exploration_rates():
+    """eps_spread = 1: every episode of a round at the schedule's rate; otherwise geometric from it
+    down to rate / eps_spread; below 1 is refused in one line."""
+    from robot_ipp.planners.rl import episode_epsilons
+
+    assert np.array_equal(episode_epsilons(make_options("rl"), 0.3), np.full(10, 0.3))
+    rates = episode_epsilons(make_options("rl", eps_spread=8.0, envs=4), 0.4)
+    assert np.allclose(rates, [0.4, 0.2, 0.1, 0.05])
+    assert np.array_equal(episode_epsilons(make_options("rl", envs=1, eps_spread=8.0), 0.5), [0.5])
+
+
+def test_eps_spread_below_one_is_refused(model):
+    with pytest.raises(UserError, match="eps_spread must be >= 1"):
+        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, eps_spread=0.5))
+
+
 def test_n_step_windows():
     from robot_ipp.planners.replay import PrioritizedReplay
     from robot_ipp.planners.rl import store_n_step

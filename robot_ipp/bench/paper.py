@@ -210,11 +210,16 @@ def markdown_table(summary: dict, title: str) -> str:
                 opt = cells["brute"]["mean"]
                 rl_opt += sum(abs(v - opt) <= 1e-9 * opt for v in cells["rl"]["values"])
     n_rl = sum("rl" in cells for cells in summary.values())
-    counts: dict[str, set[int]] = {}
-    for (w, *_), cells in summary.items():
-        counts.setdefault(w, set()).update(cells[p]["n"] for p in ("rl", "ga") if p in cells)
-    seeds = ", ".join(f"{w} {min(n)}" + (f"–{max(n)}" if max(n) > min(n) else "") for w, n in sorted(counts.items()) if n)
-    lines += ["", f"Mean ± std over seeds (RL, GA: {seeds} seeds); greedy, RG "
+    per_planner = []
+    for p in ("rl", "ga"):
+        counts: dict[str, set[int]] = {}
+        for (w, *_), cells in summary.items():
+            if p in cells:
+                counts.setdefault(w, set()).add(cells[p]["n"])
+        if counts:
+            per_planner.append(f"{p.upper()}: " + ", ".join(
+                f"{w} {min(n)}" + (f"–{max(n)}" if max(n) > min(n) else "") for w, n in sorted(counts.items())))
+    lines += ["", f"Mean ± std over seeds ({'; '.join(per_planner)} seeds); greedy, RG "
               "and brute force run once; bold: the best mean; † brute force stopped at its time cap (best walk so "
               "far, not the optimum).", "",
               f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]

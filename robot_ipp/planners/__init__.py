@@ -12,7 +12,7 @@ import hashlib
 import importlib
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -114,7 +114,7 @@ def make_options(name: str, **given: Any):
     """The planner's options dataclass from keyword values (None = default; unknown keys ignored)."""
     spec = get_planner(name)
     _, opts_cls = spec.load()
-    names = set(opts_cls.__dataclass_fields__)
+    names = {f.name for f in fields(opts_cls)}
     kw = {k: v for k, v in {**spec.defaults, **given}.items() if k in names and v is not None}
     return opts_cls(**kw)
 
@@ -125,9 +125,16 @@ RUN_ONLY_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume"
 
 def options_fingerprint(name: str, **given: Any) -> str:
     """A short digest of every option the planner ``name`` will run with (its defaults included),
-    so that a benchmark can tell a saved result from one its current defaults would give."""
+    so that a benchmark can tell a saved result from one its current defaults would give.
+
+    An options class may name ``NEUTRAL`` values (a dict, field -> value): options added after
+    results were recorded, with the value that plans exactly as before they existed. An option
+    holding its neutral value is left out, so adding one does not make earlier results stale;
+    changing its default does."""
     opts = make_options(name, **given)
-    values = {k: getattr(opts, k) for k in sorted(opts.__dataclass_fields__) if k not in RUN_ONLY_OPTIONS}
+    neutral = getattr(type(opts), "NEUTRAL", {})
+    values = {k: getattr(opts, k) for k in sorted(f.name for f in fields(opts))
+              if k not in RUN_ONLY_OPTIONS and not (k in neutral and getattr(opts, k) == neutral[k])}
     text = json.dumps({"planner": get_planner(name).function, "options": values}, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

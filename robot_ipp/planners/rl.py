@@ -36,6 +36,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -56,6 +57,10 @@ FINE_TUNE_EPS_START = 0.3
 @dataclass(frozen=True)
 class RLOptions:
     """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
+
+    NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0}
+    """options added after benchmark results were recorded, at the value that plans as before
+    (``planners.options_fingerprint`` leaves them out there)."""
 
     episodes: int | None = None
     """training episodes N (None: 5000, or the interrupted run's N when resuming). The epsilon
@@ -108,6 +113,12 @@ class RLOptions:
     """final exploration rate."""
     eps_decay_epochs: int = 50
     """epochs over which epsilon falls (capped at half the run)."""
+    eps_spread: float = 1.0
+    """per-environment exploration rates (Ape-X style, Horgan et al. 2018): of the ``envs`` episodes
+    of a round, the i-th explores with epsilon * eps_spread ** (-i / (envs - 1)), from the schedule's
+    rate down to 1 / eps_spread of it (1: every episode at the schedule's rate). Not the default: at 8
+    on area_one <0, 26, 40> the near-greedy episodes kept the search on the walk already learned
+    (seeds 0 and 1 ended at 26.4469 and 26.3973, against 26.5181 and 26.5638 without it)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -506,6 +517,11 @@ def epsilon(opts: RLOptions, episode: int) -> float:
     return start + (opts.eps_end - start) * min(1.0, episode / decay)
 
 
+def episode_epsilons(opts: RLOptions, eps: float) -> np.ndarray:
+    """The exploration rate of each of a round's ``envs`` episodes (see ``eps_spread``)."""
+    return eps * opts.eps_spread ** (-np.arange(opts.envs) / max(1, opts.envs - 1))
+
+
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
     """A random action: naive = any neighbour; constrained = A', unvisited vertices first."""
     nbrs = env.world.neighbours[env.path[-1]]
@@ -631,6 +647,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
     last_ckpt = st.episodes // opts.checkpoint_every
     while st.episodes < opts.episodes:
         eps = epsilon(opts, st.episodes)
+        eps_rows = episode_epsilons(opts, eps)
         beta = opts.per_beta0 + (1.0 - opts.per_beta0) * min(1.0, st.episodes / opts.episodes)
         k = min(opts.envs, opts.episodes - st.episodes)
         envs = draw(k)
@@ -646,7 +663,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
             cont, cont_rows, fed = [], [], []
             for row, i in enumerate(active):
                 env = envs[i]
-                if rng.random() < eps:
+                if rng.random() < eps_rows[i]:
                     a = explore(env, visited[i], naive, rng)
                 else:
                     a = int((q_np[row] + mask_np[env.path[-1]]).argmax())
@@ -701,6 +718,8 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
     if opts.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
+    if not opts.eps_spread >= 1.0:
+        raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
     if opts.resume and opts.init_from:
         raise UserError("--resume continues a run and --init-from starts a new one from a trained network; give one")
     if opts.init_replay and not opts.init_from:
