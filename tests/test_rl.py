@@ -91,9 +91,11 @@ def test_epsilon_schedule():
     o = RLOptions(episodes=5000)
     assert RLOptions().episodes is None  # 5000 unless a resumed run says otherwise
     assert epsilon(o, 0) == pytest.approx(0.9)
-    assert epsilon(o, 1250) == pytest.approx(0.5)
-    assert epsilon(o, 2500) == pytest.approx(0.1) and epsilon(o, 4999) == pytest.approx(0.1)
-    assert epsilon(RLOptions(episodes=400), 200) == pytest.approx(0.1)  # short runs decay by half-way
+    assert epsilon(o, 1250) == pytest.approx(0.55)
+    assert epsilon(o, 2500) == pytest.approx(0.2) and epsilon(o, 4999) == pytest.approx(0.2)
+    assert epsilon(RLOptions(episodes=400), 200) == pytest.approx(0.2)  # short runs decay by half-way
+    paper = RLOptions(episodes=5000, eps_end=0.1)  # the paper's schedule: 0.9 -> 0.1 by epoch 50
+    assert epsilon(paper, 1250) == pytest.approx(0.5) and epsilon(paper, 2500) == pytest.approx(0.1)
 
 
 @pytest.mark.parametrize("end", [0, 26])

@@ -12,8 +12,8 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   not yet visited; *naive* (the ablation) picks any neighbour, budget or not.
 - Double DQN (online argmax, target value), Huber loss, Adam, hard target copies.
 - Proportional prioritised replay (alpha 0.6, beta 0.4 -> 1 over the run).
-- epsilon 0.9 -> 0.1 linearly by epoch 50 (an epoch is 50 episodes), the paper's schedule; runs
-  shorter than 100 epochs reach 0.1 half-way instead.
+- epsilon 0.9 -> 0.2 linearly by epoch 50 (an epoch is 50 episodes): the paper's schedule but for
+  its end (0.1, ``eps_end=0.1``); runs shorter than 100 epochs reach the end half-way instead.
 - gamma = 1: step rewards add up to f_D(P) - f_D([v_s]), exactly the objective; episodes are
   finite because every valid step spends budget.
 - Episodes run ``envs`` at a time in lockstep (one batched LSTM step per tick), with
@@ -109,8 +109,11 @@ class RLOptions:
     eps_start: float | None = None
     """initial exploration rate (None: 0.9, the paper's; 0.3 when fine-tuning with ``init_from``,
     whose network already acts well: at 0.9 its first epochs would be mostly random walks)."""
-    eps_end: float = 0.1
-    """final exploration rate."""
+    eps_end: float = 0.2
+    """final exploration rate. The paper's is 0.1 (``eps_end=0.1``); 0.2 reaches the brute-force
+    optimum at area_one <0, 26, 40> in 5 of 5 seeds, where 0.1 did in 2 (README, RL planner): with
+    self-imitation keeping the greedy walk on the best one, more late exploration is what still
+    finds walks in other basins."""
     eps_decay_epochs: int = 50
     """epochs over which epsilon falls (capped at half the run)."""
     eps_spread: float = 1.0
