@@ -164,6 +164,22 @@ def test_stop_flag_checkpoints_and_returns_early(model, tmp_path):
     assert load_checkpoint(ck)["counters"]["episodes"] == 30
 
 
+def test_a_resumed_run_keeps_the_options_it_began_with(model, tmp_path):
+    """Resuming takes the run's options from its checkpoint, not today's defaults: a run begun with
+    eps_end=0.5 continues at 0.5 under a default of 0.2, and ends as the uninterrupted run does."""
+    problem = Problem(model, 0, 0, 20.0)
+    straight = run_planner("rl", problem, np.random.default_rng(5), make_options("rl", episodes=200, eps_end=0.5))
+    ck = tmp_path / "run.pt"
+    calls = []
+    run_planner("rl", problem, np.random.default_rng(5), make_options(
+        "rl", episodes=200, eps_end=0.5, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 10))
+    resumed = run_planner("rl", problem, np.random.default_rng(0), make_options("rl", resume=str(ck)))
+    assert make_options("rl").eps_end != 0.5
+    assert resumed.extra["curve"][-1]["epsilon"] == pytest.approx(0.5)
+    assert resumed.path == straight.path and resumed.mi == straight.mi
+    assert [r["epsilon"] for r in resumed.extra["curve"]] == [r["epsilon"] for r in straight.extra["curve"]]
+
+
 def test_resume_refuses_other_problems_and_bad_files(model, area_two, tmp_path):
     ck = tmp_path / "a.pt"
     run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=20, checkpoint=str(ck)))

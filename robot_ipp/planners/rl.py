@@ -729,9 +729,27 @@ def check_options(opts: RLOptions) -> None:
         raise UserError("--init-replay needs --init-from CHECKPOINT")
 
 
+RESUME_OWN_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume", "init_from", "init_replay",
+                                "device", "episodes", "eps_start"})
+"""what a resumed run takes from its own call; every other option comes from the checkpoint
+(``episodes`` and ``eps_start`` too, unless given: see ``plan_rl``)."""
+
+
+def resumed_options(opts: RLOptions, blob: dict) -> RLOptions:
+    """The options an interrupted run was started with, so that it continues as it began even
+    when a default has changed since (an option newer than the checkpoint takes its NEUTRAL
+    value, the one that plans as before it existed)."""
+    saved = blob["options"]
+    kw = {f.name: saved[f.name] for f in fields(RLOptions) if f.name not in RESUME_OWN_OPTIONS and f.name in saved}
+    kw.update({k: v for k, v in RLOptions.NEUTRAL.items() if k not in saved})
+    return replace(opts, **kw)
+
+
 def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
     """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
     blob = load_checkpoint(opts.resume) if opts.resume else None
+    if blob is not None:
+        opts = resumed_options(opts, blob)
     if opts.episodes is None:
         opts = replace(opts, episodes=int(blob["options"]["episodes"]) if blob else DEFAULT_EPISODES)
     if opts.eps_start is None:  # a resumed run keeps its schedule
