@@ -60,7 +60,7 @@ def make_cells(profile: PolicyProfile, worlds: tuple[str, ...], seed: int, out_d
         lo, hi = profile.budget_range[w]
         train = {"world": w, "start": -1, "end": -1, "budget": hi, "planner": "policy-train", "seed": seed,
                  "options": {"episodes": profile.train_episodes[w], "budgets": [lo, hi]},
-                 # train_policy runs learn() without plan_rl's self-imitation, so that option is not its
+                 # train_policy runs learn() without plan_rl's self-imitation: that option is not in its fingerprint
                  "defaults": options_fingerprint("rl", episodes=profile.train_episodes[w], imitate_every=0)}
         train["_out"] = str(out_dir / "policies" / f"{policy_id(train)}.pt")
         trains.append(train)

@@ -45,7 +45,7 @@ from torch import nn
 
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError
-from robot_ipp.planners import PlanResult, Problem, Progress
+from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress
 from robot_ipp.planners.replay import PrioritizedReplay
 
 CHECKPOINT_FORMAT = "robot_ipp.rl/1"
@@ -729,8 +729,7 @@ def check_options(opts: RLOptions) -> None:
         raise UserError("--init-replay needs --init-from CHECKPOINT")
 
 
-RESUME_OWN_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume", "init_from", "init_replay",
-                                "device", "episodes", "eps_start"})
+RESUME_OWN_OPTIONS = RUN_ONLY_OPTIONS | {"init_replay", "device", "episodes", "eps_start"}
 """what a resumed run takes from its own call; every other option comes from the checkpoint
 (``episodes`` and ``eps_start`` too, unless given: see ``plan_rl``)."""
 
