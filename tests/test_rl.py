@@ -225,6 +225,39 @@ def test_eps_spread_below_one_is_refused(model):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, eps_spread=0.5))
 
 
+def test_per_episode_value_noise():
+    """q_noise = 0 draws nothing (runs plan exactly as before it existed); otherwise one N(0, q_noise^2)
+    draw per episode and vertex."""
+    from robot_ipp.planners.rl import episode_noise
+
+    rng = np.random.default_rng(3)
+    off = episode_noise(make_options("rl", q_noise=0.0), 4, 30, rng)
+    assert off.shape == (4, 1) and not off.any()
+    assert rng.random() == np.random.default_rng(3).random()
+    on = episode_noise(make_options("rl", q_noise=0.5), 4, 5000, np.random.default_rng(3))
+    assert on.shape == (4, 5000) and on.dtype == np.float32
+    assert np.allclose(on.std(axis=1), 0.5, rtol=0.05) and np.allclose(on.mean(axis=1), 0.0, atol=0.03)
+    assert not np.allclose(on[0], on[1])
+
+
+def test_value_noise_reaches_the_greedy_steps(model):
+    """Without exploration or learning, a round's episodes are the same greedy walk; with value noise
+    each follows its own perturbed Q-values, so their returns (one epoch per episode) differ."""
+    kw = dict(episodes=10, envs=10, epoch_episodes=1, eps_start=0.0, eps_end=0.0, learning_starts=10**6,
+              greedy_every=10**6, imitate_every=0)
+    returns = {}
+    for q_noise in (0.0, 1.0):
+        res = run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", q_noise=q_noise, **kw))
+        returns[q_noise] = [e["avg_reward"] for e in res.extra["curve"]]
+    assert len(returns[0.0]) == 10 and len(set(returns[0.0])) == 1
+    assert len(set(returns[1.0])) > 3
+
+
+def test_negative_q_noise_is_refused(model):
+    with pytest.raises(UserError, match="q_noise must be >= 0"):
+        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, q_noise=-0.1))
+
+
 def test_n_step_windows():
     from robot_ipp.planners.replay import PrioritizedReplay
     from robot_ipp.planners.rl import store_n_step

@@ -7,7 +7,9 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   Acting carries the LSTM state from step to step (one cell update per step); training reads
   Q(s) and Q(s') off a single pass over s' (the LSTM is causal, s' = s + [a]).
 - Exploitation: argmax(Q_o + Q_m), Q_m = 0 on neighbours of v_k and M = -1e6 elsewhere; an
-  infeasible argmax takes Algorithm 1's penalty branch (the environment does that).
+  infeasible argmax takes Algorithm 1's penalty branch (the environment does that). Training
+  episodes add their own fixed per-vertex value noise (``q_noise``; not the paper's), greedy
+  rollouts do not.
 - Exploration with probability epsilon: *constrained* picks uniformly from A' preferring vertices
   not yet visited; *naive* (the ablation) picks any neighbour, budget or not.
 - Double DQN (online argmax, target value), Huber loss, Adam, hard target copies.
@@ -58,7 +60,7 @@ FINE_TUNE_EPS_START = 0.3
 class RLOptions:
     """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
 
-    NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0}
+    NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -122,6 +124,14 @@ class RLOptions:
     rate down to 1 / eps_spread of it (1: every episode at the schedule's rate). Not the default: at 8
     on area_one <0, 26, 40> the near-greedy episodes kept the search on the walk already learned
     (seeds 0 and 1 ended at 26.4469 and 26.3973, against 26.5181 and 26.5638 without it)."""
+    q_noise: float = 0.3
+    """per-episode value noise [nats]: each episode adds its own fixed draw z ~ N(0, q_noise^2) per
+    vertex to the Q-values it exploits with (argmax Q(s, a) + z_a + Q_m), so it keeps preferring the
+    same vertices for a whole walk: a coherent alternative to the greedy walk rather than epsilon's
+    scattered single steps (in the spirit of randomised value functions, Osband et al. 2016). 0: off,
+    the paper's loop. At 0.3, 5 seeds on area_one: <0, 26, 45> ends at the best known walk in 5 of 5
+    (4 of 5 without), <0, 0, 50> in 4 of 5 (2 of 5); area_two seed 0: <0, 0, 120> 27.3971 (27.1270
+    without), <0, 0, 130> 28.3060 (27.9828)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -525,6 +535,14 @@ def episode_epsilons(opts: RLOptions, eps: float) -> np.ndarray:
     return eps * opts.eps_spread ** (-np.arange(opts.envs) / max(1, opts.envs - 1))
 
 
+def episode_noise(opts: RLOptions, k: int, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Each of k episodes' fixed value noise over the n vertices (see ``q_noise``): (k, n), or
+    zeros of shape (k, 1) without drawing from ``rng`` when it is off (runs plan as before it)."""
+    if opts.q_noise > 0:
+        return rng.normal(0.0, opts.q_noise, (k, n)).astype(np.float32)
+    return np.zeros((k, 1), dtype=np.float32)
+
+
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
     """A random action: naive = any neighbour; constrained = A', unvisited vertices first."""
     nbrs = env.world.neighbours[env.path[-1]]
@@ -656,6 +674,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         envs = draw(k)
         active = list(range(k))
         visited = [{e.start} for e in envs]
+        noise = episode_noise(opts, k, len(mask_np), rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
         with torch.no_grad():
@@ -669,7 +688,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
                 if rng.random() < eps_rows[i]:
                     a = explore(env, visited[i], naive, rng)
                 else:
-                    a = int((q_np[row] + mask_np[env.path[-1]]).argmax())
+                    a = int((q_np[row] + noise[i] + mask_np[env.path[-1]]).argmax())
                 s_len = len(env.path)
                 _, r, done, _, info = env.step(a)
                 pending[i].append((s_len, a, r))
@@ -723,6 +742,8 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
+    if not opts.q_noise >= 0.0:
+        raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
         raise UserError("--resume continues a run and --init-from starts a new one from a trained network; give one")
     if opts.init_replay and not opts.init_from:
