@@ -231,7 +231,7 @@ def test_per_episode_value_noise():
     from robot_ipp.planners.rl import episode_noise
 
     rng = np.random.default_rng(3)
-    off = episode_noise(make_options("rl", q_noise=0.0), 4, 30, rng)
+    off = episode_noise(make_options("rl"), 4, 30, rng)
     assert off.shape == (4, 1) and not off.any()
     assert rng.random() == np.random.default_rng(3).random()
     on = episode_noise(make_options("rl", q_noise=0.5), 4, 5000, np.random.default_rng(3))

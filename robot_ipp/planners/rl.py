@@ -7,9 +7,7 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   Acting carries the LSTM state from step to step (one cell update per step); training reads
   Q(s) and Q(s') off a single pass over s' (the LSTM is causal, s' = s + [a]).
 - Exploitation: argmax(Q_o + Q_m), Q_m = 0 on neighbours of v_k and M = -1e6 elsewhere; an
-  infeasible argmax takes Algorithm 1's penalty branch (the environment does that). Training
-  episodes add their own fixed per-vertex value noise (``q_noise``; not the paper's), greedy
-  rollouts do not.
+  infeasible argmax takes Algorithm 1's penalty branch (the environment does that).
 - Exploration with probability epsilon: *constrained* picks uniformly from A' preferring vertices
   not yet visited; *naive* (the ablation) picks any neighbour, budget or not.
 - Double DQN (online argmax, target value), Huber loss, Adam, hard target copies.
@@ -124,14 +122,16 @@ class RLOptions:
     rate down to 1 / eps_spread of it (1: every episode at the schedule's rate). Not the default: at 8
     on area_one <0, 26, 40> the near-greedy episodes kept the search on the walk already learned
     (seeds 0 and 1 ended at 26.4469 and 26.3973, against 26.5181 and 26.5638 without it)."""
-    q_noise: float = 0.3
+    q_noise: float = 0.0
     """per-episode value noise [nats]: each episode adds its own fixed draw z ~ N(0, q_noise^2) per
     vertex to the Q-values it exploits with (argmax Q(s, a) + z_a + Q_m), so it keeps preferring the
     same vertices for a whole walk: a coherent alternative to the greedy walk rather than epsilon's
-    scattered single steps (in the spirit of randomised value functions, Osband et al. 2016). 0: off,
-    the paper's loop. At 0.3, 5 seeds on area_one: <0, 26, 45> ends at the best known walk in 5 of 5
-    (4 of 5 without), <0, 0, 50> in 4 of 5 (2 of 5); area_two seed 0: <0, 0, 120> 27.3971 (27.1270
-    without), <0, 0, 130> 28.3060 (27.9828)."""
+    scattered single steps (in the spirit of randomised value functions, Osband et al. 2016). 0: off.
+    Not the default: at 0.3, area_one's 45 runs at 30-50 m (5 seeds) reached the best known walk as
+    often as without it (the 45 m non-tour and 50 m tour gained seeds, the 45 m tour, 40 m and
+    50 m non-tours lost some), and at <0, 26, 40> only 3 of 5 seeds reached the optimum (5 of 5
+    without); area_two seed 0 gained at <0, 0, 120> (27.3971 vs 27.1270) and <0, 0, 130> (28.3060
+    vs 27.9828), within the spread between seeds (README, RL planner)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
