@@ -127,11 +127,12 @@ class RLOptions:
     vertex to the Q-values it exploits with (argmax Q(s, a) + z_a + Q_m), so it keeps preferring the
     same vertices for a whole walk: a coherent alternative to the greedy walk rather than epsilon's
     scattered single steps (in the spirit of randomised value functions, Osband et al. 2016). 0: off.
-    Not the default: at 0.3, area_one's 45 runs at 30-50 m (5 seeds) reached the best known walk as
-    often as without it (the 45 m non-tour and 50 m tour gained seeds, the 45 m tour, 40 m and
-    50 m non-tours lost some), and at <0, 26, 40> only 3 of 5 seeds reached the optimum (5 of 5
-    without); area_two seed 0 gained at <0, 0, 120> (27.3971 vs 27.1270) and <0, 0, 130> (28.3060
-    vs 27.9828), within the spread between seeds (README, RL planner)."""
+    Not the default: at 0.3, area_one's 5-seed runs (46 of the sweep's cells at 30-50 m) ended at
+    the best walk known in 39 (41 without): it moved seeds between basins (the 45 m non-tour and
+    50 m tour gained, the 45 m tour and 40 m and 50 m non-tours lost) and reached the <0, 26, 40>
+    optimum in only 3 of 5 seeds. On area_two, seed 0 gained at <0, 0, 120> (27.3971 vs 27.1270)
+    and <0, 0, 130> (28.3060 vs 27.9828): one seed each, and single area_two runs moved by as much
+    when eps_end changed (-1.6 % to +2.2 %), so not yet evidence (README, RL planner)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
