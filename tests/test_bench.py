@@ -3,6 +3,7 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from robot_ipp.bench.paper import PROFILES, cell_id, make_cells, markdown_table, run_paper, summarise, sweep
@@ -117,6 +118,29 @@ def test_run_paper_writes_csv_table_figures_and_keeps_wall_time(tmp_path):
     assert meta2["invocations"] == 2 and meta2["wall_s"] >= meta["wall_s"]
 
 
+def test_summary_std_is_the_sample_standard_deviation():
+    """± is the sample std (n - 1), the usual estimate from a few seeds; one run has none."""
+    cell = make_cells(PROFILES["quick"], ("area_one",))[0]
+    rows = [{**cell, "seed": k, "mi": v, "complete": True, "wall_s": 1.0} for k, v in enumerate((1.0, 2.0, 4.0))]
+    got = summarise(rows)[(cell["world"], cell["start"], cell["end"], cell["budget"])][cell["planner"]]
+    assert got["mean"] == pytest.approx(7 / 3) and got["std"] == pytest.approx(np.sqrt(7 / 3))  # sum sq dev 14/3, / 2
+    assert summarise(rows[:1])[(cell["world"], cell["start"], cell["end"], cell["budget"])][cell["planner"]]["std"] == 0.0
+
+
+def test_reports_cover_every_saved_seed_and_the_csv_names_effort_and_options(tmp_path):
+    """A sweep run with --seeds 3 earlier stays in the table when a later invocation asks for fewer."""
+    rl_cells = lambda seeds: [c for c in make_cells(PROFILES["quick"], ("area_one",), seeds) if c["planner"] == "rl"]  # noqa: E731
+    run_paper(tmp_path, PROFILES["quick"], rl_cells(3), 1, run=fake_run)
+    rows, _, _ = run_paper(tmp_path, PROFILES["quick"], rl_cells(1), 1, run=fake_run)
+    assert len(rows) == 4  # this invocation: seed 0 of 4 configurations, read back
+    with (tmp_path / "runs.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert sorted({int(r["seed"]) for r in table}) == [0, 1, 2] and len(table) == 12
+    assert all(r["effort_unit"] == "episodes" and json.loads(r["options"]) == {"episodes": 500} and r["defaults"]
+               for r in table)
+    assert "RL: area_one 3 seeds" in (tmp_path / "table.md").read_text()
+
+
 def test_bench_cli_quick_end_to_end_and_resume(tmp_path, capsys):
     """The real --quick profile on area_one (~1 min on 2 cores), then a rerun that computes nothing."""
     out = tmp_path / "b"
@@ -126,9 +150,12 @@ def test_bench_cli_quick_end_to_end_and_resume(tmp_path, capsys):
     with (out / "runs.csv").open() as fh:
         table = list(csv.DictReader(fh))
     brute = {(r["end"], r["budget"]): float(r["mi"]) for r in table if r["planner"] == "brute"}
+    complete = {(r["end"], r["budget"]) for r in table if r["planner"] == "brute" and r["complete"] == "True"}
+    assert {("0", "30.0"), ("26", "30.0")} <= complete  # 5 s each, far inside the 60 s cap
     assert brute[("0", "30.0")] == pytest.approx(21.7369, abs=1e-4)  # the optimum of the benchmark notes
-    for r in table:  # nobody beats a complete brute force
-        assert float(r["mi"]) <= brute[(r["end"], r["budget"])] + 1e-9
+    for r in table:  # nobody beats a complete brute force (a capped one, at 35 m on a busy machine, may be)
+        if (r["end"], r["budget"]) in complete:
+            assert float(r["mi"]) <= brute[(r["end"], r["budget"])] + 1e-9
     assert main(["bench", "paper", "--quick", "--worlds", "area_one", "--out", str(out), "--quiet"]) == 0
     assert "28 runs (0 computed, 28 read back)" in capsys.readouterr().out
 

@@ -5,7 +5,7 @@ area_two, v_s = 0, tour and non-tour (v_t = 60), B in {100, ..., 140}; the ``pap
 Equal effort as in the paper: RL 5000 episodes vs GA 100 x 50 walks on area_one, 10000 vs
 100 x 100 on area_two, 5 seeds each; greedy and RG once (seed 0); brute force once with a time
 cap (a capped run is a valid walk, marked incomplete, and not claimed as the optimum), on
-area_one up to 40 m only: its run time grows about 5x per 5 m (README), so 45 m would take hours,
+area_one up to 40 m only: its run time grows 7-14x per 5 m (README), so 45 m would take hours,
 and area_two's walks are out of reach of any cap (the paper's brute force also stopped at 40 m).
 
 Outputs in the results folder: ``cells/*.json`` (one per finished run; a rerun reads them back),
@@ -158,7 +158,8 @@ def config_key(row: dict) -> tuple:
 
 
 def summarise(rows: list[dict]) -> dict[tuple, dict[str, dict]]:
-    """config -> planner -> {mean, std, n, complete, wall_s}."""
+    """config -> planner -> {mean, std, n, complete, wall_s}; std: the sample standard deviation
+    (n - 1 in the denominator; 0 for one run)."""
     groups: dict[tuple, dict[str, list[dict]]] = {}
     for r in rows:
         groups.setdefault(config_key(r), {}).setdefault(r["planner"], []).append(r)
@@ -167,7 +168,7 @@ def summarise(rows: list[dict]) -> dict[tuple, dict[str, dict]]:
         out[key] = {}
         for planner, rs in groups[key].items():
             mi = np.array([r["mi"] for r in rs])
-            out[key][planner] = {"mean": float(mi.mean()), "std": float(mi.std()), "n": len(rs),
+            out[key][planner] = {"mean": float(mi.mean()), "std": float(mi.std(ddof=1)) if len(rs) > 1 else 0.0, "n": len(rs),
                                  "complete": all(r["complete"] for r in rs),
                                  "wall_s": float(np.mean([r["wall_s"] for r in rs])), "values": mi.tolist()}
     return out
@@ -219,7 +220,7 @@ def markdown_table(summary: dict, title: str) -> str:
         if counts:
             per_planner.append(f"{p.upper()}: " + ", ".join(
                 f"{w} {min(n)}" + (f"–{max(n)}" if max(n) > min(n) else "") for w, n in sorted(counts.items())))
-    lines += ["", f"Mean ± std over seeds ({'; '.join(per_planner)} seeds); greedy, RG "
+    lines += ["", f"Mean ± sample std over seeds ({'; '.join(per_planner)} seeds); greedy, RG "
               "and brute force run once; bold: the best mean; † brute force stopped at its time cap (best walk so "
               "far, not the optimum).", "",
               f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
@@ -231,8 +232,14 @@ def markdown_table(summary: dict, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+EFFORT_UNIT = {"rl": "episodes", "ga": "distinct walks scored", "greedy": "evaluations", "rg": "evaluations",
+               "brute": "complete walks"}
+"""what each planner's ``effort`` counts (``run_cell``)"""
+
+
 def write_csv(path: Path, rows: list[dict]) -> None:
-    cols = ["planner", "world", "start", "end", "budget", "seed", "mi", "cost", "wall_s", "complete", "effort", "path"]
+    cols = ["planner", "world", "start", "end", "budget", "seed", "mi", "cost", "wall_s", "complete", "effort",
+            "effort_unit", "options", "defaults", "path"]
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -240,8 +247,14 @@ def write_csv(path: Path, rows: list[dict]) -> None:
         for r in sorted(rows, key=lambda r: (config_key(r), PLANNERS.index(r["planner"]), r["seed"])):
             w.writerow([r["planner"], r["world"], r["start"], r["end"], r["budget"], r["seed"], f"{r['mi']:.6f}",
                         f"{r['cost']:.3f}", f"{r['wall_s']:.2f}", r["complete"], r.get("effort"),
-                        " ".join(map(str, r["path"]))])
+                        EFFORT_UNIT.get(r["planner"], ""), json.dumps(r.get("options", {}), sort_keys=True),
+                        r.get("defaults", ""), " ".join(map(str, r["path"]))])
     tmp.replace(path)
+
+
+def per_world(values: dict) -> str:
+    """{'area_one': 5000, ...} as 'area_one 5000, ...' (for the table's header)."""
+    return ", ".join(f"{w} {v}" for w, v in values.items())
 
 
 def machine() -> str:
@@ -256,9 +269,9 @@ def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict)
     summary = summarise(rows)
     write_csv(out_dir / "runs.csv", rows)
     title = f"The paper's comparison ({profile.name} profile)"
-    head = (f"Machine: {meta['machine']}; {meta['workers']} workers ({meta['backend']}), 1 thread each; "
-            f"sweep wall time {meta['wall_s'] / 60:.1f} min over {meta['invocations']} invocation(s); "
-            f"RL episodes {profile.rl_episodes}, GA 100 x {profile.ga_generations} generations, "
+    head = (f"Machine: {meta['machine']}; last invocation: {meta['workers']} workers ({meta['backend']}), 1 thread "
+            f"each; sweep wall time {meta['wall_s'] / 60:.1f} min over {meta['invocations']} invocation(s); "
+            f"RL episodes: {per_world(profile.rl_episodes)}; GA 100 x generations: {per_world(profile.ga_generations)}; "
             f"brute-force cap {profile.brute_cap_s:g} s.\n\n")
     (out_dir / "table.md").write_text(head + markdown_table(summary, title))
     paths = [out_dir / "runs.csv", out_dir / "table.md",
@@ -296,6 +309,17 @@ def pick_worlds(worlds: tuple[str, ...] | None, covered: tuple[str, ...], what: 
     return worlds
 
 
+def seeds_saved(out_dir: Path) -> int:
+    """1 + the highest seed of any run saved in ``out_dir/cells`` (0 when none)."""
+    top = -1
+    for f in (out_dir / "cells").glob("*.json"):
+        try:
+            top = max(top, int(json.loads(f.read_text())["seed"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # a damaged cell is run again, not counted
+    return top + 1
+
+
 def read_back(out_dir: Path, cells: list[dict], ident: Callable[[dict], str] = cell_id,
               skip: set[str] = frozenset()) -> list[dict]:
     """The finished rows saved in ``out_dir/cells`` for ``cells`` (those whose id is not in ``skip``)."""
@@ -325,6 +349,6 @@ def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, 
         rows = sweep(out_dir, cells, workers, backend, ray_address, on_done, run)
     # the reports cover every finished run of the profile in the folder, also those of earlier
     # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts
-    every = make_cells(profile, WORLDS, max([profile.seeds] + [c["seed"] + 1 for c in cells]))
+    every = make_cells(profile, WORLDS, max([profile.seeds] + [c["seed"] + 1 for c in cells] + [seeds_saved(out_dir)]))
     done = rows + read_back(out_dir, every, skip={cell_id(r) for r in rows})
     return rows, write_reports(out_dir, done, profile, meta), meta

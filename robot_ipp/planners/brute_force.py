@@ -3,7 +3,8 @@
 A branch ends when it reaches v_t (as the paper's episodes do) or when no neighbour can still
 reach v_t within the budget left (pruned with the shortest path to v_t). Walks are scored with
 the incremental evaluator, each child reusing its parent's state (mark / rewind), so a node costs
-one edge's samples. ``time_limit`` returns the best walk so far marked ``complete = False``.
+one edge's samples. ``time_limit`` returns the best walk so far marked ``complete = False`` (the shortest walk to v_t
+if none had reached it yet); the limit is checked every ``CHECK_EVERY`` nodes.
 """
 
 from __future__ import annotations
@@ -15,6 +16,9 @@ import numpy as np
 
 from robot_ipp.env import BUDGET_EPS
 from robot_ipp.planners import PlanResult, Problem, Progress
+
+CHECK_EVERY = 4096
+"""nodes between two looks at the clock (and progress reports)"""
 
 
 @dataclass(frozen=True)
@@ -57,12 +61,15 @@ def plan_brute(problem: Problem, rng: np.random.Generator, opts: BruteOptions, p
             ev.rewind(mark)
         else:
             stack.append((ev.mark(), iter(nbrs[a])))
-        if nodes % 4096 == 0:
+        if nodes % CHECK_EVERY == 0:
             if progress is not None:
                 progress(walks, 0, {"best_mi": best_f, "nodes": nodes})
             if deadline is not None and time.perf_counter() > deadline:
                 complete = False
                 break
+    if best_path is None:  # stopped before any walk reached v_t: the shortest one (it fits: checked upstream)
+        best_path = world.shortest_path(problem.start, end)
+        best_f = problem.model.f_direct(best_path)
     cost = world.check_path(best_path)
     return PlanResult(best_path, float(best_f), cost, time.perf_counter() - t0, None,
                       {"complete": complete, "walks": walks, "nodes": nodes})

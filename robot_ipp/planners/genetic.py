@@ -5,8 +5,9 @@ A chromosome is a valid walk v_s -> v_t within the budget (the walk space of
 exploration walked to the end of the budget). Each generation:
 
 - elitism: the ``elite`` best walks pass unchanged;
-- the other places are filled with offspring (a share ``offspring_ratio`` = 0.7) and mutants
-  (the rest), each parent the winner of a tournament of ``tournament`` walks drawn at random;
+- the other places are filled with offspring and mutants: each place is an offspring with
+  probability ``offspring_ratio`` = 0.7 (so 70 % on average, not an exact split), else a mutant;
+  each parent is the winner of a tournament of ``tournament`` walks drawn at random;
 - crossover (probability ``crossover_p``, else the first parent is copied): at a vertex common
   to both parents (not their ends), p1[:i] + p2[j:] with p1[i] = p2[j]; a child over budget is
   rejected for the other child p2[:j] + p1[i:], and if that is over too, the first parent is kept;
@@ -43,7 +44,7 @@ class GAOptions:
     crossover_p: float = 0.9
     """probability that an offspring is a crossover (else a copy of its first parent)."""
     offspring_ratio: float = 0.7
-    """share of the non-elite places filled by offspring; the rest are mutants."""
+    """probability that a non-elite place is filled by an offspring (else by a mutant)."""
     elite: int = 2
     """best walks copied unchanged into the next generation."""
 
