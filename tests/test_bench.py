@@ -118,6 +118,24 @@ def test_run_paper_writes_csv_table_figures_and_keeps_wall_time(tmp_path):
     assert meta2["invocations"] == 2 and meta2["wall_s"] >= meta["wall_s"]
 
 
+def test_loss_lines_carry_a_t_test_checked_by_hand():
+    """Welch's t-test (seeded winner) and the one-sample t-test (winner run once), against the
+    formulas; nothing when the runs cannot be tested."""
+    from scipy.stats import t as student
+
+    from robot_ipp.bench.paper import loss_test
+
+    a, b = np.array([27.98, 27.90, 28.00]), np.array([28.33, 28.36, 28.44, 28.17, 28.38])
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    tw = (a.mean() - b.mean()) / np.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    assert loss_test(list(a), list(b)) == f"Welch t-test p = {2 * student.sf(abs(tw), df):.2g}"
+    t1 = (a.mean() - 28.2) / (a.std(ddof=1) / np.sqrt(len(a)))
+    assert loss_test(list(a), [28.2]) == f"one-sample t-test p = {2 * student.sf(abs(t1), len(a) - 1):.2g}"
+    assert loss_test([1.0], [2.0, 3.0]) == loss_test([1.0, 1.0], [2.0]) == loss_test([1.0, 1.0], [2.0, 2.0]) == ""
+    assert loss_test([1.0, 1.0], [2.0, 2.5]).startswith("Welch t-test p = ")
+
+
 def test_summary_std_is_the_sample_standard_deviation():
     """± is the sample std (n - 1), the usual estimate from a few seeds; one run has none."""
     cell = make_cells(PROFILES["quick"], ("area_one",))[0]

@@ -174,6 +174,23 @@ def summarise(rows: list[dict]) -> dict[tuple, dict[str, dict]]:
     return out
 
 
+def loss_test(rl: list[float], other: list[float]) -> str:
+    """Whether RL's shortfall is more than seed noise, in words: Welch's t-test of RL's runs
+    against a seeded planner's, a one-sample t-test against a planner run once; '' when it is
+    undefined (too few runs or no spread)."""
+    import warnings
+
+    from scipy import stats
+
+    if len(rl) < 2 or (np.ptp(rl) == 0 and (len(other) < 2 or np.ptp(other) == 0)):
+        return ""
+    with warnings.catch_warnings():  # scipy warns when one side's runs are all equal (exact here)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if len(other) > 1:
+            return f"Welch t-test p = {stats.ttest_ind(rl, other, equal_var=False).pvalue:.2g}"
+        return f"one-sample t-test p = {stats.ttest_1samp(rl, other[0]).pvalue:.2g}"
+
+
 def _best(cells: dict[str, dict], tol: float = 1e-9) -> set[str]:
     top = max(c["mean"] for c in cells.values())
     return {p for p, c in cells.items() if c["mean"] >= top - tol * abs(top)}
@@ -203,8 +220,9 @@ def markdown_table(summary: dict, title: str) -> str:
             elif others:
                 winner = max(others, key=lambda p: others[p]["mean"])
                 w, r = others[winner]["mean"], cells["rl"]["mean"]
+                test = loss_test(cells["rl"]["values"], others[winner]["values"])
                 losses.append(f"- {world} {s} → {t}, B = {b:g} m: RL {r:.4f} vs {winner} {w:.4f} "
-                              f"({100 * (r - w) / w:+.2f} %)")
+                              f"({100 * (r - w) / w:+.2f} %" + (f"; {test})" if test else ")"))
             if "brute" in cells and cells["brute"]["complete"]:
                 brute_done += 1
                 brute_runs += cells["rl"]["n"]
@@ -228,7 +246,8 @@ def markdown_table(summary: dict, title: str) -> str:
         lines.append(f"RL equals the brute-force optimum in {rl_opt} of {brute_runs} runs on the {brute_done} "
                      "configurations where brute force completed.")
     if losses:
-        lines += ["", "Where RL loses (RL mean vs the best other planner):", *losses]
+        lines += ["", "Where RL loses (RL mean vs the best other planner; p: two-sided, over the seeds, "
+                  "small when the gap is more than seed-to-seed noise):", *losses]
     return "\n".join(lines) + "\n"
 
 
