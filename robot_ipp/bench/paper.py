@@ -329,14 +329,10 @@ def pick_worlds(worlds: tuple[str, ...] | None, covered: tuple[str, ...], what: 
 
 
 def seeds_saved(out_dir: Path) -> int:
-    """1 + the highest seed of any run saved in ``out_dir/cells`` (0 when none)."""
-    top = -1
-    for f in (out_dir / "cells").glob("*.json"):
-        try:
-            top = max(top, int(json.loads(f.read_text())["seed"]))
-        except (OSError, ValueError, KeyError, TypeError):
-            continue  # a damaged cell is run again, not counted
-    return top + 1
+    """1 + the highest seed among the runs saved in ``out_dir/cells`` (0 when none), read off the
+    file names (``cell_id`` ends in ``-s{seed}``), so no cell is read twice."""
+    seeds = [f.stem.rpartition("-s")[2] for f in (out_dir / "cells").glob("*.json")]
+    return max((int(k) + 1 for k in seeds if k.isdigit()), default=0)
 
 
 def read_back(out_dir: Path, cells: list[dict], ident: Callable[[dict], str] = cell_id,
@@ -368,6 +364,7 @@ def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, 
         rows = sweep(out_dir, cells, workers, backend, ray_address, on_done, run)
     # the reports cover every finished run of the profile in the folder, also those of earlier
     # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts
-    every = make_cells(profile, WORLDS, max([profile.seeds] + [c["seed"] + 1 for c in cells] + [seeds_saved(out_dir)]))
+    # (every cell of this invocation is in cells/ by now, so seeds_saved covers its seeds too)
+    every = make_cells(profile, WORLDS, max(profile.seeds, seeds_saved(out_dir)))
     done = rows + read_back(out_dir, every, skip={cell_id(r) for r in rows})
     return rows, write_reports(out_dir, done, profile, meta), meta
