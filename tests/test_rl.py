@@ -240,6 +240,21 @@ def test_per_episode_value_noise():
     assert not np.allclose(on[0], on[1])
 
 
+def test_annealed_value_noise_falls_linearly_to_zero():
+    """q_noise_decay: the noise's std is q_noise at episode 0, half of it half-way, 0 at the end;
+    without it the std stays q_noise. The draws of a round follow the scale of its first episode."""
+    from robot_ipp.planners.rl import episode_noise, noise_scale
+
+    flat = make_options("rl", episodes=1000, q_noise=0.4)
+    decay = make_options("rl", episodes=1000, q_noise=0.4, q_noise_decay=True)
+    assert [noise_scale(flat, e) for e in (0, 500, 1000)] == [0.4, 0.4, 0.4]
+    assert np.allclose([noise_scale(decay, e) for e in (0, 250, 500, 1000)], [0.4, 0.3, 0.2, 0.0])
+    late = episode_noise(decay, 4, 5000, np.random.default_rng(3), episode=750)
+    assert np.allclose(late.std(axis=1), 0.1, rtol=0.05)
+    assert np.array_equal(episode_noise(flat, 4, 50, np.random.default_rng(3), episode=750),
+                          episode_noise(flat, 4, 50, np.random.default_rng(3)))
+
+
 def test_value_noise_reaches_the_greedy_steps(model):
     """Without exploration or learning, a round's episodes are the same greedy walk; with value noise
     each follows its own perturbed Q-values, so their returns (one epoch per episode) differ."""

@@ -58,7 +58,7 @@ FINE_TUNE_EPS_START = 0.3
 class RLOptions:
     """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
 
-    NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0}
+    NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -133,6 +133,10 @@ class RLOptions:
     optimum in only 3 of 5 seeds. On area_two, seed 0 gained at <0, 0, 120> (27.3971 vs 27.1270)
     and <0, 0, 130> (28.3060 vs 27.9828): one seed each, and single area_two runs moved by as much
     when eps_end changed (-1.6 % to +2.2 %), so not yet evidence (README, RL planner)."""
+    q_noise_decay: bool = False
+    """anneal the value noise: its standard deviation falls linearly from ``q_noise`` at the first
+    episode to 0 at the last, so coherent alternatives are tried while the incumbent is still weak
+    and the last episodes search around the best walk with epsilon alone."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -536,11 +540,19 @@ def episode_epsilons(opts: RLOptions, eps: float) -> np.ndarray:
     return eps * opts.eps_spread ** (-np.arange(opts.envs) / max(1, opts.envs - 1))
 
 
-def episode_noise(opts: RLOptions, k: int, n: int, rng: np.random.Generator) -> np.ndarray:
-    """Each of k episodes' fixed value noise over the n vertices (see ``q_noise``): (k, n), or
-    zeros of shape (k, 1) without drawing from ``rng`` when it is off (runs plan as before it)."""
+def noise_scale(opts: RLOptions, episode: int) -> float:
+    """The value noise's standard deviation at ``episode`` (see ``q_noise`` and ``q_noise_decay``)."""
+    if not opts.q_noise_decay:
+        return opts.q_noise
+    return opts.q_noise * max(0.0, 1.0 - episode / opts.episodes)
+
+
+def episode_noise(opts: RLOptions, k: int, n: int, rng: np.random.Generator, episode: int = 0) -> np.ndarray:
+    """Each of k episodes' fixed value noise over the n vertices (see ``q_noise``), for a round
+    that starts at ``episode``: (k, n), or zeros of shape (k, 1) without drawing from ``rng`` when
+    it is off (runs plan as before it)."""
     if opts.q_noise > 0:
-        return rng.normal(0.0, opts.q_noise, (k, n)).astype(np.float32)
+        return rng.normal(0.0, noise_scale(opts, episode), (k, n)).astype(np.float32)
     return np.zeros((k, 1), dtype=np.float32)
 
 
@@ -675,7 +687,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         envs = draw(k)
         active = list(range(k))
         visited = [{e.start} for e in envs]
-        noise = episode_noise(opts, k, len(mask_np), rng)
+        noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
         with torch.no_grad():
