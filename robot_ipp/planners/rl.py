@@ -136,7 +136,11 @@ class RLOptions:
     q_noise_decay: bool = False
     """anneal the value noise: its standard deviation falls linearly from ``q_noise`` at the first
     episode to 0 at the last, so coherent alternatives are tried while the incumbent is still weak
-    and the last episodes search around the best walk with epsilon alone."""
+    and the last episodes search around the best walk with epsilon alone. Not the default: at
+    q_noise 0.5 it moved area_two <0, 0, 130> onto the better (east) wing in 3 of 5 seeds (1 of 5
+    without; mean 28.1119 vs 28.0246, GA 28.3362), but on area_one's five seed-sensitive
+    configurations 17 of 25 runs ended at the best walk known, against 20 of 25 without (README,
+    RL planner)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
