@@ -255,6 +255,24 @@ def test_annealed_value_noise_falls_linearly_to_zero():
                           episode_noise(flat, 4, 50, np.random.default_rng(3)))
 
 
+def test_each_round_draws_its_noise_at_its_own_episode(model, monkeypatch):
+    """The training loop asks for each round's noise at the episode the round starts at, which is
+    what lets q_noise_decay anneal it."""
+    from robot_ipp.planners import rl
+
+    asked = []
+
+    def spy(opts, k, n, rng, episode=0):
+        asked.append((k, episode))
+        return real(opts, k, n, rng, episode)
+
+    real = rl.episode_noise
+    monkeypatch.setattr(rl, "episode_noise", spy)
+    run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0),
+                make_options("rl", episodes=25, envs=10, q_noise=0.5, q_noise_decay=True, learning_starts=10**6))
+    assert asked == [(10, 0), (10, 10), (5, 20)]
+
+
 def test_value_noise_reaches_the_greedy_steps(model):
     """Without exploration or learning, a round's episodes are the same greedy walk; with value noise
     each follows its own perturbed Q-values, so their returns (one epoch per episode) differ."""
