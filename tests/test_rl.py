@@ -118,9 +118,11 @@ def test_same_seed_same_path_and_curve(model):
     assert [r["avg_reward"] for r in a.extra["curve"]] == [r["avg_reward"] for r in b.extra["curve"]]
 
 
-def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path):
+@pytest.mark.parametrize("extra", [{}, {"go_explore": 3}])
+def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
+    """extra: Go-Explore's archive is part of the saved state too."""
     problem = Problem(model, 0, 0, 20.0)
-    straight = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200))
+    straight = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200, **extra))
     ck = tmp_path / "run.pt"
     calls = []
 
@@ -129,7 +131,7 @@ def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path):
         return len(calls) == 10
 
     half = run_planner("rl", problem, np.random.default_rng(3),
-                       make_options("rl", episodes=200, checkpoint=str(ck), stop=stop_at_100))
+                       make_options("rl", episodes=200, checkpoint=str(ck), stop=stop_at_100, **extra))
     assert half.episodes == 100 and half.extra["interrupted"] and ck.is_file()
     blob = load_checkpoint(ck)
     assert {"qnet", "target", "optim", "replay", "rng"} <= set(blob) and blob["counters"]["episodes"] == 100
@@ -140,13 +142,14 @@ def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path):
     assert resumed.path == straight.path and resumed.mi == straight.mi
     assert [r["avg_reward"] for r in resumed.extra["curve"]] == [r["avg_reward"] for r in straight.extra["curve"]]
     assert resumed.extra["updates"] == straight.extra["updates"]
-    for a, b in zip(load_checkpoint(ck2)["qnet"].values(), straight_params(problem, tmp_path), strict=True):
+    assert len(blob["archive"]) > 0 if extra else blob["archive"] == []
+    for a, b in zip(load_checkpoint(ck2)["qnet"].values(), straight_params(problem, tmp_path, extra), strict=True):
         assert torch.equal(a, b)
 
 
-def straight_params(problem, tmp_path):
+def straight_params(problem, tmp_path, extra):
     ck = tmp_path / "straight.pt"
-    run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200, checkpoint=str(ck)))
+    run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200, checkpoint=str(ck), **extra))
     return list(load_checkpoint(ck)["qnet"].values())
 
 
@@ -289,6 +292,84 @@ def test_value_noise_reaches_the_greedy_steps(model):
 def test_negative_q_noise_is_refused(model):
     with pytest.raises(UserError, match="q_noise must be >= 0"):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, q_noise=-0.1))
+
+
+def test_go_explore_archive_keeps_each_cells_best_partial_walk(model):
+    """A cell is (v_k, floor(cells * spent / B)); a walk replaces the cell's only when its MI is higher.
+    Off or empty, no episode returns anywhere and the RNG is untouched."""
+    from robot_ipp.planners.rl import archive_offer, archive_returns
+
+    env = IPPEnv(model, 0, 26, 25.0)
+    env.reset()
+    archive: dict = {}
+    for a in (1, 3):
+        env.step(a)
+    cost = model.world.check_path([0, 1, 3])
+    key = (3, int(10 * cost / 25.0))
+    archive_offer(archive, env, 5.0, 10)
+    archive_offer(archive, env, 4.0, 10)
+    assert archive == {key: (5.0, [0, 1, 3])}
+    archive_offer(archive, env, 6.0, 10)
+    assert archive[key][0] == 6.0
+    rng = np.random.default_rng(3)
+    assert archive_returns(None, 10, 3, rng) == [None] * 10 and archive_returns({}, 10, 3, rng) == [None] * 10
+    assert rng.random() == np.random.default_rng(3).random()
+    goals = archive_returns(archive, 10, 3, rng)
+    assert goals[:7] == [None] * 7 and goals[7:] == [[0, 1, 3]] * 3
+    assert archive_returns(archive, 2, 3, rng) == [[0, 1, 3]] * 2  # a short last round
+
+
+def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, tmp_path):
+    """The last go_explore episodes of a round begin with the walk of the cell drawn for them; every
+    archived walk is a valid partial walk of its cell whose MI is the model's closed form."""
+    from robot_ipp.planners import rl
+
+    drawn, episodes = [], {}
+    real_returns, real_reset, real_step = rl.archive_returns, IPPEnv.reset, IPPEnv.step
+
+    def spy_returns(archive, k, n, rng):
+        goals = real_returns(archive, k, n, rng)
+        drawn.append(goals)
+        return goals
+
+    def spy_reset(self, **kw):
+        episodes.setdefault(id(self), []).append([self.start])
+        return real_reset(self, **kw)
+
+    def spy_step(self, a):
+        episodes[id(self)][-1].append(int(a))
+        return real_step(self, a)
+
+    monkeypatch.setattr(rl, "archive_returns", spy_returns)
+    monkeypatch.setattr(IPPEnv, "reset", spy_reset)
+    monkeypatch.setattr(IPPEnv, "step", spy_step)
+    ck = tmp_path / "ge.pt"
+    problem = Problem(model, 0, 26, 25.0)
+    run_planner("rl", problem, np.random.default_rng(0), make_options(
+        "rl", episodes=100, envs=10, go_explore=4, greedy_every=10**6, imitate_every=0, checkpoint=str(ck)))
+    runs = [e for e in episodes.values() if len(e) == 10]  # the 10 training envs (the probe never resets)
+    assert len(runs) == 10 and len(drawn) == 10
+    assert drawn[0] == [None] * 10  # the archive is empty before the first round
+    returned = 0
+    for r, goals in enumerate(drawn[1:], start=1):
+        assert goals[:6] == [None] * 6
+        for i in range(6, 10):
+            assert runs[i][r][:len(goals[i])] == goals[i]
+            returned += len(goals[i]) > 1
+    assert returned > 20
+    archive = load_checkpoint(ck)["archive"]
+    assert len(archive) > 20
+    w = model.world
+    for v, b, f, walk in archive:
+        cost = w.check_path(walk)
+        assert walk[0] == 0 and walk[-1] == v and 26 not in walk
+        assert b == int(10 * cost / 25.0) and cost + w.shortest[v, 26] <= 25.0 + 1e-9
+        assert f == pytest.approx(model.f_direct(walk), rel=1e-9)
+
+
+def test_go_explore_options_are_checked(model):
+    with pytest.raises(UserError, match="go_explore must be >= 0"):
+        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, go_explore=-1))
 
 
 def test_n_step_windows():

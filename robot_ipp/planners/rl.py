@@ -58,7 +58,8 @@ FINE_TUNE_EPS_START = 0.3
 class RLOptions:
     """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
 
-    NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False}
+    NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
+                               "archive_cells": 10}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -141,6 +142,16 @@ class RLOptions:
     without; mean 28.1119 vs 28.0246, GA 28.3362), but on area_one's five seed-sensitive
     configurations 17 of 25 runs ended at the best walk known, against 20 of 25 without (README,
     RL planner)."""
+    go_explore: int = 0
+    """return, then explore (Go-Explore, Ecoffet et al. 2021): of each round's ``envs`` episodes, this
+    many first replay the partial walk of a cell drawn uniformly from an archive, then act
+    epsilon-greedily from there. A cell is (v_k, the tenth of B spent so far: see ``archive_cells``)
+    and holds the highest-MI partial walk any episode has reached it with, so the search keeps
+    extending good starts into every part of the world, not only the greedy walk's. Their
+    transitions go into the replay like any others. 0: off."""
+    archive_cells: int = 10
+    """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
+    floor(archive_cells * C / B)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -368,6 +379,8 @@ class TrainState:
     epoch_valid: list[bool] = field(default_factory=list)
     elapsed_s: float = 0.0
     """training time [s] before this process picked the run up (non-zero after --resume)."""
+    archive: dict = field(default_factory=dict)
+    """Go-Explore cells (see ``RLOptions.go_explore``): (v_k, budget bin) -> (f, partial walk)."""
 
     def offer(self, f: float, path: list[int]) -> None:
         if f > self.best_mi:
@@ -429,6 +442,7 @@ def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RL
                      "update_credit": st.update_credit, "elapsed_s": elapsed_s},
         "best": {"mi": st.best_mi, "path": st.best_path},
         "curve": st.curve, "epoch_rewards": st.epoch_rewards, "epoch_valid": st.epoch_valid,
+        "archive": [[v, b, f, p] for (v, b), (f, p) in st.archive.items()],
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -482,6 +496,7 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
     st.update_credit, st.elapsed_s = float(c["update_credit"]), float(c["elapsed_s"])
     st.best_mi, st.best_path = float(blob["best"]["mi"]), blob["best"]["path"]
     st.curve, st.epoch_rewards, st.epoch_valid = list(blob["curve"]), list(blob["epoch_rewards"]), list(blob["epoch_valid"])
+    st.archive = {(int(v), int(b)): (float(f), list(p)) for v, b, f, p in blob.get("archive", [])}
     return st
 
 
@@ -558,6 +573,30 @@ def episode_noise(opts: RLOptions, k: int, n: int, rng: np.random.Generator, epi
     if opts.q_noise > 0:
         return rng.normal(0.0, noise_scale(opts, episode), (k, n)).astype(np.float32)
     return np.zeros((k, 1), dtype=np.float32)
+
+
+def archive_cell(env: IPPEnv, cells: int) -> tuple[int, int]:
+    """The Go-Explore cell of ``env``'s partial walk: (v_k, budget bin)."""
+    return env.path[-1], int(cells * env.evaluator.cost / env.budget)
+
+
+def archive_offer(archive: dict, env: IPPEnv, f: float, cells: int) -> None:
+    """Keep ``env``'s partial walk (MI f) as its cell's walk if it is the cell's first or best."""
+    key = archive_cell(env, cells)
+    held = archive.get(key)
+    if held is None or f > held[0]:
+        archive[key] = (float(f), list(env.path))
+
+
+def archive_returns(archive: dict | None, k: int, n: int, rng: np.random.Generator) -> list[list[int] | None]:
+    """The partial walk each of a round's k episodes first replays (None: none): the last
+    min(n, k) draw a cell uniformly from ``archive``; nothing is drawn when it is off or empty."""
+    goals: list[list[int] | None] = [None] * k
+    if archive:
+        walks = [p for _, p in archive.values()]
+        for i in range(k - min(n, k), k):
+            goals[i] = walks[int(rng.integers(len(walks)))]
+    return goals
 
 
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
@@ -683,6 +722,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
     mask = torch.from_numpy(mask_np).to(device)
     naive = opts.exploration == "naive"
     last_ckpt = st.episodes // opts.checkpoint_every
+    archive = st.archive if keep_best and opts.go_explore else None  # one configuration's cells
     while st.episodes < opts.episodes:
         eps = epsilon(opts, st.episodes)
         eps_rows = episode_epsilons(opts, eps)
@@ -692,6 +732,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         active = list(range(k))
         visited = [{e.start} for e in envs]
         noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
+        goals = archive_returns(archive, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
         with torch.no_grad():
@@ -702,7 +743,10 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
             cont, cont_rows, fed = [], [], []
             for row, i in enumerate(active):
                 env = envs[i]
-                if rng.random() < eps_rows[i]:
+                goal = goals[i]
+                if goal is not None and len(env.path) < len(goal):  # returning to the drawn cell
+                    a = goal[len(env.path)]
+                elif rng.random() < eps_rows[i]:
                     a = explore(env, visited[i], naive, rng)
                 else:
                     a = int((q_np[row] + noise[i] + mask_np[env.path[-1]]).argmax())
@@ -718,6 +762,8 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
                     st.epoch_rewards.append(ret[i])
                     st.epoch_valid.append(bool(info["valid"]))
                 else:
+                    if archive is not None:
+                        archive_offer(archive, env, info["f"], opts.archive_cells)
                     visited[i].add(a)
                     cont.append(i)
                     cont_rows.append(row)
@@ -759,6 +805,8 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
+    if opts.go_explore < 0 or opts.archive_cells < 1:
+        raise UserError(f"go_explore must be >= 0 and archive_cells >= 1, got {opts.go_explore} and {opts.archive_cells}")
     if not opts.q_noise >= 0.0:
         raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
