@@ -367,9 +367,28 @@ def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, t
         assert f == pytest.approx(model.f_direct(walk), rel=1e-9)
 
 
-def test_go_explore_options_are_checked(model):
+def test_go_explore_stops_returning_at_go_explore_end(model, monkeypatch):
+    """With go_explore_end = 0.5 the rounds of the run's second half draw no cells (the archive is
+    offered as None), those of the first half do once it has cells."""
+    from robot_ipp.planners import rl
+
+    offered = []
+    real = rl.archive_returns
+
+    def spy(archive, k, n, rng):
+        offered.append(archive is not None)
+        return real(archive, k, n, rng)
+
+    monkeypatch.setattr(rl, "archive_returns", spy)
+    run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
+                make_options("rl", episodes=100, envs=10, go_explore=2, go_explore_end=0.5))
+    assert offered == [True] * 5 + [False] * 5
+
+
+@pytest.mark.parametrize("bad", [{"go_explore": -1}, {"go_explore": 2, "go_explore_end": 1.5}, {"archive_cells": 0}])
+def test_go_explore_options_are_checked(model, bad):
     with pytest.raises(UserError, match="go_explore must be >= 0"):
-        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, go_explore=-1))
+        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))
 
 
 def test_n_step_windows():

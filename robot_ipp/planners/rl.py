@@ -59,7 +59,7 @@ class RLOptions:
     """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
 
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
-                               "archive_cells": 10}
+                               "archive_cells": 10, "go_explore_end": 1.0}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -149,6 +149,9 @@ class RLOptions:
     and holds the highest-MI partial walk any episode has reached it with, so the search keeps
     extending good starts into every part of the world, not only the greedy walk's. Their
     transitions go into the replay like any others. 0: off."""
+    go_explore_end: float = 1.0
+    """the fraction of the run after which episodes no longer return (the archive is still kept):
+    the rest of the run searches around the best walk with epsilon alone."""
     archive_cells: int = 10
     """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
     floor(archive_cells * C / B)."""
@@ -732,7 +735,8 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         active = list(range(k))
         visited = [{e.start} for e in envs]
         noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
-        goals = archive_returns(archive, k, opts.go_explore, rng)
+        returning = st.episodes < opts.go_explore_end * opts.episodes
+        goals = archive_returns(archive if returning else None, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
         with torch.no_grad():
@@ -805,8 +809,9 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
-    if opts.go_explore < 0 or opts.archive_cells < 1:
-        raise UserError(f"go_explore must be >= 0 and archive_cells >= 1, got {opts.go_explore} and {opts.archive_cells}")
+    if opts.go_explore < 0 or opts.archive_cells < 1 or not 0.0 <= opts.go_explore_end <= 1.0:
+        raise UserError(f"go_explore must be >= 0, archive_cells >= 1 and go_explore_end in [0, 1], got {opts.go_explore}, "
+                        f"{opts.archive_cells} and {opts.go_explore_end}")
     if not opts.q_noise >= 0.0:
         raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
