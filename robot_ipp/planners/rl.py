@@ -26,6 +26,9 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   here with the other torch code).
 - Fine-tuning (``init_from``): a trained network's parameters, its walk as the first incumbent,
   epsilon from 0.3.
+- Options measured and left off (each documented where it is defined, numbers in the README):
+  per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
+  Go-Explore returns to archived cells (``go_explore``, ``go_explore_end``, ``archive_cells``).
 """
 
 from __future__ import annotations
@@ -148,10 +151,14 @@ class RLOptions:
     epsilon-greedily from there. A cell is (v_k, the tenth of B spent so far: see ``archive_cells``)
     and holds the highest-MI partial walk any episode has reached it with, so the search keeps
     extending good starts into every part of the world, not only the greedy walk's. Their
-    transitions go into the replay like any others. 0: off."""
+    transitions go into the replay like any others. 0: off. Not the default: at 2, area_two
+    <0, 0, 130> ended on the better (east) wing in 4 of 5 seeds (mean 28.2643 vs 28.0246, GA
+    28.3362), but area_one <0, 26, 40> reached the brute-force optimum in 4 of 10 seeds, against 8
+    of 10 without (README, RL planner)."""
     go_explore_end: float = 1.0
     """the fraction of the run after which episodes no longer return (the archive is still kept):
-    the rest of the run searches around the best walk with epsilon alone."""
+    the rest of the run searches around the best walk with epsilon alone. At 0.5 (go_explore 2)
+    area_one <0, 26, 40> reached the optimum in 1 of 5 seeds (README)."""
     archive_cells: int = 10
     """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
     floor(archive_cells * C / B)."""
