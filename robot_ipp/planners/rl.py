@@ -152,9 +152,10 @@ class RLOptions:
     and holds the highest-MI partial walk any episode has reached it with, so the search keeps
     extending good starts into every part of the world, not only the greedy walk's. Their
     transitions go into the replay like any others. 0: off. Not the default: at 2, area_two
-    <0, 0, 130> ended on the better (east) wing in 4 of 5 seeds (mean 28.2643 vs 28.0246, GA
-    28.3362), but area_one <0, 26, 40> reached the brute-force optimum in 4 of 10 seeds, against 8
-    of 10 without (README, RL planner)."""
+    <0, 0, 130> ended on the better (east) wing in 9 of 10 seeds (mean 28.2993, 28.1383 without,
+    GA 28.2977), but area_one <0, 26, 40> reached the brute-force optimum in 4 of 10 seeds, against
+    8 of 10 without; at 1, <0, 26, 40> stays at 8 of 10 but <0, 0, 130> gains less (seeds 0-4:
+    mean 28.1138; 28.2643 at 2, 28.0246 without, GA 28.3362) (README, RL planner)."""
     go_explore_end: float = 1.0
     """the fraction of the run after which episodes no longer return (the archive is still kept):
     the rest of the run searches around the best walk with epsilon alone. At 0.5 (go_explore 2)
