@@ -356,7 +356,7 @@ def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, t
         for i in range(6, 10):
             assert runs[i][r][:len(goals[i])] == goals[i]
             returned += len(goals[i]) > 1
-    assert returned > 20
+    assert returned == 9 * 4  # every round after the first: 4 returns, each to a walk past v_s
     archive = load_checkpoint(ck)["archive"]
     assert len(archive) > 20
     w = model.world
@@ -385,9 +385,15 @@ def test_go_explore_stops_returning_at_go_explore_end(model, monkeypatch):
     assert offered == [True] * 5 + [False] * 5
 
 
-@pytest.mark.parametrize("bad", [{"go_explore": -1}, {"go_explore": 2, "go_explore_end": 1.5}, {"archive_cells": 0}])
-def test_go_explore_options_are_checked(model, bad):
-    with pytest.raises(UserError, match="go_explore must be >= 0"):
+@pytest.mark.parametrize("bad, message", [
+    ({"go_explore": -1}, "go_explore must be an integer >= 0"), ({"go_explore": 2.0}, "go_explore must be an integer >= 0"),
+    ({"archive_cells": 0}, "archive_cells must be an integer >= 1"),
+    ({"archive_cells": 2.5}, "archive_cells must be an integer >= 1"),
+    ({"go_explore": 2, "go_explore_end": 1.5}, "go_explore_end must be in"),
+    ({"go_explore": 2, "go_explore_end": -0.1}, "go_explore_end must be in"),
+    ({"go_explore": 2, "go_explore_end": float("nan")}, "go_explore_end must be in")])
+def test_go_explore_options_are_checked(model, bad, message):
+    with pytest.raises(UserError, match=message):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))
 
 

@@ -150,12 +150,13 @@ class RLOptions:
     many first replay the partial walk of a cell drawn uniformly from an archive, then act
     epsilon-greedily from there. A cell is (v_k, the tenth of B spent so far: see ``archive_cells``)
     and holds the highest-MI partial walk any episode has reached it with, so the search keeps
-    extending good starts into every part of the world, not only the greedy walk's. Their
-    transitions go into the replay like any others. 0: off. Not the default: at 2, area_two
+    extending good starts that end away from the greedy walk too. Their transitions go into the
+    replay like any others. 0: off. Used by single-configuration runs only: a policy's training
+    (``planners/policy.py``) keeps no archive and ignores it. Not the default: at 2, area_two
     <0, 0, 130> ended on the better (east) wing in 9 of 10 seeds (mean 28.2993, 28.1383 without,
     GA 28.2977), but area_one <0, 26, 40> reached the brute-force optimum in 4 of 10 seeds, against
-    8 of 10 without; at 1, <0, 26, 40> stays at 8 of 10 but <0, 0, 130> gains less (seeds 0-4:
-    mean 28.1138; 28.2643 at 2, 28.0246 without, GA 28.3362) (README, RL planner)."""
+    8 of 10 without; at 1, <0, 26, 40> is at 8 of 10 too but the gain at <0, 0, 130> is within seed
+    noise (seeds 0-4: mean 28.1138 vs 28.0246, Welch p = 0.47; GA 28.3362) (README, RL planner)."""
     go_explore_end: float = 1.0
     """the fraction of the run after which episodes no longer return (the archive is still kept):
     the rest of the run searches around the best walk with epsilon alone. At 0.5 (go_explore 2)
@@ -817,9 +818,12 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
-    if opts.go_explore < 0 or opts.archive_cells < 1 or not 0.0 <= opts.go_explore_end <= 1.0:
-        raise UserError(f"go_explore must be >= 0, archive_cells >= 1 and go_explore_end in [0, 1], got {opts.go_explore}, "
-                        f"{opts.archive_cells} and {opts.go_explore_end}")
+    for name in ("go_explore", "archive_cells"):
+        v, least = getattr(opts, name), int(name == "archive_cells")
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
+            raise UserError(f"{name} must be an integer >= {least}, got {v!r}")
+    if not 0.0 <= opts.go_explore_end <= 1.0:
+        raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
     if not opts.q_noise >= 0.0:
         raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
