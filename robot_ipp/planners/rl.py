@@ -163,7 +163,8 @@ class RLOptions:
     area_one <0, 26, 40> reached the optimum in 1 of 5 seeds (README)."""
     archive_cells: int = 10
     """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
-    floor(archive_cells * C / B)."""
+    floor(archive_cells * C / B). At 5 (go_explore 2) area_one <0, 26, 40> reached the optimum in
+    5 of 10 seeds (README)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
