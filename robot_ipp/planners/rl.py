@@ -819,8 +819,8 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
-    for name in ("go_explore", "archive_cells"):
-        v, least = getattr(opts, name), int(name == "archive_cells")
+    for name, least in (("go_explore", 0), ("archive_cells", 1)):
+        v = getattr(opts, name)
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
             raise UserError(f"{name} must be an integer >= {least}, got {v!r}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
