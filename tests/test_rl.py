@@ -367,9 +367,43 @@ def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, t
         assert f == pytest.approx(model.f_direct(walk), rel=1e-9)
 
 
-def test_go_explore_stops_returning_at_go_explore_end(model, monkeypatch):
-    """With go_explore_end = 0.5 the rounds of the run's second half draw no cells (the archive is
-    offered as None), those of the first half do once it has cells."""
+@pytest.mark.parametrize("learn", [True, False])
+def test_go_explore_learn_return_false_keeps_the_replayed_steps_out_of_the_replay(model, monkeypatch, learn):
+    """Every step of every training episode is one transition in the replay, except, with
+    go_explore_learn_return=False, the steps a returning episode replays (len(goal) - 1 each)."""
+    from robot_ipp.planners import replay, rl
+
+    rounds, stored, steps = [], [0], [0]
+    real_returns, real_add, real_step = rl.archive_returns, replay.PrioritizedReplay.add, IPPEnv.step
+
+    def spy_returns(archive, k, n, rng):
+        rounds.append(real_returns(archive, k, n, rng))
+        return rounds[-1]
+
+    def spy_add(self, *a, **kw):
+        stored[0] += 1
+        return real_add(self, *a, **kw)
+
+    def spy_step(self, a):
+        steps[0] += 1
+        return real_step(self, a)
+
+    monkeypatch.setattr(rl, "archive_returns", spy_returns)
+    monkeypatch.setattr(replay.PrioritizedReplay, "add", spy_add)
+    monkeypatch.setattr(IPPEnv, "step", spy_step)
+    run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0), make_options(
+        "rl", episodes=100, envs=10, go_explore=4, go_explore_learn_return=learn, greedy_every=10**6, imitate_every=0))
+    replayed = sum(len(g) - 1 for goals in rounds for g in goals if g is not None)
+    assert replayed > 9 * 4  # every round after the first returns 4 episodes past v_s
+    assert stored[0] == steps[0] - (0 if learn else replayed)
+
+
+@pytest.mark.parametrize("window, returns", [({"go_explore_end": 0.5}, [True] * 5 + [False] * 5),
+                                             ({"go_explore_start": 0.3}, [False] * 3 + [True] * 7),
+                                             ({"go_explore_start": 0.3, "go_explore_end": 0.8}, [False] * 3 + [True] * 5 + [False] * 2)])
+def test_go_explore_returns_only_between_go_explore_start_and_end(model, monkeypatch, window, returns):
+    """Rounds outside [go_explore_start, go_explore_end) of the run draw no cells (the archive is
+    offered as None); those inside do."""
     from robot_ipp.planners import rl
 
     offered = []
@@ -381,8 +415,8 @@ def test_go_explore_stops_returning_at_go_explore_end(model, monkeypatch):
 
     monkeypatch.setattr(rl, "archive_returns", spy)
     run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
-                make_options("rl", episodes=100, envs=10, go_explore=2, go_explore_end=0.5))
-    assert offered == [True] * 5 + [False] * 5
+                make_options("rl", episodes=100, envs=10, go_explore=2, **window))
+    assert offered == returns
 
 
 @pytest.mark.parametrize("bad, message", [
@@ -391,7 +425,10 @@ def test_go_explore_stops_returning_at_go_explore_end(model, monkeypatch):
     ({"archive_cells": 2.5}, "archive_cells must be an integer >= 1"),
     ({"go_explore": 2, "go_explore_end": 1.5}, "go_explore_end must be in"),
     ({"go_explore": 2, "go_explore_end": -0.1}, "go_explore_end must be in"),
-    ({"go_explore": 2, "go_explore_end": float("nan")}, "go_explore_end must be in")])
+    ({"go_explore": 2, "go_explore_end": float("nan")}, "go_explore_end must be in"),
+    ({"go_explore": 2, "go_explore_start": -0.1}, "go_explore_start must be in"),
+    ({"go_explore": 2, "go_explore_start": 0.6, "go_explore_end": 0.5}, "go_explore_start must be in"),
+    ({"go_explore": 2, "go_explore_start": float("nan")}, "go_explore_start must be in")])
 def test_go_explore_options_are_checked(model, bad, message):
     with pytest.raises(UserError, match=message):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))

@@ -62,7 +62,8 @@ class RLOptions:
     """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
 
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
-                               "archive_cells": 10, "go_explore_end": 1.0}
+                               "archive_cells": 10, "go_explore_end": 1.0,
+                               "go_explore_learn_return": True, "go_explore_start": 0.0}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -157,10 +158,24 @@ class RLOptions:
     GA 28.2977), but area_one <0, 26, 40> reached the brute-force optimum in 4 of 10 seeds, against
     8 of 10 without; at 1, <0, 26, 40> is at 8 of 10 too but the gain at <0, 0, 130> is within seed
     noise (seeds 0-4: mean 28.1138 vs 28.0246, Welch p = 0.47; GA 28.3362) (README, RL planner)."""
+    go_explore_start: float = 0.0
+    """the fraction of the run before which episodes do not return yet (the archive is filled from
+    the first episode): the early, mostly random search runs as without Go-Explore. The defaults
+    find area_one <0, 26, 40>'s optimum by episode 900 of 5000 (seeds 0 and 5), while epsilon is
+    still high; at 0.3 (go_explore 2) it is reached in 7 of 10 seeds (8 of 10 without Go-Explore,
+    4 of 10 with returns from the start) (README, RL planner)."""
     go_explore_end: float = 1.0
     """the fraction of the run after which episodes no longer return (the archive is still kept):
     the rest of the run searches around the best walk with epsilon alone. At 0.5 (go_explore 2)
     area_one <0, 26, 40> reached the optimum in 1 of 5 seeds (README)."""
+    go_explore_learn_return: bool = True
+    """store a returning episode's replayed steps in the replay like any others. False: only the
+    steps it takes after the return are stored (Go-Explore's exploration phase does not learn
+    from the return itself), so the archive's walks, the best partial walk to each cell and hence
+    short-sighted ones, do not pull the Q-values towards themselves. Not the default: at False
+    (go_explore 2) area_one <0, 26, 40> reached the brute-force optimum in 5 of 10 seeds, as with
+    True (4 of 10), against 8 of 10 without Go-Explore, so the cost of returning there is not
+    what the replayed steps teach the network (README, RL planner)."""
     archive_cells: int = 10
     """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
     floor(archive_cells * C / B). At 5 (go_explore 2) area_one <0, 26, 40> reached the optimum in
@@ -745,7 +760,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         active = list(range(k))
         visited = [{e.start} for e in envs]
         noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
-        returning = st.episodes < opts.go_explore_end * opts.episodes
+        returning = opts.go_explore_start * opts.episodes <= st.episodes < opts.go_explore_end * opts.episodes
         goals = archive_returns(archive if returning else None, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
@@ -766,7 +781,8 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
                     a = int((q_np[row] + noise[i] + mask_np[env.path[-1]]).argmax())
                 s_len = len(env.path)
                 _, r, done, _, info = env.step(a)
-                pending[i].append((s_len, a, r))
+                if opts.go_explore_learn_return or goal is None or s_len >= len(goal):
+                    pending[i].append((s_len, a, r))
                 store_n_step(st.replay, pending[i], env.path, done, opts, env.end, env.budget)
                 st.env_steps += 1
                 ret[i] += r
@@ -825,6 +841,8 @@ def check_options(opts: RLOptions) -> None:
             raise UserError(f"{name} must be an integer >= {least}, got {v!r}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
+    if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
+        raise UserError(f"go_explore_start must be in [0, go_explore_end] (a fraction of the run), got {opts.go_explore_start}")
     if not opts.q_noise >= 0.0:
         raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
