@@ -367,6 +367,32 @@ def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, t
         assert f == pytest.approx(model.f_direct(walk), rel=1e-9)
 
 
+def test_go_explore_from_best_returns_to_prefixes_of_the_incumbent(model, monkeypatch):
+    """With go_explore_from="best" the cells offered each round are the best walk's prefixes of
+    2 to len - 1 vertices, the best walk being a valid walk v_s -> v_t of the run so far."""
+    from robot_ipp.planners import rl
+
+    assert rl.incumbent_prefixes(None) == {} and rl.incumbent_prefixes([0, 1]) == {}
+    assert rl.incumbent_prefixes([0, 1, 3, 1, 0]) == {2: (0.0, [0, 1]), 3: (0.0, [0, 1, 3]), 4: (0.0, [0, 1, 3, 1])}
+    offered = []
+    real = rl.archive_returns
+
+    def spy(cells, k, n, rng):
+        offered.append(None if cells is None else [p for _, p in cells.values()])
+        return real(cells, k, n, rng)
+
+    monkeypatch.setattr(rl, "archive_returns", spy)
+    res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
+                      make_options("rl", episodes=100, envs=10, go_explore=2, go_explore_from="best"))
+    assert offered[0] == []  # no valid walk before the first round
+    w = model.world
+    for walks in offered[1:]:
+        best = walks[-1] + [26]  # the longest prefix lacks only v_t
+        assert w.check_path(best) <= 25.0 + 1e-9 and best.count(26) == 1
+        assert walks == [best[:j] for j in range(2, len(best))]
+    assert model.f_direct(offered[-1][-1] + [26]) <= res.mi + 1e-9  # the incumbent only improves
+
+
 @pytest.mark.parametrize("learn", [True, False])
 def test_go_explore_learn_return_false_keeps_the_replayed_steps_out_of_the_replay(model, monkeypatch, learn):
     """Every step of every training episode is one transition in the replay, except, with
@@ -428,7 +454,8 @@ def test_go_explore_returns_only_between_go_explore_start_and_end(model, monkeyp
     ({"go_explore": 2, "go_explore_end": float("nan")}, "go_explore_end must be in"),
     ({"go_explore": 2, "go_explore_start": -0.1}, "go_explore_start must be in"),
     ({"go_explore": 2, "go_explore_start": 0.6, "go_explore_end": 0.5}, "go_explore_start must be in"),
-    ({"go_explore": 2, "go_explore_start": float("nan")}, "go_explore_start must be in")])
+    ({"go_explore": 2, "go_explore_start": float("nan")}, "go_explore_start must be in"),
+    ({"go_explore": 2, "go_explore_from": "cells"}, "go_explore_from must be 'archive' or 'best'")])
 def test_go_explore_options_are_checked(model, bad, message):
     with pytest.raises(UserError, match=message):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))

@@ -63,7 +63,8 @@ class RLOptions:
 
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
-                               "go_explore_learn_return": True, "go_explore_start": 0.0}
+                               "go_explore_learn_return": True, "go_explore_start": 0.0,
+                               "go_explore_from": "archive"}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -163,11 +164,18 @@ class RLOptions:
     the first episode): the early, mostly random search runs as without Go-Explore. The defaults
     find area_one <0, 26, 40>'s optimum by episode 900 of 5000 (seeds 0 and 5), while epsilon is
     still high; at 0.3 (go_explore 2) it is reached in 7 of 10 seeds (8 of 10 without Go-Explore,
-    4 of 10 with returns from the start) (README, RL planner)."""
+    4 of 10 with returns from the start), and area_two <0, 0, 130> ended on the east wing in 3 of 5
+    seeds (0-4: mean 28.1531, 28.0246 without Go-Explore, 28.2643 with returns from the start,
+    GA 28.3362) (README, RL planner)."""
     go_explore_end: float = 1.0
     """the fraction of the run after which episodes no longer return (the archive is still kept):
     the rest of the run searches around the best walk with epsilon alone. At 0.5 (go_explore 2)
     area_one <0, 26, 40> reached the optimum in 1 of 5 seeds (README)."""
+    go_explore_from: str = "archive"
+    """what a returning episode replays: "archive", the walk of a cell drawn uniformly; "best", a
+    prefix of the best walk so far (v_s and at least one step, not the whole walk) of a length
+    drawn uniformly, so the episode is a detour from the incumbent (the GA's mutation, learnt
+    from)."""
     go_explore_learn_return: bool = True
     """store a returning episode's replayed steps in the replay like any others. False: only the
     steps it takes after the return are stored (Go-Explore's exploration phase does not learn
@@ -627,6 +635,11 @@ def archive_returns(archive: dict | None, k: int, n: int, rng: np.random.Generat
     return goals
 
 
+def incumbent_prefixes(best: list[int] | None) -> dict:
+    """The best walk's prefixes of 2 to len - 1 vertices, as cells to return to (go_explore_from="best")."""
+    return {} if not best else {j: (0.0, best[:j]) for j in range(2, len(best))}
+
+
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
     """A random action: naive = any neighbour; constrained = A', unvisited vertices first."""
     nbrs = env.world.neighbours[env.path[-1]]
@@ -761,7 +774,8 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         visited = [{e.start} for e in envs]
         noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
         returning = opts.go_explore_start * opts.episodes <= st.episodes < opts.go_explore_end * opts.episodes
-        goals = archive_returns(archive if returning else None, k, opts.go_explore, rng)
+        cells = archive if opts.go_explore_from == "archive" or archive is None else incumbent_prefixes(st.best_path)
+        goals = archive_returns(cells if returning else None, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
         with torch.no_grad():
@@ -841,6 +855,8 @@ def check_options(opts: RLOptions) -> None:
             raise UserError(f"{name} must be an integer >= {least}, got {v!r}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
+    if opts.go_explore_from not in ("archive", "best"):
+        raise UserError(f"go_explore_from must be 'archive' or 'best', got {opts.go_explore_from!r}")
     if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
         raise UserError(f"go_explore_start must be in [0, go_explore_end] (a fraction of the run), got {opts.go_explore_start}")
     if not opts.q_noise >= 0.0:
