@@ -175,7 +175,9 @@ class RLOptions:
     """what a returning episode replays: "archive", the walk of a cell drawn uniformly; "best", a
     prefix of the best walk so far (v_s and at least one step, not the whole walk) of a length
     drawn uniformly, so the episode is a detour from the incumbent (the GA's mutation, learnt
-    from)."""
+    from). Not the default: with go_explore 2 from 30 % of the run, seed 0 of area_two <0, 0, 130>
+    ended on the west wing (27.9854) and <0, 60, 120> at 29.9084, within the defaults' range
+    (README, RL planner)."""
     go_explore_learn_return: bool = True
     """store a returning episode's replayed steps in the replay like any others. False: only the
     steps it takes after the return are stored (Go-Explore's exploration phase does not learn
