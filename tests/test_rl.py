@@ -382,15 +382,17 @@ def test_go_explore_from_best_returns_to_prefixes_of_the_incumbent(model, monkey
         return real(cells, k, n, rng)
 
     monkeypatch.setattr(rl, "archive_returns", spy)
-    res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
+    res = run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(0),
                       make_options("rl", episodes=100, envs=10, go_explore=2, go_explore_from="best"))
     assert offered[0] == []  # no valid walk before the first round
-    w = model.world
+    w, f = model.world, []
     for walks in offered[1:]:
         best = walks[-1] + [26]  # the longest prefix lacks only v_t
-        assert w.check_path(best) <= 25.0 + 1e-9 and best.count(26) == 1
+        assert w.check_path(best) <= 30.0 + 1e-9 and best.count(26) == 1
         assert walks == [best[:j] for j in range(2, len(best))]
-    assert model.f_direct(offered[-1][-1] + [26]) <= res.mi + 1e-9  # the incumbent only improves
+        f.append(model.f_direct(best))
+    assert all(a <= b + 1e-9 for a, b in zip(f, f[1:] + [res.mi]))  # the best walk so far: never worse
+    assert len(set(np.round(f, 9))) > 1  # and it improved during the run (so the check above has teeth)
 
 
 @pytest.mark.parametrize("learn", [True, False])

@@ -28,7 +28,8 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   epsilon from 0.3.
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
-  Go-Explore returns to archived cells (``go_explore``, ``go_explore_end``, ``archive_cells``).
+  Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
+  ``archive_cells``, ``go_explore_from``, ``go_explore_learn_return``).
 """
 
 from __future__ import annotations
@@ -163,7 +164,7 @@ class RLOptions:
     """the fraction of the run before which episodes do not return yet (the archive is filled from
     the first episode): the early, mostly random search runs as without Go-Explore. The defaults
     find area_one <0, 26, 40>'s optimum by episode 900 of 5000 (seeds 0 and 5), while epsilon is
-    still high; at 0.3 (go_explore 2) it is reached in 7 of 10 seeds (8 of 10 without Go-Explore,
+    still high; at 0.3 (go_explore 2), where the first 30 % plans as the defaults do, it is reached in 7 of 10 seeds (8 of 10 without Go-Explore,
     4 of 10 with returns from the start), and area_two <0, 0, 130> ended on the east wing in 3 of 5
     seeds (0-4: mean 28.1531, 28.0246 without Go-Explore, 28.2643 with returns from the start,
     GA 28.3362) (README, RL planner)."""
@@ -174,10 +175,10 @@ class RLOptions:
     go_explore_from: str = "archive"
     """what a returning episode replays: "archive", the walk of a cell drawn uniformly; "best", a
     prefix of the best walk so far (v_s and at least one step, not the whole walk) of a length
-    drawn uniformly, so the episode is a detour from the incumbent (the GA's mutation, learnt
-    from). Not the default: with go_explore 2 from 30 % of the run, seed 0 of area_two <0, 0, 130>
-    ended on the west wing (27.9854) and <0, 60, 120> at 29.9084, within the defaults' range
-    (README, RL planner)."""
+    drawn uniformly, so the episode is a detour from the incumbent (in the spirit of the GA's
+    mutation) whose transitions the network learns from. Not the default: with go_explore 2 from
+    30 % of the run, seed 0 of area_two <0, 0, 130> ended on the west wing (27.9854) and
+    <0, 60, 120> at 29.9084, inside the defaults' 29.89-29.92 (README, RL planner)."""
     go_explore_learn_return: bool = True
     """store a returning episode's replayed steps in the replay like any others. False: only the
     steps it takes after the return are stored (Go-Explore's exploration phase does not learn
@@ -860,7 +861,8 @@ def check_options(opts: RLOptions) -> None:
     if opts.go_explore_from not in ("archive", "best"):
         raise UserError(f"go_explore_from must be 'archive' or 'best', got {opts.go_explore_from!r}")
     if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
-        raise UserError(f"go_explore_start must be in [0, go_explore_end] (a fraction of the run), got {opts.go_explore_start}")
+        raise UserError(f"go_explore_start must be in [0, go_explore_end = {opts.go_explore_end}] (a fraction of the run), "
+                        f"got {opts.go_explore_start}")
     if not opts.q_noise >= 0.0:
         raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
