@@ -159,7 +159,8 @@ class RLOptions:
     <0, 0, 130> ended on the better (east) wing in 9 of 10 seeds (mean 28.2993, 28.1383 without,
     GA 28.2977), but area_one <0, 26, 40> reached the brute-force optimum in 4 of 10 seeds, against
     8 of 10 without (and of seeds 0-4, the 50 m tour reached the best walk known in 4, 2 without,
-    the 50 m non-tour in 2, 4 without); at 1, <0, 26, 40> is at 8 of 10 too but the gain at <0, 0, 130> is within seed
+    the 50 m non-tour in 2, 4 without; area_two <0, 0, 120> averaged 27.3823, 27.1579 without,
+    GA 27.2312); at 1, <0, 26, 40> is at 8 of 10 too but the gain at <0, 0, 130> is within seed
     noise (seeds 0-4: mean 28.1138 vs 28.0246, Welch p = 0.47; GA 28.3362) (README, RL planner)."""
     go_explore_start: float = 0.0
     """the fraction of the run before which episodes do not return yet (the archive is filled from
