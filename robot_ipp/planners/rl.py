@@ -166,10 +166,10 @@ class RLOptions:
     """the fraction of the run before which episodes do not return yet (the archive is filled from
     the first episode): the early, mostly random search runs as without Go-Explore. The defaults
     find area_one <0, 26, 40>'s optimum by episode 900 of 5000 (seeds 0 and 5), while epsilon is
-    still high; at 0.3 (go_explore 2), where the first 30 % plans as the defaults do, it is reached in 7 of 10 seeds (8 of 10 without Go-Explore,
-    4 of 10 with returns from the start), and area_two <0, 0, 130> ended on the east wing in 3 of 5
-    seeds (0-4: mean 28.1531, 28.0246 without Go-Explore, 28.2643 with returns from the start,
-    GA 28.3362) (README, RL planner)."""
+    still high; at 0.3 (go_explore 2), where the first 30 % plans as the defaults do, it is
+    reached in 7 of 10 seeds (8 of 10 without Go-Explore, 4 of 10 with returns from the start),
+    and area_two <0, 0, 130> ended on the east wing in 3 of 5 seeds (0-4: mean 28.1531, 28.0246
+    without Go-Explore, 28.2643 with returns from the start, GA 28.3362) (README, RL planner)."""
     go_explore_end: float = 1.0
     """the fraction of the run after which episodes no longer return (the archive is still kept):
     the rest of the run searches around the best walk with epsilon alone. At 0.5 (go_explore 2)
@@ -187,8 +187,8 @@ class RLOptions:
     from the return itself), so the archive's walks, the best partial walk to each cell and hence
     short-sighted ones, do not pull the Q-values towards themselves. Not the default: at False
     (go_explore 2) area_one <0, 26, 40> reached the brute-force optimum in 5 of 10 seeds, as with
-    True (4 of 10), against 8 of 10 without Go-Explore, so the cost of returning there is not
-    what the replayed steps teach the network (README, RL planner)."""
+    True (4 of 10), against 8 of 10 without Go-Explore: no sign that the cost of returning there
+    comes from what the replayed steps teach the network (README, RL planner)."""
     archive_cells: int = 10
     """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
     floor(archive_cells * C / B). At 5 (go_explore 2) area_one <0, 26, 40> reached the optimum in
