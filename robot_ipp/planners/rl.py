@@ -178,7 +178,7 @@ class RLOptions:
     """what a returning episode replays: "archive", the walk of a cell drawn uniformly; "best", a
     prefix of the best walk so far (v_s and at least one step, not the whole walk) of a length
     drawn uniformly, so the episode is a detour from the incumbent (in the spirit of the GA's
-    mutation) whose transitions the network learns from. Not the default: with go_explore 2 from
+    mutation) whose transitions the network learns from; no archive is kept then. Not the default: with go_explore 2 from
     30 % of the run, seed 0 of area_two <0, 0, 130> ended on the west wing (27.9854) and
     <0, 60, 120> at 29.9084, inside the defaults' 29.89-29.92 (README, RL planner)."""
     go_explore_learn_return: bool = True
@@ -768,7 +768,8 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
     mask = torch.from_numpy(mask_np).to(device)
     naive = opts.exploration == "naive"
     last_ckpt = st.episodes // opts.checkpoint_every
-    archive = st.archive if keep_best and opts.go_explore else None  # one configuration's cells
+    returns = keep_best and opts.go_explore > 0  # one configuration's runs only
+    archive = st.archive if returns and opts.go_explore_from == "archive" else None  # kept only when drawn from
     while st.episodes < opts.episodes:
         eps = epsilon(opts, st.episodes)
         eps_rows = episode_epsilons(opts, eps)
@@ -779,7 +780,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         visited = [{e.start} for e in envs]
         noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
         returning = opts.go_explore_start * opts.episodes <= st.episodes < opts.go_explore_end * opts.episodes
-        cells = archive if opts.go_explore_from == "archive" or archive is None else incumbent_prefixes(st.best_path)
+        cells = incumbent_prefixes(st.best_path) if returns and opts.go_explore_from == "best" else archive
         goals = archive_returns(cells if returning else None, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
