@@ -312,11 +312,13 @@ def test_go_explore_archive_keeps_each_cells_best_partial_walk(model):
     archive_offer(archive, env, 6.0, 10)
     assert archive[key][0] == 6.0
     rng = np.random.default_rng(3)
-    assert archive_returns(None, 10, 3, rng) == [None] * 10 and archive_returns({}, 10, 3, rng) == [None] * 10
+    assert archive_returns(None, 10, 3, rng) == [None] * 10 and archive_returns([], 10, 3, rng) == [None] * 10
     assert rng.random() == np.random.default_rng(3).random()
-    goals = archive_returns(archive, 10, 3, rng)
+    goals = archive_returns([[0, 1, 3]], 10, 3, rng)
     assert goals[:7] == [None] * 7 and goals[7:] == [[0, 1, 3]] * 3
-    assert archive_returns(archive, 2, 3, rng) == [[0, 1, 3]] * 2  # a short last round
+    assert archive_returns([[0, 1, 3]], 2, 3, rng) == [[0, 1, 3]] * 2  # a short last round
+    draws = archive_returns([[0, 1], [0, 2], [0, 1, 3]], 600, 600, rng)  # uniform over the walks
+    assert sorted(np.unique([len(g) * 10 + g[1] for g in draws], return_counts=True)[1]) == pytest.approx([200] * 3, abs=40)
 
 
 def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, tmp_path):
@@ -327,8 +329,8 @@ def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, t
     drawn, episodes = [], {}
     real_returns, real_reset, real_step = rl.archive_returns, IPPEnv.reset, IPPEnv.step
 
-    def spy_returns(archive, k, n, rng):
-        goals = real_returns(archive, k, n, rng)
+    def spy_returns(walks, k, n, rng):
+        goals = real_returns(walks, k, n, rng)
         drawn.append(goals)
         return goals
 
@@ -372,14 +374,14 @@ def test_go_explore_from_best_returns_to_prefixes_of_the_incumbent(model, monkey
     2 to len - 1 vertices, the best walk being a valid walk v_s -> v_t of the run so far."""
     from robot_ipp.planners import rl
 
-    assert rl.incumbent_prefixes(None) == {} and rl.incumbent_prefixes([0, 1]) == {}
-    assert rl.incumbent_prefixes([0, 1, 3, 1, 0]) == {2: (0.0, [0, 1]), 3: (0.0, [0, 1, 3]), 4: (0.0, [0, 1, 3, 1])}
+    assert rl.incumbent_prefixes(None) == [] and rl.incumbent_prefixes([0, 1]) == []
+    assert rl.incumbent_prefixes([0, 1, 3, 1, 0]) == [[0, 1], [0, 1, 3], [0, 1, 3, 1]]
     offered = []
     real = rl.archive_returns
 
-    def spy(cells, k, n, rng):
-        offered.append(None if cells is None else [p for _, p in cells.values()])
-        return real(cells, k, n, rng)
+    def spy(walks, k, n, rng):
+        offered.append(walks)
+        return real(walks, k, n, rng)
 
     monkeypatch.setattr(rl, "archive_returns", spy)
     res = run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(0),

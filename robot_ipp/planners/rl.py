@@ -629,20 +629,19 @@ def archive_offer(archive: dict, env: IPPEnv, f: float, cells: int) -> None:
         archive[key] = (float(f), list(env.path))
 
 
-def archive_returns(archive: dict | None, k: int, n: int, rng: np.random.Generator) -> list[list[int] | None]:
+def archive_returns(walks: list[list[int]] | None, k: int, n: int, rng: np.random.Generator) -> list[list[int] | None]:
     """The partial walk each of a round's k episodes first replays (None: none): the last
-    min(n, k) draw a cell uniformly from ``archive``; nothing is drawn when it is off or empty."""
+    min(n, k) draw one of ``walks`` uniformly; nothing is drawn when there are none."""
     goals: list[list[int] | None] = [None] * k
-    if archive:
-        walks = [p for _, p in archive.values()]
+    if walks:
         for i in range(k - min(n, k), k):
             goals[i] = walks[int(rng.integers(len(walks)))]
     return goals
 
 
-def incumbent_prefixes(best: list[int] | None) -> dict:
-    """The best walk's prefixes of 2 to len - 1 vertices, as cells to return to (go_explore_from="best")."""
-    return {} if not best else {j: (0.0, best[:j]) for j in range(2, len(best))}
+def incumbent_prefixes(best: list[int] | None) -> list[list[int]]:
+    """The best walk's prefixes of 2 to len - 1 vertices, the walks to return to (go_explore_from="best")."""
+    return [] if not best else [best[:j] for j in range(2, len(best))]
 
 
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
@@ -780,8 +779,10 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         visited = [{e.start} for e in envs]
         noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
         returning = opts.go_explore_start * opts.episodes <= st.episodes < opts.go_explore_end * opts.episodes
-        cells = incumbent_prefixes(st.best_path) if returns and opts.go_explore_from == "best" else archive
-        goals = archive_returns(cells if returning else None, k, opts.go_explore, rng)
+        walks = None
+        if returns and returning:
+            walks = incumbent_prefixes(st.best_path) if archive is None else [p for _, p in archive.values()]
+        goals = archive_returns(walks, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
         with torch.no_grad():
