@@ -459,10 +459,35 @@ def test_go_explore_returns_only_between_go_explore_start_and_end(model, monkeyp
     ({"go_explore": 2, "go_explore_start": -0.1}, "go_explore_start must be in"),
     ({"go_explore": 2, "go_explore_start": 0.6, "go_explore_end": 0.5}, "go_explore_start must be in"),
     ({"go_explore": 2, "go_explore_start": float("nan")}, "go_explore_start must be in"),
-    ({"go_explore": 2, "go_explore_from": "cells"}, "go_explore_from must be 'archive' or 'best'")])
+    ({"go_explore": 2, "go_explore_from": "cells"}, "go_explore_from must be 'archive' or 'best'"),
+    ({"go_explore": 2, "go_explore_min_steps": -1.0}, "go_explore_min_steps must be >= 0"),
+    ({"go_explore": 2, "go_explore_min_steps": float("nan")}, "go_explore_min_steps must be >= 0")])
 def test_go_explore_options_are_checked(model, bad, message):
     with pytest.raises(UserError, match=message):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+
+
+def test_go_explore_min_steps_keeps_go_explore_to_long_walks(model, area_two):
+    """walk_steps is B over the mean edge length (area_one's edges are all 2.5 m; area_two's mean,
+    computed here from its edges, is not); below go_explore_min_steps a Go-Explore run plans exactly
+    as a run without it, at or above the threshold exactly as one without the threshold."""
+    from robot_ipp.planners.rl import walk_steps
+
+    assert walk_steps(Problem(model, 0, 26, 40.0)) == pytest.approx(16.0)
+    two = RewardModel.for_world(area_two, "paper")
+    lengths = [area_two.edge_length[(u, v)] for u in range(area_two.n_vertices) for v in area_two.neighbours[u]]
+    assert walk_steps(Problem(two, 0, 0, 120.0)) == pytest.approx(120.0 / np.mean(lengths))
+    assert 30 < walk_steps(Problem(two, 0, 0, 100.0)) < walk_steps(Problem(two, 0, 0, 140.0)) < 50
+
+    def plan(**kw):
+        res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
+                          make_options("rl", episodes=100, envs=10, **kw))
+        return res.path, res.mi, [c["avg_reward"] for c in res.extra["curve"]], res.extra["go_explore"]
+
+    off, on = plan(), plan(go_explore=4)
+    assert off[:3] != on[:3] and not off[3] and on[3]  # Go-Explore changes this run (so the checks below have teeth)
+    assert plan(go_explore=4, go_explore_min_steps=10.01) == off[:3] + (False,)  # 25 m / 2.5 m = 10 steps < 10.01
+    assert plan(go_explore=4, go_explore_min_steps=10.0) == on
 
 
 def test_n_step_windows():

@@ -29,7 +29,7 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
-  ``archive_cells``, ``go_explore_from``, ``go_explore_learn_return``).
+  ``archive_cells``, ``go_explore_from``, ``go_explore_learn_return``, ``go_explore_min_steps``).
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ class RLOptions:
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
-                               "go_explore_from": "archive"}
+                               "go_explore_from": "archive", "go_explore_min_steps": 0.0}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -189,6 +189,14 @@ class RLOptions:
     (go_explore 2) area_one <0, 26, 40> reached the brute-force optimum in 5 of 10 seeds, as with
     True (4 of 10), against 8 of 10 without Go-Explore: no sign that the cost of returning there
     comes from what the replayed steps teach the network (README, RL planner)."""
+    go_explore_min_steps: float = 0.0
+    """Go-Explore only on long walks: episodes return only when the budget is worth at least this
+    many steps, B / (the graph's mean edge length) (``walk_steps``); on shorter problems the run
+    plans as without Go-Explore. 0: always. The shipped worlds' problems are far apart: area_one's
+    12-20 steps (B = 30-50 m, 2.5 m edges), area_two's 33-46 (B = 100-140 m, 3.03 m on average),
+    and Go-Explore cost area_one's brute-force optimum in some seeds while it gained on area_two
+    (see ``go_explore``), so a threshold between 20 and 33 keeps it to area_two; it is set from
+    these two worlds only, with no problem in between measured."""
     archive_cells: int = 10
     """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
     floor(archive_cells * C / B). At 5 (go_explore 2) area_one <0, 26, 40> reached the optimum in
@@ -616,6 +624,17 @@ def episode_noise(opts: RLOptions, k: int, n: int, rng: np.random.Generator, epi
     return np.zeros((k, 1), dtype=np.float32)
 
 
+def walk_steps(problem: Problem) -> float:
+    """How many steps the budget is worth: B / the mean length of the graph's edges."""
+    lengths = list(problem.world.edge_length.values())
+    return problem.budget / (sum(lengths) / len(lengths))
+
+
+def go_explore_applies(problem: Problem, opts: RLOptions) -> bool:
+    """Whether a run on ``problem`` returns to archived walks (``go_explore``, ``go_explore_min_steps``)."""
+    return opts.go_explore > 0 and walk_steps(problem) >= opts.go_explore_min_steps
+
+
 def archive_cell(env: IPPEnv, cells: int) -> tuple[int, int]:
     """The Go-Explore cell of ``env``'s partial walk: (v_k, budget bin)."""
     return env.path[-1], int(cells * env.evaluator.cost / env.budget)
@@ -755,19 +774,21 @@ def neighbour_mask(problem: Problem, opts: RLOptions) -> np.ndarray:
 
 def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, draw: Callable[[int], list[IPPEnv]],
           after_round: Callable[[int, int], None], save: Callable[[], None] | None, progress: Progress | None,
-          mask_np: np.ndarray, keep_best: bool = True) -> bool:
+          mask_np: np.ndarray, keep_best: bool = True, go_explore: bool = False) -> bool:
     """Algorithm 2's loop until ``st.episodes`` reaches ``opts.episodes``: rounds of ``opts.envs``
     episodes in lockstep on the environments ``draw(k)`` returns (reset, one per episode), epsilon-
     greedy acting, n-step transitions into the replay, ``replay_ratio`` gradient steps per step,
     learning-curve epochs. ``after_round(before, k)`` runs after each round (greedy rollouts);
     ``save`` writes a checkpoint every ``checkpoint_every`` episodes and on a stop. keep_best:
     offer every valid episode's walk to ``st`` (False for a policy: its episodes are of many
-    configurations). Returns True when ``opts.stop`` ended the run early."""
+    configurations). go_explore: returning episodes (``opts.go_explore`` of them per round; one
+    configuration's runs only, see ``go_explore_applies``). Returns True when ``opts.stop`` ended
+    the run early."""
     t0 = time.perf_counter()
     mask = torch.from_numpy(mask_np).to(device)
     naive = opts.exploration == "naive"
     last_ckpt = st.episodes // opts.checkpoint_every
-    returns = keep_best and opts.go_explore > 0  # one configuration's runs only
+    returns = keep_best and go_explore
     archive = st.archive if returns and opts.go_explore_from == "archive" else None  # kept only when drawn from
     while st.episodes < opts.episodes:
         eps = epsilon(opts, st.episodes)
@@ -860,6 +881,8 @@ def check_options(opts: RLOptions) -> None:
         v = getattr(opts, name)
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
             raise UserError(f"{name} must be an integer >= {least}, got {v!r}")
+    if not opts.go_explore_min_steps >= 0.0:
+        raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
     if opts.go_explore_from not in ("archive", "best"):
@@ -940,7 +963,9 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     def save() -> None:
         save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
 
-    interrupted = learn(st, opts, rng, device, draw, after_round, save if opts.checkpoint else None, progress, mask_np)
+    go_explore = go_explore_applies(problem, opts)
+    interrupted = learn(st, opts, rng, device, draw, after_round, save if opts.checkpoint else None, progress, mask_np,
+                        go_explore=go_explore)
     wall = st.elapsed_s + time.perf_counter() - t0
     if opts.checkpoint:
         save_checkpoint(opts.checkpoint, st, problem, opts, rng, wall)
@@ -950,4 +975,4 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     cost = problem.world.check_path(st.best_path)
     return PlanResult(st.best_path, st.best_mi, cost, wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
-                       "exploration": opts.exploration})
+                       "exploration": opts.exploration, "go_explore": go_explore})
