@@ -1,0 +1,162 @@
+"""RL planner variants on the paper's configurations: runs kept in the repository, and their summary.
+
+    python benchmarks/rl_variants.py run --world area_two --end 0 --budgets 120 130 --seeds 0 1 2 --set go_explore=2
+    python benchmarks/rl_variants.py summary                     # every kept run, grouped by configuration and options
+    python benchmarks/rl_variants.py summary --world area_two --json
+
+A run is a cell of ``robot-ipp bench paper`` (the same ``run_cell``: ``run_planner("rl", problem,
+np.random.default_rng(seed), make_options("rl", episodes=N, **options))`` with the paper's N for
+the world, one torch thread per worker) whose options add the ``--set`` values to the defaults.
+Each finished run is written at once to ``--out``/cells (default ``benchmarks/runs``, which is
+committed, so the figures quoted in the README for RL options can be checked: the walk of every
+run is kept and ``tests/test_kept_runs.py`` recomputes its MI); a run already there is read back,
+not recomputed. Ctrl-C keeps every finished run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from robot_ipp.bench import paper
+from robot_ipp.errors import UserError
+from robot_ipp.planners import options_fingerprint
+
+DEFAULT_OUT = Path(__file__).resolve().parent / "runs"
+CONFIG = ("world", "start", "end", "budget")
+
+
+def parse_set(items: list[str]) -> dict:
+    """``key=value`` pairs, each value JSON (2, 0.3, true, "best") or else a plain string."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UserError(f"--set takes key=value (e.g. go_explore=2), got '{item}'")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[int], options: dict) -> list[dict]:
+    """The cells of one variant: the paper's effort for ``world``, the defaults plus ``options``."""
+    full = paper.PROFILES["full"]
+    if world not in full.rl_episodes:
+        raise UserError(f"unknown world '{world}'; the paper's configurations are on {', '.join(full.rl_episodes)}")
+    from robot_ipp.planners.rl import RLOptions
+
+    names = {f for f in RLOptions.__dataclass_fields__}
+    for key in options:
+        if key not in names or key in ("episodes", "stop", "checkpoint", "resume", "init_from"):
+            raise UserError(f"'{key}' is not an RL option --set can change; see RLOptions in robot_ipp/planners/rl.py")
+    opts = {"episodes": full.rl_episodes[world], **options}
+    defaults = options_fingerprint("rl", **opts)
+    return [{"world": world, "start": 0, "end": int(end), "budget": float(budget), "planner": "rl", "seed": int(seed),
+             "options": opts, "defaults": defaults}
+            for end in ends for budget in budgets for seed in seeds]
+
+
+def kept_runs(out: Path) -> list[dict]:
+    """Every run saved in ``out``/cells (unreadable files are skipped: they are rerun)."""
+    rows = []
+    for f in sorted((out / "cells").glob("*.json")):
+        try:
+            row = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(row, dict) and "mi" in row:
+            rows.append(row)
+    return rows
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """One entry per (configuration, options): seeds, MI per seed, mean and sample std."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        key = tuple(r[k] for k in CONFIG) + (json.dumps(r["options"], sort_keys=True),)
+        groups.setdefault(key, []).append(r)
+    out = []
+    for key, got in sorted(groups.items(), key=lambda kv: (kv[0][:4], len(json.loads(kv[0][4])), kv[0][4])):  # defaults first
+        got.sort(key=lambda r: r["seed"])
+        mis = [r["mi"] for r in got]
+        out.append({**dict(zip(CONFIG, key[:4])), "options": json.loads(key[4]), "seeds": [r["seed"] for r in got],
+                    "mi": mis, "mean": float(np.mean(mis)), "std": float(np.std(mis, ddof=1)) if len(mis) > 1 else math.nan,
+                    "wall_s": [round(r["wall_s"], 1) for r in got]})
+    return out
+
+
+def print_summary(entries: list[dict]) -> None:
+    print(f"{'configuration':>18} {'options (beyond the defaults)':<34} {'n':>2} {'mean ± std':>18}  MI per seed")
+    for e in entries:
+        extra = {k: v for k, v in e["options"].items() if k != "episodes"}
+        label = " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(extra.items())) or "(defaults)"
+        std = "" if math.isnan(e["std"]) else f" ± {e['std']:.4f}"
+        print(f"{e['world']:>9} <{e['start']},{e['end']},{e['budget']:g}> {label:<34} {len(e['mi']):2d} "
+              f"{e['mean']:>9.4f}{std:<9}  " + " ".join(f"s{s}:{m:.4f}" for s, m in zip(e["seeds"], e["mi"])))
+
+
+def cmd_run(args) -> None:
+    cells = make_cells(args.world, args.end, args.budgets, args.seeds, parse_set(args.set))
+    out = Path(args.out)
+    todo = len(cells) - len(paper.read_back(out, cells))
+    print(f"{len(cells)} runs, {todo} to compute with {args.workers} workers; kept in {out}/cells", flush=True)
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(cells), unit="run", dynamic_ncols=True, desc="rl variants")
+
+    def done(row: dict, computed: bool) -> None:
+        bar.update(1)
+        bar.write(f"{'ran ' if computed else 'kept'} <{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']}: "
+                  f"MI {row['mi']:.4f} in {row['wall_s']:.0f} s")
+
+    try:
+        rows = paper.sweep(out, cells, args.workers, on_done=done)
+    finally:
+        bar.close()
+    print_summary(summarise(rows))
+
+
+def cmd_summary(args) -> None:
+    rows = [r for r in kept_runs(Path(args.out)) if args.world is None or r["world"] == args.world]
+    entries = summarise(rows)
+    if args.json:
+        print(json.dumps(entries))
+    else:
+        print_summary(entries)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    r = sub.add_parser("run", help="run (or read back) one variant on some configurations and seeds")
+    r.add_argument("--world", required=True)
+    r.add_argument("--end", type=int, nargs="+", required=True, help="v_t (v_s = 0): 0 for tours")
+    r.add_argument("--budgets", type=float, nargs="+", required=True)
+    r.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    r.add_argument("--set", nargs="*", default=[], help="RL options beyond the defaults, key=value")
+    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--out", default=str(DEFAULT_OUT))
+    s = sub.add_parser("summary", help="every kept run, grouped by configuration and options")
+    s.add_argument("--world", default=None)
+    s.add_argument("--out", default=str(DEFAULT_OUT))
+    s.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        cmd_run(args) if args.what == "run" else cmd_summary(args)
+    except UserError as e:
+        print(f"rl_variants: {e}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        print("rl_variants: interrupted; finished runs are kept", file=sys.stderr)
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

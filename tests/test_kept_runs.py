@@ -1,0 +1,89 @@
+"""The RL runs kept in the repository (benchmarks/runs, quoted in the README) and the script that keeps them."""
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robot_ipp.bench import paper
+from robot_ipp.errors import UserError
+from robot_ipp.planners import Problem, check_answer
+from robot_ipp.reward import RewardModel
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+spec = importlib.util.spec_from_file_location("rl_variants", BENCH / "rl_variants.py")
+rl_variants = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(rl_variants)
+
+KEPT = sorted((BENCH / "runs" / "cells").glob("*.json"))
+
+
+def test_runs_are_kept():
+    assert len(KEPT) >= 4
+
+
+@pytest.fixture(scope="module")
+def models(area_one, area_two):
+    return {"area_one": RewardModel.for_world(area_one, "paper"), "area_two": RewardModel.for_world(area_two, "paper")}
+
+
+@pytest.mark.parametrize("path", KEPT, ids=[p.stem for p in KEPT])
+def test_each_kept_run_is_a_valid_walk_of_its_recorded_mi(path, models):
+    """The file is named by its cell; the walk is a valid answer of its configuration at its
+    recorded cost, and its MI, recomputed by the direct formula, is the recorded one."""
+    row = json.loads(path.read_text())
+    assert path.stem == paper.cell_id(row)
+    budgets = paper.PROFILES["full"].budgets[row["world"]]
+    assert row["start"] == 0 and row["end"] in paper.PROFILES["full"].ends[row["world"]] and row["budget"] in budgets
+    assert row["options"]["episodes"] == paper.PROFILES["full"].rl_episodes[row["world"]] == row["effort"]
+    model = models[row["world"]]
+    problem = Problem(model, row["start"], row["end"], row["budget"])
+    assert check_answer(problem, row["path"]) == pytest.approx(row["cost"], abs=1e-9)
+    assert model.f_direct(row["path"]) == pytest.approx(row["mi"], rel=1e-9)
+
+
+def test_set_values_and_cells():
+    assert rl_variants.parse_set(["go_explore=2", "go_explore_start=0.3", "go_explore_from=best", "q_noise_decay=true"]) == \
+        {"go_explore": 2, "go_explore_start": 0.3, "go_explore_from": "best", "q_noise_decay": True}
+    with pytest.raises(UserError, match="key=value"):
+        rl_variants.parse_set(["go_explore"])
+    with pytest.raises(UserError, match="'gox' is not an RL option"):
+        rl_variants.make_cells("area_two", [0], [130.0], [0], {"gox": 2})
+    with pytest.raises(UserError, match="'episodes' is not an RL option --set can change"):
+        rl_variants.make_cells("area_two", [0], [130.0], [0], {"episodes": 10})
+    with pytest.raises(UserError, match="unknown world 'area_nine'"):
+        rl_variants.make_cells("area_nine", [0], [130.0], [0], {})
+    cells = rl_variants.make_cells("area_two", [0, 60], [120.0], [0, 1], {"go_explore": 2})
+    assert [(c["end"], c["seed"]) for c in cells] == [(0, 0), (0, 1), (60, 0), (60, 1)]
+    assert all(c["options"] == {"episodes": 10000, "go_explore": 2} for c in cells)
+    # the defaults are the bench paper's own cells, so those runs are shared
+    mine = rl_variants.make_cells("area_one", [26], [40.0], [3], {})[0]
+    theirs = [c for c in paper.make_cells(paper.PROFILES["full"], ("area_one",), planners=("rl",))
+              if (c["end"], c["budget"], c["seed"]) == (26, 40.0, 3)]
+    assert [mine] == theirs
+
+
+def test_summary_groups_by_configuration_and_options(capsys):
+    base = {"world": "area_two", "start": 0, "end": 0, "budget": 130.0, "wall_s": 1.0}
+    rows = [{**base, "seed": s, "mi": m, "options": {"episodes": 10000, "go_explore": 2}} for s, m in ((1, 28.0), (0, 28.4))]
+    rows.append({**base, "seed": 0, "mi": 27.9, "options": {"episodes": 10000}})
+    got = rl_variants.summarise(rows)
+    assert [(e["options"], e["seeds"], e["mi"]) for e in got] == [
+        ({"episodes": 10000}, [0], [27.9]), ({"episodes": 10000, "go_explore": 2}, [0, 1], [28.4, 28.0])]
+    assert got[1]["mean"] == pytest.approx(28.2) and got[1]["std"] == pytest.approx(np.std([28.4, 28.0], ddof=1))
+    assert math.isnan(got[0]["std"])
+    rl_variants.print_summary(got)
+    out = capsys.readouterr().out
+    assert "(defaults)" in out and "go_explore=2" in out and "s1:28.0000" in out
+
+
+def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        rl_variants.main(["run", "--world", "area_two", "--end", "0", "--budgets", "130", "--set", "gox=1",
+                          "--out", str(tmp_path)])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("rl_variants: 'gox' is not an RL option")
