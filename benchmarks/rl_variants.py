@@ -123,6 +123,44 @@ def cmd_run(args) -> None:
     print_summary(summarise(rows))
 
 
+def polished(row: dict, trials: int, model) -> dict:
+    """The cell ``row`` would be with ``polish=trials``: the same training (``polish`` draws from a
+    generator spawned from the run's at its start, and starts once training has ended), so the
+    answer is ``hill_climb`` of the kept walk with that generator (``tests/test_rl.py`` checks this
+    equality on a full run). Marked ``derived_from`` the kept run's cell."""
+    import time
+
+    from robot_ipp.planners import Problem
+    from robot_ipp.planners.local_search import hill_climb
+
+    cell = make_cells(row["world"], [row["end"]], [row["budget"]], [row["seed"]],
+                      {**{k: v for k, v in row["options"].items() if k != "episodes"}, "polish": trials})[0]
+    t0 = time.perf_counter()
+    climb = hill_climb(Problem(model, row["start"], row["end"], row["budget"]), row["path"],
+                       np.random.default_rng(row["seed"]).spawn(1)[0], trials)
+    return {**cell, "mi": climb.mi, "cost": model.world.check_path(climb.path),
+            "wall_s": row["wall_s"] + time.perf_counter() - t0, "path": climb.path, "complete": True,
+            "effort": row["effort"], "derived_from": paper.cell_id(row)}
+
+
+def cmd_polish(args) -> None:
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world, write_json_atomic
+
+    out, models = Path(args.out), {}
+    for row in kept_runs(out):
+        if row["options"].get("polish", 0) or (args.seeds and row["seed"] not in args.seeds):
+            continue
+        model = models.get(row["world"]) or models.setdefault(row["world"], RewardModel.for_world(load_world(row["world"]), "paper"))
+        new = polished(row, args.trials, model)
+        target = out / "cells" / f"{paper.cell_id(new)}.json"
+        if paper.read_cell(target, {k: new[k] for k in ("world", "start", "end", "budget", "planner", "seed", "options")}):
+            continue
+        write_json_atomic(target, new)
+        print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']} {paper.cell_id(row)}: "
+              f"{row['mi']:.4f} -> {new['mi']:.4f}", flush=True)
+
+
 def cmd_summary(args) -> None:
     rows = [r for r in kept_runs(Path(args.out)) if args.world is None or r["world"] == args.world]
     entries = summarise(rows)
@@ -143,13 +181,17 @@ def main(argv=None) -> None:
     r.add_argument("--set", nargs="*", default=[], help="RL options beyond the defaults, key=value")
     r.add_argument("--workers", type=int, default=2)
     r.add_argument("--out", default=str(DEFAULT_OUT))
+    q = sub.add_parser("polish", help="derive each kept run's polish=TRIALS cell from its walk (no retraining)")
+    q.add_argument("--trials", type=int, required=True)
+    q.add_argument("--seeds", type=int, nargs="*", default=[])
+    q.add_argument("--out", default=str(DEFAULT_OUT))
     s = sub.add_parser("summary", help="every kept run, grouped by configuration and options")
     s.add_argument("--world", default=None)
     s.add_argument("--out", default=str(DEFAULT_OUT))
     s.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     try:
-        cmd_run(args) if args.what == "run" else cmd_summary(args)
+        {"run": cmd_run, "polish": cmd_polish, "summary": cmd_summary}[args.what](args)
     except UserError as e:
         print(f"rl_variants: {e}", file=sys.stderr)
         sys.exit(2)

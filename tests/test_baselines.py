@@ -264,3 +264,33 @@ def test_plan_cli_baseline_bad_input(capsys, argv, message):
     assert main(base + argv) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+# ------------------------------------------------------------------------------ local search (RL polish)
+
+
+def test_mutation_keeps_walks_valid_and_changes_them(model):
+    """Every mutant is a valid answer (v_s -> v_t within B, v_t only at its end); most differ."""
+    problem = Problem(model, 0, 26, 30.0)
+    space, rng = WalkSpace(problem), np.random.default_rng(0)
+    walk = tuple(space.random_walk(0, 26, 30.0, rng))
+    mutants = [space.mutate(walk, 30.0, rng) for _ in range(200)]
+    for m in mutants:
+        check_answer(problem, list(m))
+    assert sum(m != walk for m in mutants) > 100 and len(set(mutants)) > 20
+
+
+@pytest.mark.parametrize("end,budget", [(0, 22.0), (26, 25.0)])
+def test_hill_climb_never_falls_stays_valid_and_stays_below_the_optimum(model, optima, end, budget):
+    from robot_ipp.planners.local_search import hill_climb
+
+    problem = Problem(model, 0, end, budget)
+    start = WalkSpace(problem).random_walk(0, end, 0.8 * budget, np.random.default_rng(1))  # slack left to use
+    climb = hill_climb(problem, start, np.random.default_rng(2), 400)
+    check_answer(problem, climb.path)
+    assert climb.mi == pytest.approx(model.f_direct(climb.path), rel=1e-9)
+    f = [model.f(start)] + [s[1] for s in climb.steps]
+    assert all(b > a for a, b in zip(f, f[1:])) and climb.mi == f[-1] and len(climb.steps) >= 1
+    assert climb.mi <= optima[(end, budget)].mi + 1e-9
+    assert hill_climb(problem, start, np.random.default_rng(2), 400) == climb  # seeded
+    assert hill_climb(problem, start, np.random.default_rng(2), 0) == (list(start), model.f(start), [])

@@ -87,3 +87,18 @@ def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and err.startswith("rl_variants: 'gox' is not an RL option")
+
+
+def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
+    from robot_ipp.planners.local_search import hill_climb
+
+    path = next(p for p in KEPT if "polish" not in p.stem)
+    row = json.loads(path.read_text())
+    new = rl_variants.polished(row, 50, models[row["world"]])
+    problem = Problem(models[row["world"]], row["start"], row["end"], row["budget"])
+    climb = hill_climb(problem, row["path"], np.random.default_rng(row["seed"]).spawn(1)[0], 50)
+    assert (new["path"], new["mi"]) == (climb.path, climb.mi) and new["mi"] >= row["mi"]
+    assert new["options"] == {**row["options"], "polish": 50} and new["derived_from"] == path.stem
+    head, _, seed = path.stem.rpartition("-s")
+    assert paper.cell_id(new) == f"{head}-polish50-s{seed}"  # options in name order: episodes < polish
+    check_answer(problem, new["path"])

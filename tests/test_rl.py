@@ -614,3 +614,22 @@ def test_self_imitation_replays_the_best_walk(model, tmp_path):
 
     assert copies(0) <= 1
     assert copies(10) >= 10
+
+
+def test_polish_climbs_from_the_runs_answer_and_leaves_training_as_it_was(model):
+    """polish=k trains exactly as polish=0 (same curve, same pre-polish answer) and then returns
+    hill_climb of that answer with a generator spawned from the run's at the start, so its answer
+    is never below the unpolished one and can be recomputed from it."""
+    from robot_ipp.planners.local_search import hill_climb
+
+    problem = Problem(model, 0, 26, 30.0)
+    plain = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60))
+    polished = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60, polish=300))
+    assert polished.extra["curve"] == [{**c, "wall_s": p["wall_s"]} for c, p in zip(plain.extra["curve"], polished.extra["curve"])]
+    assert polished.extra["polish"]["mi_before"] == plain.mi and polished.mi >= plain.mi
+    again = hill_climb(problem, plain.path, np.random.default_rng(4).spawn(1)[0], 300)
+    assert (polished.path, polished.mi) == (again.path, again.mi) and polished.extra["polish"]["steps"] == again.steps
+    assert polished.mi > plain.mi  # 60 episodes leave room: the climb did something (so the checks have teeth)
+    assert polished.cost == model.world.check_path(polished.path)
+    with pytest.raises(UserError, match="polish must be an integer >= 0"):
+        run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, polish=-1))

@@ -92,10 +92,7 @@ class _GA:
     def mutate(self, p: tuple[int, ...]) -> tuple[int, ...]:
         if len(p) < 2:
             return self.random_walk()
-        i, j = sorted(int(x) for x in self.rng.choice(len(p), size=2, replace=False))
-        left = self.budget - (self.cost(p) - self.cost(p[i : j + 1]))
-        detour = self.space.random_walk(p[i], p[j], left, self.rng)
-        return p if detour is None else p[:i] + tuple(detour) + p[j + 1 :]
+        return self.space.mutate(p, self.budget, self.rng)
 
     def run(self, progress: Progress | None) -> tuple[tuple[int, ...], float, list[float]]:
         o = self.opts

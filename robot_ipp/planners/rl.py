@@ -26,6 +26,8 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   here with the other torch code).
 - Fine-tuning (``init_from``): a trained network's parameters, its walk as the first incumbent,
   epsilon from 0.3.
+- Local search on the answer (``polish``, off by default): hill climbing with the GA's mutation
+  from the best walk, once training has ended.
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
@@ -50,6 +52,7 @@ from torch import nn
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError
 from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress
+from robot_ipp.planners.local_search import hill_climb
 from robot_ipp.planners.replay import PrioritizedReplay
 
 CHECKPOINT_FORMAT = "robot_ipp.rl/1"
@@ -65,7 +68,7 @@ class RLOptions:
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
-                               "go_explore_from": "archive", "go_explore_min_steps": 0.0}
+                               "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -201,6 +204,12 @@ class RLOptions:
     """budget bins of a Go-Explore cell: a partial walk that has spent C of B is in bin
     floor(archive_cells * C / B). At 5 (go_explore 2) area_one <0, 26, 40> reached the optimum in
     5 of 10 seeds (README)."""
+    polish: int = 0
+    """local search on the answer: this many trials of hill climbing from the best walk of the run
+    (``planners/local_search.py``: each trial is the GA's mutation, a random sub-walk replaced by
+    a random feasible detour, kept only if f_D rises), once training has ended. Its random draws
+    come from a generator spawned from the run's at the start, so training is exactly the run
+    without it and the answer never falls below that run's. 0: off (the paper's planner)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -881,6 +890,8 @@ def check_options(opts: RLOptions) -> None:
         v = getattr(opts, name)
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
             raise UserError(f"{name} must be an integer >= {least}, got {v!r}")
+    if isinstance(opts.polish, bool) or not isinstance(opts.polish, (int, np.integer)) or opts.polish < 0:
+        raise UserError(f"polish must be an integer >= 0 (local-search trials), got {opts.polish!r}")
     if not opts.go_explore_min_steps >= 0.0:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
@@ -925,6 +936,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         opts = replace(opts, eps_start=saved if saved is not None else
                        (FINE_TUNE_EPS_START if opts.init_from else EPS_START))
     check_options(opts)
+    polish_rng = rng.spawn(1)[0] if opts.polish else None  # before training: the run's own stream is untouched
     device = resolve_device(opts.device)
     t0 = time.perf_counter()
     model = problem.model
@@ -972,7 +984,12 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     if st.best_path is None:
         raise UserError(f"no valid path found in {st.episodes} episodes ({opts.exploration} exploration); "
                         f"train for more --episodes")
-    cost = problem.world.check_path(st.best_path)
-    return PlanResult(st.best_path, st.best_mi, cost, wall, st.episodes,
+    path, mi, extra = st.best_path, st.best_mi, {}
+    if polish_rng is not None:
+        climb = hill_climb(problem, st.best_path, polish_rng, opts.polish)
+        path, mi = climb.path, climb.mi
+        extra["polish"] = {"trials": opts.polish, "mi_before": st.best_mi, "steps": climb.steps}
+        wall = st.elapsed_s + time.perf_counter() - t0
+    return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
-                       "exploration": opts.exploration, "go_explore": go_explore})
+                       "exploration": opts.exploration, "go_explore": go_explore, **extra})

@@ -88,3 +88,13 @@ class WalkSpace:
             visited.add(a)
             if a == dst:
                 return walk
+
+    def mutate(self, walk: tuple[int, ...], budget: float, rng: np.random.Generator) -> tuple[int, ...]:
+        """The GA's mutation: a random sub-walk walk[i..j] (i < j drawn uniformly) replaced by a
+        random walk walk[i] -> walk[j] (``random_walk``) within what the rest of the walk leaves
+        of ``budget``; the walk itself when no such detour exists. ``walk`` has 2 vertices or more."""
+        cost = self.world.check_path
+        i, j = sorted(int(x) for x in rng.choice(len(walk), size=2, replace=False))
+        left = budget - (cost(list(walk)) - cost(list(walk[i : j + 1])))
+        detour = self.random_walk(walk[i], walk[j], left, rng)
+        return walk if detour is None else walk[:i] + tuple(detour) + walk[j + 1 :]
