@@ -164,7 +164,9 @@ class RLOptions:
     8 of 10 without (and of seeds 0-4, the 50 m tour reached the best walk known in 4, 2 without,
     the 50 m non-tour in 2, 4 without; area_two <0, 0, 120> averaged 27.3823, 27.1579 without,
     GA 27.2312); at 1, <0, 26, 40> is at 8 of 10 too but the gain at <0, 0, 130> is within seed
-    noise (seeds 0-4: mean 28.1138 vs 28.0246, Welch p = 0.47; GA 28.3362) (README, RL planner)."""
+    noise (seeds 0-4: mean 28.1138 vs 28.0246, Welch p = 0.47; GA 28.3362). Seed 0 at 2 on area_two's
+    other configurations: at or above the defaults' 5-seed mean in nine of ten, but the 140 m tour
+    ended at 28.8421, -1.3 % to that mean (29.2114) and below GA's (README, RL planner)."""
     go_explore_start: float = 0.0
     """the fraction of the run before which episodes do not return yet (the archive is filled from
     the first episode): the early, mostly random search runs as without Go-Explore. The defaults
