@@ -211,7 +211,11 @@ class RLOptions:
     (``planners/local_search.py``: each trial is the GA's mutation, a random sub-walk replaced by
     a random feasible detour, kept only if f_D rises), once training has ended. Its random draws
     come from a generator spawned from the run's at the start, so training is exactly the run
-    without it and the answer never falls below that run's. 0: off (the paper's planner)."""
+    without it and the answer never falls below that run's. 0: off (the paper's planner). Not the
+    default yet: of area_one's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
+    29.1426 -> RG's 29.2666, from 1000 trials on; the other walks below the best known are other
+    loops, still there at 4000), and on area_two's kept runs it gained 0 to 0.67 % (README, RL
+    planner), but area_two's table rows have no kept walks to derive it from yet."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
