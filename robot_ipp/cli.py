@@ -236,7 +236,8 @@ def cmd_plan(args) -> None:
         opts = make_options(args.planner, episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
                             resume=args.resume, init_from=getattr(args, "init_from", None),
                             init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
-                            population=args.population, depth=args.depth, split_step=args.split_step, stop=stop)
+                            population=args.population, depth=args.depth, split_step=args.split_step,
+                            polish=args.polish, stop=stop)
         bar, progress = _progress_bar(args.quiet, args.planner)
         t0 = time.perf_counter()
         try:
@@ -254,7 +255,7 @@ def cmd_plan(args) -> None:
         "seed": args.seed, "kernel": {"preset": args.kernel or world.kernel.get("default", "fitted"), **kernel.to_json()},
         "world_dir": str(world.root), "n_samples": len(problem.model.samples(res.path)),
     }
-    for key in ("complete", "walks", "exploration", "evaluations", "walks_scored"):
+    for key in ("complete", "walks", "exploration", "evaluations", "walks_scored", "polish"):
         if key in res.extra:
             plan[key] = res.extra[key]
     if out is not None:
@@ -718,6 +719,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--init-replay", action="store_true", default=None,
                    help="RL with --init-from: also start from its replay buffer (the transitions valid here)")
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
+    q.add_argument("--polish", type=int, default=None,
+                   help="rl: hill-climb the answer for this many GA-mutation trials once training has ended (default 0)")
     baseline_opts(q)
     kernel_opt(q)
     q.set_defaults(func=cmd_plan)

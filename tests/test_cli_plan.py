@@ -52,6 +52,22 @@ def test_plan_checkpoint_and_resume(capsys, tmp_path):
     assert json.loads(text)["episodes"] == 80
 
 
+def test_plan_rl_polish_records_the_climb(capsys, area_one):
+    """--polish N: the plan carries the trials, the MI before the climb (the same run without it)
+    and the accepted steps; its MI is the walk's and never below the unpolished run's."""
+    common = ["plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "30", "--episodes", "60",
+              "--seed", "4", "--quiet", "--json"]
+    rc, text, err = run(capsys, *common)
+    assert rc == 0, err
+    plain = json.loads(text)
+    rc, text, err = run(capsys, *common, "--polish", "300")
+    assert rc == 0, err
+    plan = json.loads(text)
+    assert "polish" not in plain and plan["polish"]["trials"] == 300 and plan["polish"]["mi_before"] == plain["mi"]
+    assert plan["mi"] > plain["mi"] and plan["mi"] == plan["polish"]["steps"][-1][1]
+    assert plan["mi"] == pytest.approx(RewardModel.for_world(area_one, "paper").f_direct(plan["path"]), rel=1e-9)
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -61,6 +77,7 @@ def test_plan_checkpoint_and_resume(capsys, tmp_path):
         (["--start", "0", "--end", "0", "--budget", "20", "--planner", "astar"], "unknown planner 'astar'"),
         (["--start", "0", "--end", "0", "--budget", "20", "--episodes", "0"], "--episodes must be >= 1"),
         (["--start", "0", "--end", "0", "--budget", "20", "--resume", "/nonexistent.pt"], "does not exist"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish", "-5"], "polish must be an integer >= 0"),
     ],
 )
 def test_plan_bad_input(capsys, argv, message):
