@@ -214,8 +214,9 @@ class RLOptions:
     without it and the answer never falls below that run's. 0: off (the paper's planner). Not the
     default yet: of area_one's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
     29.1426 -> RG's 29.2666, from 1000 trials on; the other walks below the best known are other
-    loops, still there at 4000), and on area_two's kept runs it gained 0 to 0.67 % (README, RL
-    planner), but area_two's table rows have no kept walks to derive it from yet."""
+    loops, still there at 4000); of the defaults' area_two walks kept (seed 0 of the four
+    configurations RL loses there) only the 130 m tour's rose, by 0.07 %; after ``go_explore`` 2 it
+    gained up to 0.67 % (seed 0, four configurations) (README, RL planner)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
