@@ -25,7 +25,7 @@ import numpy as np
 
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError
-from robot_ipp.planners import options_fingerprint
+from robot_ipp.planners import RUN_ONLY_OPTIONS, options_fingerprint
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "runs"
 CONFIG = ("world", "start", "end", "budget")
@@ -54,7 +54,7 @@ def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[in
 
     names = {f for f in RLOptions.__dataclass_fields__}
     for key in options:
-        if key not in names or key in ("episodes", "stop", "checkpoint", "resume", "init_from"):
+        if key not in names or key in RUN_ONLY_OPTIONS | {"episodes"}:
             raise UserError(f"'{key}' is not an RL option --set can change; see RLOptions in robot_ipp/planners/rl.py")
     opts = {"episodes": full.rl_episodes[world], **options}
     defaults = options_fingerprint("rl", **opts)
@@ -123,6 +123,12 @@ def cmd_run(args) -> None:
     print_summary(summarise(rows))
 
 
+def polished_cell(row: dict, trials: int) -> dict:
+    """The cell of the kept run ``row`` with ``polish=trials`` added to its options."""
+    return make_cells(row["world"], [row["end"]], [row["budget"]], [row["seed"]],
+                      {**{k: v for k, v in row["options"].items() if k != "episodes"}, "polish": trials})[0]
+
+
 def polished(row: dict, trials: int, model) -> dict:
     """The cell ``row`` would be with ``polish=trials``: the same training (``polish`` draws from a
     generator spawned from the run's at its start, and starts once training has ended), so the
@@ -133,8 +139,7 @@ def polished(row: dict, trials: int, model) -> dict:
     from robot_ipp.planners import Problem
     from robot_ipp.planners.local_search import hill_climb
 
-    cell = make_cells(row["world"], [row["end"]], [row["budget"]], [row["seed"]],
-                      {**{k: v for k, v in row["options"].items() if k != "episodes"}, "polish": trials})[0]
+    cell = polished_cell(row, trials)
     t0 = time.perf_counter()
     climb = hill_climb(Problem(model, row["start"], row["end"], row["budget"]), row["path"],
                        np.random.default_rng(row["seed"]).spawn(1)[0], trials)
@@ -151,11 +156,13 @@ def cmd_polish(args) -> None:
     for row in kept_runs(out):
         if row["options"].get("polish", 0) or (args.seeds and row["seed"] not in args.seeds):
             continue
-        model = models.get(row["world"]) or models.setdefault(row["world"], RewardModel.for_world(load_world(row["world"]), "paper"))
-        new = polished(row, args.trials, model)
-        target = out / "cells" / f"{paper.cell_id(new)}.json"
-        if paper.read_cell(target, {k: new[k] for k in ("world", "start", "end", "budget", "planner", "seed", "options")}):
+        cell = polished_cell(row, args.trials)
+        target = out / "cells" / f"{paper.cell_id(cell)}.json"
+        if paper.read_cell(target, cell):  # derived before: not climbed again
             continue
+        if row["world"] not in models:
+            models[row["world"]] = RewardModel.for_world(load_world(row["world"]), "paper")
+        new = polished(row, args.trials, models[row["world"]])
         write_json_atomic(target, new)
         print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']} {paper.cell_id(row)}: "
               f"{row['mi']:.4f} -> {new['mi']:.4f}", flush=True)

@@ -54,6 +54,8 @@ def test_set_values_and_cells():
         rl_variants.make_cells("area_two", [0], [130.0], [0], {"gox": 2})
     with pytest.raises(UserError, match="'episodes' is not an RL option --set can change"):
         rl_variants.make_cells("area_two", [0], [130.0], [0], {"episodes": 10})
+    with pytest.raises(UserError, match="'checkpoint_every' is not an RL option --set can change"):
+        rl_variants.make_cells("area_two", [0], [130.0], [0], {"checkpoint_every": 5})  # run-only: not how it plans
     with pytest.raises(UserError, match="unknown world 'area_nine'"):
         rl_variants.make_cells("area_nine", [0], [130.0], [0], {})
     cells = rl_variants.make_cells("area_two", [0, 60], [120.0], [0, 1], {"go_explore": 2})
@@ -102,3 +104,19 @@ def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
     head, _, seed = path.stem.rpartition("-s")
     assert paper.cell_id(new) == f"{head}-polish50-s{seed}"  # options in name order: episodes < polish
     check_answer(problem, new["path"])
+
+
+def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
+    import shutil
+
+    src = next(p for p in KEPT if "polish" not in p.stem)
+    (tmp_path / "cells").mkdir()
+    shutil.copy(src, tmp_path / "cells" / src.name)
+    rl_variants.main(["polish", "--trials", "20", "--out", str(tmp_path)])
+    derived = [p for p in (tmp_path / "cells").glob("*.json") if p.name != src.name]
+    assert len(derived) == 1 and capsys.readouterr().out.count("->") == 1
+    row = json.loads(src.read_text())
+    assert json.loads(derived[0].read_text())["mi"] == rl_variants.polished(row, 20, models[row["world"]])["mi"]
+    stamp = derived[0].stat().st_mtime_ns
+    rl_variants.main(["polish", "--trials", "20", "--out", str(tmp_path)])
+    assert capsys.readouterr().out == "" and derived[0].stat().st_mtime_ns == stamp  # read back, not climbed again
