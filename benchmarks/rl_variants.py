@@ -3,6 +3,7 @@
     python benchmarks/rl_variants.py run --world area_two --end 0 --budgets 120 130 --seeds 0 1 2 --set go_explore=2
     python benchmarks/rl_variants.py summary                     # every kept run, grouped by configuration and options
     python benchmarks/rl_variants.py summary --world area_two --json
+    python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
 
 A run is a cell of ``robot-ipp bench paper`` (the same ``run_cell``: ``run_planner("rl", problem,
 np.random.default_rng(seed), make_options("rl", episodes=N, **options))`` with the paper's N for
@@ -64,14 +65,15 @@ def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[in
 
 
 def kept_runs(out: Path) -> list[dict]:
-    """Every run saved in ``out``/cells (unreadable files are skipped: they are rerun)."""
+    """Every RL run saved in ``out``/cells (unreadable files are skipped: they are rerun; the
+    baselines' runs kept beside them, for ``robot-ipp bench paper --out``, are not RL variants)."""
     rows = []
     for f in sorted((out / "cells").glob("*.json")):
         try:
             row = json.loads(f.read_text())
         except (OSError, ValueError):
             continue
-        if isinstance(row, dict) and "mi" in row:
+        if isinstance(row, dict) and "mi" in row and row.get("planner") == "rl":
             rows.append(row)
     return rows
 
@@ -168,6 +170,20 @@ def cmd_polish(args) -> None:
               f"{row['mi']:.4f} -> {new['mi']:.4f}", flush=True)
 
 
+def kept_table(out: Path) -> str:
+    """The paper's comparison table (``bench paper``'s markdown) of the kept runs of its own cells:
+    the RL defaults and the baselines at the paper's effort, whatever seeds of them are kept."""
+    full = paper.PROFILES["full"]
+    rows = paper.read_back(out, paper.make_cells(full, seeds=max(full.seeds, paper.seeds_saved(out))))
+    if not rows:
+        raise UserError(f"no kept run of the paper's comparison in {out}/cells")
+    return paper.markdown_table(paper.summarise(rows), "The paper's comparison, from the kept runs")
+
+
+def cmd_table(args) -> None:
+    print(kept_table(Path(args.out)), end="")
+
+
 def cmd_summary(args) -> None:
     rows = [r for r in kept_runs(Path(args.out)) if args.world is None or r["world"] == args.world]
     entries = summarise(rows)
@@ -192,13 +208,15 @@ def main(argv=None) -> None:
     q.add_argument("--trials", type=int, required=True)
     q.add_argument("--seeds", type=int, nargs="*", default=[])
     q.add_argument("--out", default=str(DEFAULT_OUT))
+    t = sub.add_parser("table", help="the paper's comparison table of the kept runs (RL defaults and baselines)")
+    t.add_argument("--out", default=str(DEFAULT_OUT))
     s = sub.add_parser("summary", help="every kept run, grouped by configuration and options")
     s.add_argument("--world", default=None)
     s.add_argument("--out", default=str(DEFAULT_OUT))
     s.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     try:
-        {"run": cmd_run, "polish": cmd_polish, "summary": cmd_summary}[args.what](args)
+        {"run": cmd_run, "polish": cmd_polish, "table": cmd_table, "summary": cmd_summary}[args.what](args)
     except UserError as e:
         print(f"rl_variants: {e}", file=sys.stderr)
         sys.exit(2)

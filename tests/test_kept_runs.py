@@ -1,4 +1,5 @@
-"""The RL runs kept in the repository (benchmarks/runs, quoted in the README) and the script that keeps them."""
+"""The runs kept in the repository (benchmarks/runs: RL variants quoted in the README, and the baselines
+of the paper's comparison) and the script that keeps them."""
 
 import importlib.util
 import json
@@ -19,10 +20,11 @@ rl_variants = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(rl_variants)
 
 KEPT = sorted((BENCH / "runs" / "cells").glob("*.json"))
+KEPT_RL = [p for p in KEPT if json.loads(p.read_text())["planner"] == "rl"]
 
 
 def test_runs_are_kept():
-    assert len(KEPT) >= 4
+    assert len(KEPT_RL) >= 4
 
 
 @pytest.fixture(scope="module")
@@ -36,13 +38,35 @@ def test_each_kept_run_is_a_valid_walk_of_its_recorded_mi(path, models):
     recorded cost, and its MI, recomputed by the direct formula, is the recorded one."""
     row = json.loads(path.read_text())
     assert path.stem == paper.cell_id(row)
-    budgets = paper.PROFILES["full"].budgets[row["world"]]
-    assert row["start"] == 0 and row["end"] in paper.PROFILES["full"].ends[row["world"]] and row["budget"] in budgets
-    assert row["options"]["episodes"] == paper.PROFILES["full"].rl_episodes[row["world"]] == row["effort"]
+    full = paper.PROFILES["full"]
+    assert row["start"] == 0 and row["end"] in full.ends[row["world"]] and row["budget"] in full.budgets[row["world"]]
+    if row["planner"] == "rl":
+        assert row["options"]["episodes"] == full.rl_episodes[row["world"]] == row["effort"]
+    else:  # a baseline's kept run is exactly its bench paper cell
+        same = [c for c in paper.make_cells(full, (row["world"],), planners=(row["planner"],))
+                if (c["end"], c["budget"], c["seed"]) == (row["end"], row["budget"], row["seed"])]
+        assert same == [{k: row[k] for k in same[0]}] if same else False
     model = models[row["world"]]
     problem = Problem(model, row["start"], row["end"], row["budget"])
     assert check_answer(problem, row["path"]) == pytest.approx(row["cost"], abs=1e-9)
     assert model.f_direct(row["path"]) == pytest.approx(row["mi"], rel=1e-9)
+
+
+def test_the_baselines_of_every_configuration_are_kept():
+    """Greedy and RG once and GA for 5 seeds on each of the 20 configurations, so that
+    ``robot-ipp bench paper --out benchmarks/runs`` compares kept RL runs with them."""
+    cells = paper.make_cells(paper.PROFILES["full"], planners=("greedy", "rg", "ga"))
+    assert len(cells) == 140 and len(paper.read_back(BENCH / "runs", cells)) == 140  # read back: same options fingerprint
+
+
+@pytest.mark.parametrize("stem", ["area_one-0-0-B30-greedy-s0", "area_one-0-26-B30-rg-s0",
+                                  "area_one-0-26-B30-ga-generations50-s1"])
+def test_a_kept_baseline_run_is_reproduced(stem):
+    """The cheapest kept runs, planned again: the same walk and MI (each planner is seeded)."""
+    row = json.loads((BENCH / "runs" / "cells" / f"{stem}.json").read_text())
+    cell = {k: row[k] for k in ("world", "start", "end", "budget", "planner", "seed", "options", "defaults")}
+    again = paper.run_cell(cell)
+    assert (again["path"], again["mi"], again["effort"]) == (row["path"], row["mi"], row["effort"])
 
 
 def test_set_values_and_cells():
@@ -94,7 +118,7 @@ def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path):
 def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
     from robot_ipp.planners.local_search import hill_climb
 
-    path = next(p for p in KEPT if "polish" not in p.stem)
+    path = next(p for p in KEPT_RL if "polish" not in p.stem)
     row = json.loads(path.read_text())
     new = rl_variants.polished(row, 50, models[row["world"]])
     problem = Problem(models[row["world"]], row["start"], row["end"], row["budget"])
@@ -109,14 +133,56 @@ def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
 def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
     import shutil
 
-    src = next(p for p in KEPT if "polish" not in p.stem)
+    src = next(p for p in KEPT_RL if "polish" not in p.stem)
     (tmp_path / "cells").mkdir()
     shutil.copy(src, tmp_path / "cells" / src.name)
+    baseline = BENCH / "runs" / "cells" / "area_one-0-26-B30-rg-s0.json"  # not an RL run: left alone
+    shutil.copy(baseline, tmp_path / "cells" / baseline.name)
     rl_variants.main(["polish", "--trials", "20", "--out", str(tmp_path)])
-    derived = [p for p in (tmp_path / "cells").glob("*.json") if p.name != src.name]
+    derived = [p for p in (tmp_path / "cells").glob("*.json") if p.name not in (src.name, baseline.name)]
     assert len(derived) == 1 and capsys.readouterr().out.count("->") == 1
     row = json.loads(src.read_text())
     assert json.loads(derived[0].read_text())["mi"] == rl_variants.polished(row, 20, models[row["world"]])["mi"]
     stamp = derived[0].stat().st_mtime_ns
     rl_variants.main(["polish", "--trials", "20", "--out", str(tmp_path)])
     assert capsys.readouterr().out == "" and derived[0].stat().st_mtime_ns == stamp  # read back, not climbed again
+
+
+def _table_rows(text: str) -> dict[tuple[str, str, str], list[str]]:
+    """(world, v_s → v_t, B) -> the cells of a ``bench paper`` markdown table, bold marks dropped."""
+    lines = text.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("| world | v_s → v_t | B [m] | rl |"))
+    cols = [c.strip() for c in lines[head].strip("|").split("|")]
+    rows = {}
+    for line in lines[head + 2:]:
+        if not line.startswith("| "):
+            break
+        cells = [c.strip().strip("*") for c in line.strip("|").split("|")]
+        rows[tuple(cells[:3])] = dict(zip(cols[3:], cells[3:]))
+    return rows
+
+
+def test_the_readme_table_is_the_kept_runs_where_all_are_kept():
+    """The README's comparison table equals the table of the kept runs (``rl_variants.py table``)
+    in every configuration whose five RL seeds are all kept (area_one's ten at least), for every
+    planner kept (all but brute force)."""
+    full = paper.PROFILES["full"]
+    summary = paper.summarise(paper.read_back(BENCH / "runs", paper.make_cells(full)))
+    readme = _table_rows((BENCH.parent / "README.md").read_text())
+    kept = _table_rows(rl_variants.kept_table(BENCH / "runs"))
+    checked = 0
+    for (world, s, t, b), cells in summary.items():
+        if cells.get("rl", {}).get("n", 0) < full.seeds:
+            continue
+        key = (world, f"{s} → {t}", f"{b:g}")
+        for planner in ("rl", "ga", "greedy", "rg"):
+            assert kept[key][planner] == readme[key][planner], (key, planner)
+        checked += 1
+    assert checked >= 10
+
+
+def test_table_of_an_empty_folder_is_one_line_and_exit_2(capsys, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        rl_variants.main(["table", "--out", str(tmp_path)])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip() == f"rl_variants: no kept run of the paper's comparison in {tmp_path}/cells"
