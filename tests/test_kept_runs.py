@@ -165,7 +165,7 @@ def _table_rows(text: str) -> dict[tuple[str, str, str], list[str]]:
 def test_the_readme_table_is_the_kept_runs_where_all_are_kept():
     """The README's comparison table equals the table of the kept runs (``rl_variants.py table``)
     in every configuration whose five RL seeds are all kept (area_one's ten at least), for every
-    planner kept (all but brute force)."""
+    planner kept there."""
     full = paper.PROFILES["full"]
     summary = paper.summarise(paper.read_back(BENCH / "runs", paper.make_cells(full)))
     readme = _table_rows((BENCH.parent / "README.md").read_text())
@@ -175,8 +175,9 @@ def test_the_readme_table_is_the_kept_runs_where_all_are_kept():
         if cells.get("rl", {}).get("n", 0) < full.seeds:
             continue
         key = (world, f"{s} → {t}", f"{b:g}")
-        for planner in ("rl", "ga", "greedy", "rg"):
-            assert kept[key][planner] == readme[key][planner], (key, planner)
+        for planner in ("rl", "ga", "greedy", "rg", "brute"):
+            if kept[key].get(planner, "—") != "—":  # brute force: kept where it ran (area_one to 40 m)
+                assert kept[key][planner] == readme[key][planner], (key, planner)
         checked += 1
     assert checked >= 10
 
