@@ -45,7 +45,7 @@ def test_each_kept_run_is_a_valid_walk_of_its_recorded_mi(path, models):
     else:  # a baseline's kept run is exactly its bench paper cell
         same = [c for c in paper.make_cells(full, (row["world"],), planners=(row["planner"],))
                 if (c["end"], c["budget"], c["seed"]) == (row["end"], row["budget"], row["seed"])]
-        assert same == [{k: row[k] for k in same[0]}] if same else False
+        assert len(same) == 1 and same[0] == {k: row[k] for k in same[0]}
     model = models[row["world"]]
     problem = Problem(model, row["start"], row["end"], row["budget"])
     assert check_answer(problem, row["path"]) == pytest.approx(row["cost"], abs=1e-9)
@@ -148,7 +148,7 @@ def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
     assert capsys.readouterr().out == "" and derived[0].stat().st_mtime_ns == stamp  # read back, not climbed again
 
 
-def _table_rows(text: str) -> dict[tuple[str, str, str], list[str]]:
+def _table_rows(text: str) -> dict[tuple[str, str, str], dict[str, str]]:
     """(world, v_s → v_t, B) -> the cells of a ``bench paper`` markdown table, bold marks dropped."""
     lines = text.splitlines()
     head = next(i for i, line in enumerate(lines) if line.startswith("| world | v_s → v_t | B [m] | rl |"))
