@@ -170,18 +170,22 @@ def cmd_polish(args) -> None:
               f"{row['mi']:.4f} -> {new['mi']:.4f}", flush=True)
 
 
-def kept_table(out: Path) -> str:
-    """The paper's comparison table (``bench paper``'s markdown) of the kept runs of its own cells:
-    the RL defaults and the baselines at the paper's effort, whatever seeds of them are kept."""
-    full = paper.PROFILES["full"]
-    rows = paper.read_back(out, paper.make_cells(full, seeds=max(full.seeds, paper.seeds_saved(out))))
+def kept_summary(out: Path) -> dict:
+    """``bench paper``'s summary of the kept runs of its own cells: the RL defaults and the
+    baselines at the paper's effort, whatever seeds of them are kept."""
+    rows = paper.saved_rows(out, paper.PROFILES["full"])
     if not rows:
         raise UserError(f"no kept run of the paper's comparison in {out}/cells")
-    return paper.markdown_table(paper.summarise(rows), "The paper's comparison, from the kept runs")
+    return paper.summarise(rows)
+
+
+def kept_table(summary: dict) -> str:
+    """The paper's comparison table (``bench paper``'s markdown) of ``kept_summary``."""
+    return paper.markdown_table(summary, "The paper's comparison, from the kept runs")
 
 
 def cmd_table(args) -> None:
-    print(kept_table(Path(args.out)), end="")
+    print(kept_table(kept_summary(Path(args.out))), end="")
 
 
 def cmd_summary(args) -> None:

@@ -500,8 +500,8 @@ def cmd_run(args) -> None:
     params = mission_params(args)
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr, flush=True))
     say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
-    plan_args = argparse.Namespace(**{"polish": None, **vars(args), "out": str(plan_path), "json": False, "time_limit": None,
-                                      "checkpoint": None, "resume": None})
+    plan_args = argparse.Namespace(**{**vars(args), "out": str(plan_path), "json": False, "time_limit": None,
+                                      "checkpoint": None, "resume": None, "polish": None})
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         cmd_plan(plan_args)

@@ -166,13 +166,12 @@ def test_the_readme_table_is_the_kept_runs_where_all_are_kept():
     """The README's comparison table equals the table of the kept runs (``rl_variants.py table``)
     in every configuration whose five RL seeds are all kept (area_one's ten at least), for every
     planner kept there."""
-    full = paper.PROFILES["full"]
-    summary = paper.summarise(paper.read_back(BENCH / "runs", paper.make_cells(full)))
+    summary = rl_variants.kept_summary(BENCH / "runs")
     readme = _table_rows((BENCH.parent / "README.md").read_text())
-    kept = _table_rows(rl_variants.kept_table(BENCH / "runs"))
+    kept = _table_rows(rl_variants.kept_table(summary))
     checked = 0
     for (world, s, t, b), cells in summary.items():
-        if cells.get("rl", {}).get("n", 0) < full.seeds:
+        if cells.get("rl", {}).get("n", 0) < paper.PROFILES["full"].seeds:
             continue
         key = (world, f"{s} → {t}", f"{b:g}")
         for planner in ("rl", "ga", "greedy", "rg", "brute"):

@@ -341,6 +341,12 @@ def read_back(out_dir: Path, cells: list[dict], ident: Callable[[dict], str] = c
     return [r for c in cells if ident(c) not in skip and (r := read_cell(out_dir / "cells" / f"{ident(c)}.json", c))]
 
 
+def saved_rows(out_dir: Path, profile: Profile, skip: set[str] = frozenset()) -> list[dict]:
+    """Every finished run of ``profile``'s cells saved in ``out_dir/cells`` (all worlds, and as many
+    seeds as any saved run has), but those whose id is in ``skip``: what the reports cover."""
+    return read_back(out_dir, make_cells(profile, WORLDS, max(profile.seeds, seeds_saved(out_dir))), skip=skip)
+
+
 def plan_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None,
                planners: tuple[str, ...] = PLANNERS) -> list[dict]:
     """The cells a ``bench paper`` invocation asks for; one-line UserError for an unknown world or planner."""
@@ -365,6 +371,5 @@ def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, 
     # the reports cover every finished run of the profile in the folder, also those of earlier
     # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts
     # (every cell of this invocation is in cells/ by now, so seeds_saved covers its seeds too)
-    every = make_cells(profile, WORLDS, max(profile.seeds, seeds_saved(out_dir)))
-    done = rows + read_back(out_dir, every, skip={cell_id(r) for r in rows})
+    done = rows + saved_rows(out_dir, profile, skip={cell_id(r) for r in rows})
     return rows, write_reports(out_dir, done, profile, meta), meta
