@@ -118,9 +118,9 @@ def test_same_seed_same_path_and_curve(model):
     assert [r["avg_reward"] for r in a.extra["curve"]] == [r["avg_reward"] for r in b.extra["curve"]]
 
 
-@pytest.mark.parametrize("extra", [{}, {"go_explore": 3}])
+@pytest.mark.parametrize("extra", [{}, {"go_explore": 3}, {"imitate_elites": 3}])
 def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
-    """extra: Go-Explore's archive is part of the saved state too."""
+    """extra: Go-Explore's archive, and the basins' best walks, are part of the saved state too."""
     problem = Problem(model, 0, 0, 20.0)
     straight = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200, **extra))
     ck = tmp_path / "run.pt"
@@ -142,7 +142,8 @@ def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
     assert resumed.path == straight.path and resumed.mi == straight.mi
     assert [r["avg_reward"] for r in resumed.extra["curve"]] == [r["avg_reward"] for r in straight.extra["curve"]]
     assert resumed.extra["updates"] == straight.extra["updates"]
-    assert len(blob["archive"]) > 0 if extra else blob["archive"] == []
+    assert len(blob["archive"]) > 0 if "go_explore" in extra else blob["archive"] == []
+    assert len(blob["elites"]) > 1 if "imitate_elites" in extra else blob["elites"] is None
     for a, b in zip(load_checkpoint(ck2)["qnet"].values(), straight_params(problem, tmp_path, extra), strict=True):
         assert torch.equal(a, b)
 
@@ -633,3 +634,83 @@ def test_polish_climbs_from_the_runs_answer_and_leaves_training_as_it_was(model)
     assert polished.cost == model.world.check_path(polished.path)
     with pytest.raises(UserError, match="polish must be an integer >= 0"):
         run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, polish=-1))
+
+
+def test_elites_keep_the_best_walk_of_each_basin():
+    """Clearing by Jaccard distance of vertex sets: a walk within the distance of a kept walk competes
+    with it (the better stays), a walk far from every kept one joins, and only ``size`` basins stay."""
+    from robot_ipp.planners.rl import Elites, jaccard_distance
+
+    assert jaccard_distance({0, 1, 2, 3}, {0, 1, 2, 4}) == pytest.approx(1 - 3 / 5)
+    el = Elites(size=2, distance=0.5)
+    a, a_better, a_worse = [0, 1, 2, 3, 0], [0, 3, 2, 1, 0], [0, 1, 2, 0]  # one basin: distances 0 and 0.25
+    b, c = [0, 5, 6, 7, 0], [0, 8, 9, 0]
+    el.offer(1.0, a)
+    el.offer(2.0, b)
+    assert el.walks == [(2.0, b), (1.0, a)]
+    el.offer(0.5, a_worse)  # a's basin, worse than a: dropped
+    assert el.walks == [(2.0, b), (1.0, a)]
+    el.offer(1.5, a_better)  # a's basin, better: replaces a
+    assert el.walks == [(2.0, b), (1.5, a_better)]
+    el.offer(0.2, c)  # a third basin below both kept ones: the worst beyond size is dropped
+    assert el.walks == [(2.0, b), (1.5, a_better)]
+    el.offer(3.0, c)
+    assert el.walks == [(3.0, c), (2.0, b)]
+    el.offer(2.5, [0, 5, 6, 8, 9, 0])  # near both b (0.4) and c (0.4) and better than b only: both stay
+    assert el.walks == [(3.0, c), (2.0, b)]
+
+
+def test_elites_invariants_under_random_offers():
+    """Random offers: the kept walks are offered ones, best first, at most ``size``, no two within the
+    distance of each other, and the best walk offered is always among them."""
+    from robot_ipp.planners.rl import Elites, jaccard_distance
+
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        el = Elites(size=3, distance=0.4)
+        offered = []
+        for _ in range(30):
+            walk = [0] + [int(v) for v in rng.choice(np.arange(1, 9), size=int(rng.integers(2, 6)), replace=False)] + [0]
+            f = float(rng.random())
+            el.offer(f, walk)
+            offered.append((f, walk))
+        fs = [f for f, _ in el.walks]
+        assert fs == sorted(fs, reverse=True) and 1 <= len(el.walks) <= 3
+        for i, (_, p) in enumerate(el.walks):
+            for _, q in el.walks[i + 1:]:
+                assert jaccard_distance(set(p), set(q)) >= 0.4
+        assert all(w in offered for w in el.walks)
+        assert el.walks[0] == max(offered, key=lambda w: w[0])
+
+
+def test_imitate_elites_replays_a_runner_up_basins_walk(model, tmp_path):
+    """With imitate_elites=3 the replay also holds the last transition of a kept walk other than the
+    best one many times; with 1 (the default) only the best walk is re-inserted."""
+    def run(elites):
+        ck = tmp_path / f"el{elites}.pt"
+        res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1),
+                          make_options("rl", episodes=200, imitate_elites=elites, checkpoint=str(ck)))
+        return res, load_checkpoint(ck)
+
+    def copies(blob, path):
+        rep = blob["replay"]
+        seq, s_len, done = rep["seq"].numpy(), rep["s_len"].numpy(), rep["done"].numpy()
+        m = len(path)
+        last = (s_len == m - 1) & done & (seq[:, :m] == np.array(path)).all(axis=1)
+        return int(last[: int(rep["count"])].sum())
+
+    res, blob = run(3)
+    walks = [p for _, p in blob["elites"]]
+    assert walks[0] == res.path and len(walks) >= 2
+    assert max(copies(blob, p) for p in walks[1:]) >= 5
+    plain, plain_blob = run(1)
+    assert plain_blob["elites"] is None and copies(plain_blob, plain.path) >= 10
+
+
+@pytest.mark.parametrize("bad,message", [({"imitate_elites": 0}, "imitate_elites must be an integer >= 1"),
+                                         ({"imitate_elites": 2.0}, "imitate_elites must be an integer >= 1"),
+                                         ({"elite_distance": 0.0}, "elite_distance must be in"),
+                                         ({"elite_distance": float("nan")}, "elite_distance must be in")])
+def test_elite_options_are_checked(model, bad, message):
+    with pytest.raises(UserError, match=message):
+        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))

@@ -68,7 +68,8 @@ class RLOptions:
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
-                               "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0}
+                               "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0,
+                               "imitate_elites": 1, "elite_distance": 0.25}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -229,6 +230,15 @@ class RLOptions:
     found early, by exploration, and a FIFO replay would forget it (area_two: 50 000 transitions are
     about 1200 episodes); replayed, it keeps the greedy policy near it, and epsilon-exploration then
     searches around the best walk instead of around a worse one. No extra episodes or gradient steps."""
+    imitate_elites: int = 1
+    """diverse self-imitation: keep the best walks of up to this many basins (``Elites``: walks whose
+    vertex sets differ by a Jaccard distance of at least ``elite_distance``) and, at each imitation,
+    store the best walk and, in turn, one of the other basins' best walks. The Q-values along each
+    kept basin's walk then stay those of a good walk, so an exploratory step into that basin is
+    followed greedily along its walk, and exploration goes on refining the runner-up basins instead
+    of only the incumbent's. 1: the best walk only."""
+    elite_distance: float = 0.25
+    """the Jaccard distance between vertex sets from which two walks are in different basins."""
     imitate_start: int = 0
     """episodes before self-imitation begins. A trade-off on area_one <0, 26, 40> (5 seeds, 5000
     episodes): from the start, 2 of 5 seeds reach the optimum (3 lock onto the first good walk they
@@ -446,10 +456,40 @@ class TrainState:
     """training time [s] before this process picked the run up (non-zero after --resume)."""
     archive: dict = field(default_factory=dict)
     """Go-Explore cells (see ``RLOptions.go_explore``): (v_k, budget bin) -> (f, partial walk)."""
+    elites: Elites | None = None
+    """the best walks of distinct basins (``RLOptions.imitate_elites`` > 1), or None."""
 
     def offer(self, f: float, path: list[int]) -> None:
         if f > self.best_mi:
             self.best_mi, self.best_path = float(f), list(path)
+        if self.elites is not None:
+            self.elites.offer(f, path)
+
+
+@dataclass
+class Elites:
+    """The best walks of up to ``size`` basins, best first: a walk is in the basin of each kept
+    walk whose vertex set is within Jaccard distance ``distance`` of its own (clearing, Petrowski
+    1996). A walk better than every kept walk of its basin replaces them; a walk of a new basin
+    joins and the worst basin beyond ``size`` is dropped."""
+
+    size: int
+    distance: float
+    walks: list[tuple[float, list[int]]] = field(default_factory=list)
+
+    def offer(self, f: float, path: list[int]) -> None:
+        verts = set(path)
+        near = [i for i, (_, p) in enumerate(self.walks) if jaccard_distance(verts, set(p)) < self.distance]
+        if any(self.walks[i][0] >= f for i in near):
+            return
+        kept = [w for i, w in enumerate(self.walks) if i not in near]
+        kept.append((float(f), list(path)))
+        kept.sort(key=lambda w: -w[0])
+        self.walks = kept[: self.size]
+
+
+def jaccard_distance(a: set, b: set) -> float:
+    return 1.0 - len(a & b) / len(a | b)
 
 
 NETWORK_OPTIONS = ("hidden", "embed", "dueling", "budget_input", "conditioned", "budget_scale", "visit_input")
@@ -483,7 +523,8 @@ def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, devic
     target = make_qnet(problem, opts).to(device)
     target.load_state_dict(qnet.state_dict())
     optim = torch.optim.Adam(qnet.parameters(), lr=opts.lr)
-    return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha))
+    elites = Elites(opts.imitate_elites, opts.elite_distance) if opts.imitate_elites > 1 else None
+    return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha), elites=elites)
 
 
 def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RLOptions, rng: np.random.Generator,
@@ -508,6 +549,7 @@ def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RL
         "best": {"mi": st.best_mi, "path": st.best_path},
         "curve": st.curve, "epoch_rewards": st.epoch_rewards, "epoch_valid": st.epoch_valid,
         "archive": [[v, b, f, p] for (v, b), (f, p) in st.archive.items()],
+        "elites": None if st.elites is None else [[f, p] for f, p in st.elites.walks],
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -562,6 +604,8 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
     st.best_mi, st.best_path = float(blob["best"]["mi"]), blob["best"]["path"]
     st.curve, st.epoch_rewards, st.epoch_valid = list(blob["curve"]), list(blob["epoch_rewards"]), list(blob["epoch_valid"])
     st.archive = {(int(v), int(b)): (float(f), list(p)) for v, b, f, p in blob.get("archive", [])}
+    if st.elites is not None:
+        st.elites.walks = [(float(f), list(p)) for f, p in blob.get("elites") or []]
     return st
 
 
@@ -744,6 +788,14 @@ def store_walk(replay: PrioritizedReplay, path: list[int], rewards: list[float],
         store_n_step(replay, pending, path[: i + 2], i == len(rewards) - 1, opts, end, budget)
 
 
+def elite_turn(elites: Elites | None, best: list[int], turn: int) -> list[int] | None:
+    """The runner-up basin's walk imitated at imitation number ``turn`` (in rotation), or None."""
+    if elites is None:
+        return None
+    others = [p for _, p in elites.walks if p != best and len(p) > 1]
+    return others[turn % len(others)] if others else None
+
+
 def walk_rewards(env: IPPEnv, path: list[int]) -> list[float]:
     """The per-step rewards of a valid walk in ``env``'s configuration."""
     env.reset()
@@ -908,6 +960,10 @@ def check_options(opts: RLOptions) -> None:
     if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
         raise UserError(f"go_explore_start must be in [0, go_explore_end = {opts.go_explore_end}] (a fraction of the run), "
                         f"got {opts.go_explore_start}")
+    if isinstance(opts.imitate_elites, bool) or not isinstance(opts.imitate_elites, (int, np.integer)) or opts.imitate_elites < 1:
+        raise UserError(f"imitate_elites must be an integer >= 1 (basins whose best walks are imitated), got {opts.imitate_elites!r}")
+    if not 0.0 < opts.elite_distance <= 1.0:
+        raise UserError(f"elite_distance must be in (0, 1] (a Jaccard distance), got {opts.elite_distance}")
     if not opts.q_noise >= 0.0:
         raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
@@ -966,7 +1022,15 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             e.reset()
         return envs[:k]
 
-    imitated: dict = {}  # the best walk's rewards, computed once per best walk
+    rewards: dict[tuple[int, ...], list[float]] = {}  # each imitated walk's step rewards, computed once
+
+    def imitate(path: list[int]) -> None:
+        key = tuple(path)
+        if key not in rewards:
+            if len(rewards) > 64:
+                rewards.clear()
+            rewards[key] = walk_rewards(probe, path)
+        store_walk(st.replay, path, rewards[key], opts, problem.end, problem.budget)
 
     def after_round(before: int, k: int) -> None:
         if st.episodes // opts.greedy_every > before // opts.greedy_every:
@@ -975,9 +1039,10 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                 st.offer(f, path)
         if opts.imitate_every and len(st.best_path or ()) > 1 and st.episodes >= opts.imitate_start and \
                 st.episodes // opts.imitate_every > before // opts.imitate_every:
-            if imitated.get("path") != st.best_path:
-                imitated.update(path=list(st.best_path), rewards=walk_rewards(probe, st.best_path))
-            store_walk(st.replay, imitated["path"], imitated["rewards"], opts, problem.end, problem.budget)
+            imitate(st.best_path)
+            others = elite_turn(st.elites, st.best_path, st.episodes // opts.imitate_every)
+            if others is not None:
+                imitate(others)
 
     def save() -> None:
         save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
