@@ -68,6 +68,18 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     assert plan["mi"] == pytest.approx(RewardModel.for_world(area_one, "paper").f_direct(plan["path"]), rel=1e-9)
 
 
+def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):
+    """--imitate-elites N is the RL option: the checkpoint records it and keeps the basins' walks."""
+    from robot_ipp.planners.rl import load_checkpoint
+
+    ck = tmp_path / "el.pt"
+    rc, text, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "25",
+                        "--episodes", "60", "--quiet", "--json", "--imitate-elites", "3", "--checkpoint", str(ck))
+    assert rc == 0, err
+    blob = load_checkpoint(ck)
+    assert blob["options"]["imitate_elites"] == 3 and blob["elites"][0][1] == json.loads(text)["path"]
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -78,6 +90,7 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
         (["--start", "0", "--end", "0", "--budget", "20", "--episodes", "0"], "--episodes must be >= 1"),
         (["--start", "0", "--end", "0", "--budget", "20", "--resume", "/nonexistent.pt"], "does not exist"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish", "-5"], "polish must be an integer >= 0"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--imitate-elites", "0"], "imitate_elites must be an integer >= 1"),
     ],
 )
 def test_plan_bad_input(capsys, argv, message):
