@@ -600,6 +600,15 @@ def test_self_imitation_stores_the_walk_as_an_episode_would(model):
     assert (buf.end[:m] == 26).all() and buf.seq[m - 1, :m + 1].tolist() == walk
 
 
+def last_transition_copies(blob: dict, path: list[int]) -> int:
+    """How many times a checkpoint's replay holds the last (done) transition of ``path``."""
+    rep = blob["replay"]
+    seq, s_len, done = rep["seq"].numpy(), rep["s_len"].numpy(), rep["done"].numpy()
+    m = len(path)
+    last = (s_len == m - 1) & done & (seq[:, :m] == np.array(path)).all(axis=1)
+    return int(last[: int(rep["count"])].sum())
+
+
 def test_self_imitation_replays_the_best_walk(model, tmp_path):
     """With imitate_every the final replay holds the best walk's last transition many times (once per
     re-insertion); the paper's loop (imitate_every=0) holds it at most once (the episode that found it)."""
@@ -607,11 +616,7 @@ def test_self_imitation_replays_the_best_walk(model, tmp_path):
         ck = tmp_path / f"im{imitate_every}.pt"
         res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1),
                           make_options("rl", episodes=200, imitate_every=imitate_every, checkpoint=str(ck)))
-        rep = load_checkpoint(ck)["replay"]
-        seq, s_len, done = rep["seq"].numpy(), rep["s_len"].numpy(), rep["done"].numpy()
-        m = len(res.path)
-        last = (s_len == m - 1) & done & (seq[:, :m] == np.array(res.path)).all(axis=1)
-        return int(last[: int(rep["count"])].sum())
+        return last_transition_copies(load_checkpoint(ck), res.path)
 
     assert copies(0) <= 1
     assert copies(10) >= 10
@@ -692,19 +697,12 @@ def test_imitate_elites_replays_a_runner_up_basins_walk(model, tmp_path):
                           make_options("rl", episodes=200, imitate_elites=elites, checkpoint=str(ck)))
         return res, load_checkpoint(ck)
 
-    def copies(blob, path):
-        rep = blob["replay"]
-        seq, s_len, done = rep["seq"].numpy(), rep["s_len"].numpy(), rep["done"].numpy()
-        m = len(path)
-        last = (s_len == m - 1) & done & (seq[:, :m] == np.array(path)).all(axis=1)
-        return int(last[: int(rep["count"])].sum())
-
     res, blob = run(3)
     walks = [p for _, p in blob["elites"]]
     assert walks[0] == res.path and len(walks) >= 2
-    assert max(copies(blob, p) for p in walks[1:]) >= 5
+    assert max(last_transition_copies(blob, p) for p in walks[1:]) >= 5
     plain, plain_blob = run(1)
-    assert plain_blob["elites"] is None and copies(plain_blob, plain.path) >= 10
+    assert plain_blob["elites"] is None and last_transition_copies(plain_blob, plain.path) >= 10
 
 
 @pytest.mark.parametrize("bad,message", [({"imitate_elites": 0}, "imitate_elites must be an integer >= 1"),

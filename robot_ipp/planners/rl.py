@@ -31,7 +31,8 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
-  ``archive_cells``, ``go_explore_from``, ``go_explore_learn_return``, ``go_explore_min_steps``).
+  ``archive_cells``, ``go_explore_from``, ``go_explore_learn_return``, ``go_explore_min_steps``);
+  diverse self-imitation (``imitate_elites``, ``elite_distance``): measured in part, off for now.
 """
 
 from __future__ import annotations
@@ -236,7 +237,12 @@ class RLOptions:
     store the best walk and, in turn, one of the other basins' best walks. The Q-values along each
     kept basin's walk then stay those of a good walk, so an exploratory step into that basin is
     followed greedily along its walk, and exploration goes on refining the runner-up basins instead
-    of only the incumbent's. 1: the best walk only."""
+    of only the incumbent's. 1: the best walk only. Not the default yet: at 3, area_one's 50 runs
+    (seeds 0-4) end at the best walk known in 49 (45 without; the 50 m tour 5 of 5, 2 without) but
+    the 40 m non-tour at the brute-force optimum in 7 of 10 seeds (8 without), and on area_two only
+    a few configurations are measured (the 130 m tour: mean 28.2563 against 28.0246 without and
+    GA's 28.3362; the 140 m tour's seeds 0-1: 28.8270 and 29.0688, below the 29.2114 without and
+    RG's 29.0955) (README, RL planner)."""
     elite_distance: float = 0.25
     """the Jaccard distance between vertex sets from which two walks are in different basins."""
     imitate_start: int = 0
