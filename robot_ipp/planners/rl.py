@@ -1046,9 +1046,9 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         if opts.imitate_every and len(st.best_path or ()) > 1 and st.episodes >= opts.imitate_start and \
                 st.episodes // opts.imitate_every > before // opts.imitate_every:
             imitate(st.best_path)
-            others = elite_turn(st.elites, st.best_path, st.episodes // opts.imitate_every)
-            if others is not None:
-                imitate(others)
+            runner_up = elite_turn(st.elites, st.best_path, st.episodes // opts.imitate_every)
+            if runner_up is not None:
+                imitate(runner_up)
 
     def save() -> None:
         save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
