@@ -951,12 +951,11 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
-    for name, least in (("go_explore", 0), ("archive_cells", 1)):
+    for name, least, what in (("go_explore", 0, ""), ("archive_cells", 1, ""), ("polish", 0, " (local-search trials)"),
+                              ("imitate_elites", 1, " (basins whose best walks are imitated)")):
         v = getattr(opts, name)
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
-            raise UserError(f"{name} must be an integer >= {least}, got {v!r}")
-    if isinstance(opts.polish, bool) or not isinstance(opts.polish, (int, np.integer)) or opts.polish < 0:
-        raise UserError(f"polish must be an integer >= 0 (local-search trials), got {opts.polish!r}")
+            raise UserError(f"{name} must be an integer >= {least}{what}, got {v!r}")
     if not opts.go_explore_min_steps >= 0.0:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
@@ -966,8 +965,6 @@ def check_options(opts: RLOptions) -> None:
     if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
         raise UserError(f"go_explore_start must be in [0, go_explore_end = {opts.go_explore_end}] (a fraction of the run), "
                         f"got {opts.go_explore_start}")
-    if isinstance(opts.imitate_elites, bool) or not isinstance(opts.imitate_elites, (int, np.integer)) or opts.imitate_elites < 1:
-        raise UserError(f"imitate_elites must be an integer >= 1 (basins whose best walks are imitated), got {opts.imitate_elites!r}")
     if not 0.0 < opts.elite_distance <= 1.0:
         raise UserError(f"elite_distance must be in (0, 1] (a Jaccard distance), got {opts.elite_distance}")
     if not opts.q_noise >= 0.0:
