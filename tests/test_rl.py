@@ -705,10 +705,24 @@ def test_imitate_elites_replays_a_runner_up_basins_walk(model, tmp_path):
     assert plain_blob["elites"] is None and last_transition_copies(plain_blob, plain.path) >= 10
 
 
+def test_elite_until_zero_plans_as_the_best_walk_alone(model):
+    """elite_until=0 stops runner-up imitation from the first round: the same seed then learns and
+    plans exactly as imitate_elites=1 (the basins are still kept but imitate nothing); at 1 it differs."""
+    def run(**kw):
+        res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1), make_options("rl", episodes=200, **kw))
+        return res.path, res.mi, [{k: v for k, v in c.items() if k != "wall_s"} for c in res.extra["curve"]]
+
+    plain = run(imitate_elites=1)
+    assert run(imitate_elites=3, elite_until=0.0) == plain
+    assert run(imitate_elites=3, elite_until=1.0) != plain
+
+
 @pytest.mark.parametrize("bad,message", [({"imitate_elites": 0}, "imitate_elites must be an integer >= 1"),
                                          ({"imitate_elites": 2.0}, "imitate_elites must be an integer >= 1"),
                                          ({"elite_distance": 0.0}, "elite_distance must be in"),
-                                         ({"elite_distance": float("nan")}, "elite_distance must be in")])
+                                         ({"elite_distance": float("nan")}, "elite_distance must be in"),
+                                         ({"elite_until": 1.5}, "elite_until must be in"),
+                                         ({"elite_until": float("nan")}, "elite_until must be in")])
 def test_elite_options_are_checked(model, bad, message):
     with pytest.raises(UserError, match=message):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))

@@ -70,7 +70,7 @@ class RLOptions:
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
                                "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0,
-                               "imitate_elites": 1, "elite_distance": 0.25}
+                               "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -245,6 +245,10 @@ class RLOptions:
     RG's 29.0955) (README, RL planner)."""
     elite_distance: float = 0.25
     """the Jaccard distance between vertex sets from which two walks are in different basins."""
+    elite_until: float = 1.0
+    """the fraction of the run during which runner-up basins are imitated (``imitate_elites`` > 1);
+    after it only the best walk is, as with ``imitate_elites=1``: basins are explored early and the
+    incumbent's refined late."""
     imitate_start: int = 0
     """episodes before self-imitation begins. A trade-off on area_one <0, 26, 40> (5 seeds, 5000
     episodes): from the start, 2 of 5 seeds reach the optimum (3 lock onto the first good walk they
@@ -967,6 +971,8 @@ def check_options(opts: RLOptions) -> None:
                         f"got {opts.go_explore_start}")
     if not 0.0 < opts.elite_distance <= 1.0:
         raise UserError(f"elite_distance must be in (0, 1] (a Jaccard distance), got {opts.elite_distance}")
+    if not 0.0 <= opts.elite_until <= 1.0:
+        raise UserError(f"elite_until must be in [0, 1] (a fraction of the run), got {opts.elite_until}")
     if not opts.q_noise >= 0.0:
         raise UserError(f"q_noise must be >= 0 (the standard deviation of per-episode value noise), got {opts.q_noise}")
     if opts.resume and opts.init_from:
@@ -1044,7 +1050,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                 st.episodes // opts.imitate_every > before // opts.imitate_every:
             imitate(st.best_path)
             runner_up = elite_turn(st.elites, st.best_path, st.episodes // opts.imitate_every)
-            if runner_up is not None:
+            if runner_up is not None and st.episodes <= opts.elite_until * opts.episodes:
                 imitate(runner_up)
 
     def save() -> None:
