@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from robot_ipp.bench.paper import PROFILES, cell_id, make_cells, markdown_table, run_paper, summarise, sweep
+from robot_ipp.bench.paper import PROFILES, best_at, cell_id, make_cells, markdown_table, run_paper, summarise, sweep
 from robot_ipp.cli import main
 
 
@@ -48,6 +48,24 @@ def test_sweep_resumes_from_finished_cells(tmp_path):
     key = lambda r: cell_id(r)  # noqa: E731
     assert sorted(rows2, key=key) == sorted(rows, key=key)
     assert json.loads(victim.read_text())["mi"] == fake_run(cells[0])["mi"]
+
+
+def test_best_at_lists_the_epochs_where_the_best_rose():
+    curve = [{"episodes": 50, "best_mi": float("-inf")}, {"episodes": 100, "best_mi": 3.0},
+             {"episodes": 150, "best_mi": 3.0}, {"episodes": 200, "best_mi": 4.5}]
+    assert best_at(curve) == [[100, 3.0], [200, 4.5]]
+
+
+def test_an_rl_cell_records_when_its_answer_was_found():
+    from robot_ipp.bench.paper import run_cell
+
+    cell = {"world": "area_one", "start": 0, "end": 26, "budget": 30.0, "planner": "rl", "seed": 0,
+            "options": {"episodes": 150}}
+    row = run_cell(cell)
+    eps, mis = zip(*row["best_at"])
+    assert list(eps) == sorted(set(eps)) and list(mis) == sorted(set(mis)) and eps[-1] <= 150
+    assert mis[-1] == pytest.approx(row["mi"], rel=1e-12)
+    assert "best_at" not in run_cell({**cell, "planner": "greedy", "options": {}})
 
 
 def test_rows_of_other_planner_defaults_are_recomputed(tmp_path, monkeypatch):

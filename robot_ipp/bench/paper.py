@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import platform
 import time
 from collections.abc import Callable
@@ -101,8 +102,20 @@ def run_cell(cell: dict) -> dict:
     res = run_planner(cell["planner"], problem, np.random.default_rng(cell["seed"]),
                       make_options(cell["planner"], **cell["options"]))
     effort = res.episodes or res.extra.get("walks_scored") or res.extra.get("evaluations") or res.extra.get("walks")
-    return {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path,
-            "complete": bool(res.extra.get("complete", True)), "effort": effort}
+    row = {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path,
+           "complete": bool(res.extra.get("complete", True)), "effort": effort}
+    if "curve" in res.extra:  # RL: when the answer was found (from the per-epoch learning curve)
+        row["best_at"] = best_at(res.extra["curve"])
+    return row
+
+
+def best_at(curve: list[dict]) -> list[list[float]]:
+    """[episodes, best MI so far] at each epoch of an RL learning curve where the best rose."""
+    out: list[list[float]] = []
+    for c in curve:
+        if c["best_mi"] > (out[-1][1] if out else -math.inf):
+            out.append([int(c["episodes"]), float(c["best_mi"])])
+    return out
 
 
 def read_cell(path: Path, cell: dict) -> dict | None:
