@@ -103,9 +103,10 @@ def run_cell(cell: dict) -> dict:
                       make_options(cell["planner"], **cell["options"]))
     effort = res.episodes or res.extra.get("walks_scored") or res.extra.get("evaluations") or res.extra.get("walks")
     row = {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path,
-           "complete": bool(res.extra.get("complete", True)), "effort": effort}
+           "complete": bool(res.extra.get("complete", True)), "effort": effort, "cpu": cpu_model()}
     if "curve" in res.extra:  # RL: when the answer was found (from the per-epoch learning curve)
         row["best_at"] = best_at(res.extra["curve"])
+        row["torch_cpu"] = res.extra["torch_cpu"]  # the kernels torch ran (RL walks can differ across them)
     return row
 
 
@@ -271,7 +272,7 @@ EFFORT_UNIT = {"rl": "episodes", "ga": "distinct walks scored", "greedy": "evalu
 
 def write_csv(path: Path, rows: list[dict]) -> None:
     cols = ["planner", "world", "start", "end", "budget", "seed", "mi", "cost", "wall_s", "complete", "effort",
-            "effort_unit", "options", "defaults", "path"]
+            "effort_unit", "options", "defaults", "cpu", "torch_cpu", "path"]
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -280,7 +281,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
             w.writerow([r["planner"], r["world"], r["start"], r["end"], r["budget"], r["seed"], f"{r['mi']:.6f}",
                         f"{r['cost']:.3f}", f"{r['wall_s']:.2f}", r["complete"], r.get("effort"),
                         EFFORT_UNIT.get(r["planner"], ""), json.dumps(r.get("options", {}), sort_keys=True),
-                        r.get("defaults", ""), " ".join(map(str, r["path"]))])
+                        r.get("defaults", ""), r.get("cpu", ""), r.get("torch_cpu", ""), " ".join(map(str, r["path"]))])
     tmp.replace(path)
 
 
@@ -289,10 +290,21 @@ def per_world(values: dict) -> str:
     return ", ".join(f"{w} {v}" for w, v in values.items())
 
 
+def cpu_model() -> str:
+    """The processor's model name (/proc/cpuinfo on Linux), else what ``platform`` knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def machine() -> str:
     import os
 
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    return f"{cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
 def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict) -> list[Path]:

@@ -1073,4 +1073,5 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         wall = st.elapsed_s + time.perf_counter() - t0
     return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
-                       "exploration": opts.exploration, "go_explore": go_explore, **extra})
+                       "exploration": opts.exploration, "go_explore": go_explore,
+                       "torch_cpu": torch.backends.cpu.get_cpu_capability(), **extra})
