@@ -4,6 +4,7 @@
     python benchmarks/rl_variants.py summary                     # every kept run, grouped by configuration and options
     python benchmarks/rl_variants.py summary --world area_two --json
     python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
+    python benchmarks/rl_variants.py compare --rerun benchmarks/runs/rerun_amd_epyc   # kept runs planned again
 
 A run is a cell of ``robot-ipp bench paper`` (the same ``run_cell``: ``run_planner("rl", problem,
 np.random.default_rng(seed), make_options("rl", episodes=N, **options))`` with the paper's N for
@@ -188,6 +189,39 @@ def cmd_table(args) -> None:
     print(kept_table(kept_summary(Path(args.out))), end="")
 
 
+def compare(kept: Path, rerun: Path) -> list[dict]:
+    """Each RL run of ``rerun``/cells that is also kept in ``kept``/cells (the same cell, planned
+    again, e.g. on another machine), grouped by configuration and options: per seed the kept and
+    the rerun MI and whether the walk is the same."""
+    mine = {paper.cell_id(r): r for r in kept_runs(kept)}
+    pairs = [(mine[paper.cell_id(r)], r) for r in kept_runs(rerun) if paper.cell_id(r) in mine]
+    if not pairs:
+        raise UserError(f"no run in {rerun}/cells is also kept in {kept}/cells")
+    out = []
+    for e in summarise([b for _, b in pairs]):
+        got = sorted(((a, b) for a, b in pairs if all(b[k] == e[k] for k in CONFIG) and b["options"] == e["options"]),
+                     key=lambda ab: ab[1]["seed"])
+        out.append({**{k: e[k] for k in (*CONFIG, "options", "seeds")}, "kept": [a["mi"] for a, _ in got],
+                    "rerun": [b["mi"] for _, b in got], "same_walk": [a["path"] == b["path"] for a, b in got],
+                    "cpu": sorted({str(b.get("cpu", "?")) for _, b in got})})
+    return out
+
+
+def cmd_compare(args) -> None:
+    entries = compare(Path(args.out), Path(args.rerun))
+    print(f"{'configuration':>18} {'options (beyond the defaults)':<30} {'n':>2} {'kept mean':>10} {'rerun mean':>10}  "
+          "same walk  kept/rerun MI per seed")
+    for e in entries:
+        extra = {k: v for k, v in e["options"].items() if k != "episodes"}
+        label = " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(extra.items())) or "(defaults)"
+        print(f"{e['world']:>9} <{e['start']},{e['end']},{e['budget']:g}> {label:<30} {len(e['seeds']):2d} "
+              f"{np.mean(e['kept']):10.4f} {np.mean(e['rerun']):10.4f}  {sum(e['same_walk']):>3} of {len(e['seeds']):<3} "
+              + " ".join(f"s{s}:{a:.4f}/{b:.4f}" for s, a, b in zip(e["seeds"], e["kept"], e["rerun"])))
+    same = sum(sum(e["same_walk"]) for e in entries)
+    print(f"same walk in {same} of {sum(len(e['seeds']) for e in entries)} runs; rerun on "
+          + ", ".join(sorted({c for e in entries for c in e["cpu"]})))
+
+
 def cmd_summary(args) -> None:
     rows = [r for r in kept_runs(Path(args.out)) if args.world is None or r["world"] == args.world]
     entries = summarise(rows)
@@ -218,9 +252,13 @@ def main(argv=None) -> None:
     s.add_argument("--world", default=None)
     s.add_argument("--out", default=str(DEFAULT_OUT))
     s.add_argument("--json", action="store_true")
+    c = sub.add_parser("compare", help="the kept runs against the same cells planned again (e.g. on another machine)")
+    c.add_argument("--rerun", required=True, help="the folder the cells were planned again into (run --out DIR)")
+    c.add_argument("--out", default=str(DEFAULT_OUT))
     args = ap.parse_args(argv)
     try:
-        {"run": cmd_run, "polish": cmd_polish, "table": cmd_table, "summary": cmd_summary}[args.what](args)
+        {"run": cmd_run, "polish": cmd_polish, "table": cmd_table, "summary": cmd_summary,
+         "compare": cmd_compare}[args.what](args)
     except UserError as e:
         print(f"rl_variants: {e}", file=sys.stderr)
         sys.exit(2)

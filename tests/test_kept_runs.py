@@ -21,6 +21,8 @@ spec.loader.exec_module(rl_variants)
 
 KEPT = sorted((BENCH / "runs" / "cells").glob("*.json"))
 KEPT_RL = [p for p in KEPT if json.loads(p.read_text())["planner"] == "rl"]
+RERUN = sorted((BENCH / "runs").glob("rerun_*/cells/*.json"))
+"""the same cells planned again on another machine (README, Reproducibility across machines)"""
 
 
 def test_runs_are_kept():
@@ -32,7 +34,7 @@ def models(area_one, area_two):
     return {"area_one": RewardModel.for_world(area_one, "paper"), "area_two": RewardModel.for_world(area_two, "paper")}
 
 
-@pytest.mark.parametrize("path", KEPT, ids=[p.stem for p in KEPT])
+@pytest.mark.parametrize("path", KEPT + RERUN, ids=[f"{p.parent.parent.name}/{p.stem}" for p in KEPT + RERUN])
 def test_each_kept_run_is_a_valid_walk_of_its_recorded_mi(path, models):
     """The file is named by its cell; the walk is a valid answer of its configuration at its
     recorded cost, and its MI, recomputed by the direct formula, is the recorded one."""
@@ -146,6 +148,31 @@ def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
     stamp = derived[0].stat().st_mtime_ns
     rl_variants.main(["polish", "--trials", "20", "--out", str(tmp_path)])
     assert capsys.readouterr().out == "" and derived[0].stat().st_mtime_ns == stamp  # read back, not climbed again
+
+
+def test_compare_pairs_kept_runs_with_their_reruns(tmp_path, capsys):
+    """Two kept runs of one configuration, one planned again to the same walk and one to another;
+    a rerun cell that is not kept is left out, and a folder with none kept is one error line."""
+    kept, rerun = tmp_path / "kept", tmp_path / "rerun"
+    for d in (kept, rerun):
+        (d / "cells").mkdir(parents=True)
+    base = json.loads(next(p for p in KEPT_RL if p.stem.endswith("-s0") and "B30" in p.stem).read_text())
+    rows = [{**base, "seed": s, "mi": 20.0 + s, "path": [0, s, 0]} for s in (0, 1)]
+    for r in rows:
+        (kept / "cells" / f"{paper.cell_id(r)}.json").write_text(json.dumps(r))
+    again = [{**rows[0], "cpu": "X"}, {**rows[1], "mi": 22.5, "path": [0, 9, 0], "cpu": "X"},
+             {**rows[1], "seed": 7, "cpu": "X"}]
+    for r in again:
+        (rerun / "cells" / f"{paper.cell_id(r)}.json").write_text(json.dumps(r))
+    [entry] = rl_variants.compare(kept, rerun)
+    assert (entry["seeds"], entry["kept"], entry["rerun"], entry["same_walk"], entry["cpu"]) == \
+        ([0, 1], [20.0, 21.0], [20.0, 22.5], [True, False], ["X"])
+    rl_variants.main(["compare", "--rerun", str(rerun), "--out", str(kept)])
+    out = capsys.readouterr().out
+    assert "1 of 2" in out and "s1:21.0000/22.5000" in out and out.rstrip().endswith("same walk in 1 of 2 runs; rerun on X")
+    with pytest.raises(SystemExit) as e:
+        rl_variants.main(["compare", "--rerun", str(tmp_path / "none"), "--out", str(kept)])
+    assert e.value.code == 2 and capsys.readouterr().err.strip().startswith("rl_variants: no run in")
 
 
 def _table_rows(text: str) -> dict[tuple[str, str, str], dict[str, str]]:
