@@ -65,7 +65,7 @@ def test_an_rl_cell_records_when_its_answer_was_found():
     eps, mis = zip(*row["best_at"])
     assert list(eps) == sorted(set(eps)) and list(mis) == sorted(set(mis)) and eps[-1] <= 150
     assert mis[-1] == pytest.approx(row["mi"], rel=1e-12)
-    assert row["cpu"] and row["torch_cpu"] in ("DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", "SVE256")
+    assert "numpy " in row["versions"] and row["cpu"] and row["torch_cpu"] in ("DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", "SVE256")
     assert "best_at" not in run_cell({**cell, "planner": "greedy", "options": {}})
 
 
@@ -193,7 +193,7 @@ def test_bench_cli_quick_end_to_end_and_resume(tmp_path, capsys):
     complete = {(r["end"], r["budget"]) for r in table if r["planner"] == "brute" and r["complete"] == "True"}
     assert {("0", "30.0"), ("26", "30.0")} <= complete  # 5 s each, far inside the 60 s cap
     assert brute[("0", "30.0")] == pytest.approx(21.7369, abs=1e-4)  # the optimum of the benchmark notes
-    assert all(r["cpu"] for r in table) and {bool(r["torch_cpu"]) for r in table if r["planner"] == "rl"} == {True}
+    assert all(r["cpu"] and r["versions"] for r in table) and {bool(r["torch_cpu"]) for r in table if r["planner"] == "rl"} == {True}
     for r in table:  # nobody beats a complete brute force (a capped one, at 35 m on a busy machine, may be)
         if (r["end"], r["budget"]) in complete:
             assert float(r["mi"]) <= brute[(r["end"], r["budget"])] + 1e-9

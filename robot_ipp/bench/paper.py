@@ -103,7 +103,8 @@ def run_cell(cell: dict) -> dict:
                       make_options(cell["planner"], **cell["options"]))
     effort = res.episodes or res.extra.get("walks_scored") or res.extra.get("evaluations") or res.extra.get("walks")
     row = {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path,
-           "complete": bool(res.extra.get("complete", True)), "effort": effort, "cpu": cpu_model()}
+           "complete": bool(res.extra.get("complete", True)), "effort": effort, "cpu": cpu_model(),
+           "versions": versions()}
     if "curve" in res.extra:  # RL: when the answer was found (from the per-epoch learning curve)
         row["best_at"] = best_at(res.extra["curve"])
         row["torch_cpu"] = res.extra["torch_cpu"]  # the kernels torch ran (RL walks can differ across them)
@@ -272,7 +273,7 @@ EFFORT_UNIT = {"rl": "episodes", "ga": "distinct walks scored", "greedy": "evalu
 
 def write_csv(path: Path, rows: list[dict]) -> None:
     cols = ["planner", "world", "start", "end", "budget", "seed", "mi", "cost", "wall_s", "complete", "effort",
-            "effort_unit", "options", "defaults", "cpu", "torch_cpu", "path"]
+            "effort_unit", "options", "defaults", "cpu", "torch_cpu", "versions", "path"]
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -281,7 +282,8 @@ def write_csv(path: Path, rows: list[dict]) -> None:
             w.writerow([r["planner"], r["world"], r["start"], r["end"], r["budget"], r["seed"], f"{r['mi']:.6f}",
                         f"{r['cost']:.3f}", f"{r['wall_s']:.2f}", r["complete"], r.get("effort"),
                         EFFORT_UNIT.get(r["planner"], ""), json.dumps(r.get("options", {}), sort_keys=True),
-                        r.get("defaults", ""), r.get("cpu", ""), r.get("torch_cpu", ""), " ".join(map(str, r["path"]))])
+                        r.get("defaults", ""), r.get("cpu", ""), r.get("torch_cpu", ""),
+                        r.get("versions", ""), " ".join(map(str, r["path"]))])
     tmp.replace(path)
 
 
@@ -299,6 +301,13 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def versions() -> str:
+    """The numerical libraries' versions a cell was planned with (torch's is pinned by the package)."""
+    import scipy
+
+    return f"Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}"
 
 
 def machine() -> str:
