@@ -64,11 +64,14 @@ def test_the_baselines_of_every_configuration_are_kept():
 @pytest.mark.parametrize("stem", ["area_one-0-0-B30-greedy-s0", "area_one-0-26-B30-rg-s0",
                                   "area_one-0-26-B30-ga-generations50-s1"])
 def test_a_kept_baseline_run_is_reproduced(stem):
-    """The cheapest kept runs, planned again: the same walk and MI (each planner is seeded)."""
+    """The cheapest kept runs, planned again: the same walk and effort (each planner is seeded), and
+    the same MI to float64 rounding (another processor's BLAS can differ in the last bits: 1e-14
+    relative, seen on an AMD EPYC against the kept runs' machine)."""
     row = json.loads((BENCH / "runs" / "cells" / f"{stem}.json").read_text())
     cell = {k: row[k] for k in ("world", "start", "end", "budget", "planner", "seed", "options", "defaults")}
     again = paper.run_cell(cell)
-    assert (again["path"], again["mi"], again["effort"]) == (row["path"], row["mi"], row["effort"])
+    assert (again["path"], again["effort"]) == (row["path"], row["effort"])
+    assert again["mi"] == pytest.approx(row["mi"], rel=1e-12)
 
 
 def test_set_values_and_cells():
@@ -125,7 +128,7 @@ def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
     new = rl_variants.polished(row, 50, models[row["world"]])
     problem = Problem(models[row["world"]], row["start"], row["end"], row["budget"])
     climb = hill_climb(problem, row["path"], np.random.default_rng(row["seed"]).spawn(1)[0], 50)
-    assert (new["path"], new["mi"]) == (climb.path, climb.mi) and new["mi"] >= row["mi"]
+    assert (new["path"], new["mi"]) == (climb.path, climb.mi) and new["mi"] >= row["mi"] * (1 - 1e-12)  # kept MI: another machine's rounding
     assert new["options"] == {**row["options"], "polish": 50} and new["derived_from"] == path.stem
     head, _, seed = path.stem.rpartition("-s")
     assert paper.cell_id(new) == f"{head}-polish50-s{seed}"  # options in name order: episodes < polish
