@@ -248,7 +248,8 @@ class RLOptions:
     elite_until: float = 1.0
     """the fraction of the run during which runner-up basins are imitated (``imitate_elites`` > 1);
     after it only the best walk is, as with ``imitate_elites=1``: basins are explored early and the
-    incumbent's refined late."""
+    incumbent's refined late. Measured at 0.5 (E = 3) on area_two only: the 140 m tour's seeds 0-1
+    end at 28.9413 and 29.0067, still below RG's 29.0955 (README, RL planner)."""
     imitate_start: int = 0
     """episodes before self-imitation begins. A trade-off on area_one <0, 26, 40> (5 seeds, 5000
     episodes): from the start, 2 of 5 seeds reach the optimum (3 lock onto the first good walk they
