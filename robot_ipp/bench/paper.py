@@ -15,6 +15,7 @@ Outputs in the results folder: ``cells/*.json`` (one per finished run; a rerun r
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import platform
@@ -292,6 +293,7 @@ def per_world(values: dict) -> str:
     return ", ".join(f"{w} {v}" for w, v in values.items())
 
 
+@functools.cache
 def cpu_model() -> str:
     """The processor's model name (/proc/cpuinfo on Linux), else what ``platform`` knows."""
     try:
@@ -303,6 +305,7 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+@functools.cache
 def versions() -> str:
     """The numerical libraries' versions a cell was planned with (torch's is pinned by the package)."""
     import scipy
