@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,44 @@ from robot_ipp.floorplan import FREE, HEAVY, LIGHT, save_floorplan
 from robot_ipp.world import load_world
 
 REPO = Path(__file__).resolve().parent.parent
+
+
+def start_foreground_job(argv: list[str], **kw) -> subprocess.Popen:
+    """Start ``argv`` as a terminal's foreground job would run: in its own process group (so
+    ``ctrl_c`` reaches it and its workers together, as Ctrl-C does) and with SIGINT's default
+    action, also when pytest itself was started in the background by a script, where the shell
+    makes SIGINT ignored and the child would inherit that (POSIX: asynchronous lists ignore
+    SIGINT without job control)."""
+    old = signal.getsignal(signal.SIGINT)
+    if old == signal.SIG_IGN:  # a handler (not an ignore) is reset to the default action by exec
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return subprocess.Popen(argv, cwd=REPO, process_group=0, **kw)
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def ctrl_c(proc: subprocess.Popen) -> None:
+    """What a terminal's Ctrl-C does: SIGINT to every process of the job's group."""
+    import os
+
+    os.killpg(proc.pid, signal.SIGINT)
+
+
+def job_alive(proc: subprocess.Popen, wait_s: float = 0.0) -> bool:
+    """Whether any process of the job's group is still running after ``wait_s`` seconds."""
+    import os
+    import time
+
+    deadline = time.time() + wait_s
+    while True:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return False
+        if time.time() >= deadline:
+            return True
+        time.sleep(0.1)
 
 
 @pytest.fixture(scope="session")

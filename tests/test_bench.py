@@ -213,26 +213,32 @@ def test_bench_cli_bad_input(tmp_path, capsys, argv, message):
     assert message in err and len(err.strip().splitlines()) == 1
 
 
-def test_bench_ctrl_c_keeps_finished_cells_and_exits_130(tmp_path):
-    """SIGINT to the sweep: workers are stopped, finished cells stay valid, exit 130 with a hint."""
+@pytest.mark.parametrize("stop", ["ctrl_c", "sigterm"])
+def test_bench_ctrl_c_or_sigterm_keeps_finished_cells_and_exits_130(tmp_path, stop):
+    """Ctrl-C (SIGINT to the job's process group, workers included) or SIGTERM to the parent
+    alone (a scheduler's stop) during a 2-worker sweep: the workers are stopped, finished cells
+    stay valid, exit 130 with a one-line hint."""
     import signal
     import subprocess
     import sys
     import time
 
-    from tests.conftest import REPO
+    from tests.conftest import ctrl_c, job_alive, start_foreground_job
 
     out = tmp_path / "b"
-    proc = subprocess.Popen([sys.executable, "-m", "robot_ipp.cli", "bench", "paper", "--quick", "--worlds", "area_one",
-                             "--out", str(out), "--workers", "1", "--quiet"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", "bench", "paper", "--quick", "--worlds", "area_one",
+                                 "--out", str(out), "--workers", "2", "--quiet"], stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None and len(list((out / "cells").glob("*.json"))) < 1:
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+    ctrl_c(proc) if stop == "ctrl_c" else proc.send_signal(signal.SIGTERM)
     t0 = time.time()
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert time.time() - t0 < 15  # it does not wait for the running cell to finish
-    assert "rerun the same command to continue" in err and "Traceback" not in err
+    lines = err.strip().splitlines()  # the hint alone: no worker's traceback
+    assert len(lines) == 1 and lines[0].startswith("robot-ipp: interrupted;"), err
+    assert lines[0].endswith("rerun the same command to continue")
     files = list((out / "cells").glob("*.json"))
     assert files and all("mi" in json.loads(f.read_text()) for f in files)
+    assert not job_alive(proc, wait_s=5)  # no worker is left running its cell

@@ -21,9 +21,15 @@ BACKENDS = ("process", "ray")
 _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
-def _one_thread() -> None:
+def _init_worker() -> None:
+    """One BLAS/OpenMP thread, and Ctrl-C left to the parent: a terminal sends SIGINT to the
+    whole job, and the parent stops the workers and keeps the finished cells (a worker that
+    raised KeyboardInterrupt itself would print a traceback)."""
+    import signal
+
     for var in _THREAD_VARS:
         os.environ[var] = "1"
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backend: str = "process",
@@ -40,7 +46,7 @@ def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backe
     import multiprocessing
 
     # spawn: a clean interpreter per worker, so the one-thread setting precedes torch's import
-    pool = multiprocessing.get_context("spawn").Pool(min(workers, len(cells)), initializer=_one_thread)
+    pool = multiprocessing.get_context("spawn").Pool(min(workers, len(cells)), initializer=_init_worker)
     try:
         for i, result in pool.imap_unordered(_indexed, [(fn, i, cell) for i, cell in enumerate(cells)]):
             yield cells[i], result
