@@ -530,16 +530,10 @@ def cmd_run(args) -> None:
 # ---------------------------------------------------------------------------------- bench
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
     """A bench sweep under a progress bar: ``run(on_done)`` -> (rows, paths, meta); Ctrl-C or
     SIGTERM (a scheduler's stop) keeps the finished runs, stops the workers and exits 130; then
     the summary line and the table."""
-    import signal
-
     from tqdm import tqdm
 
     bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc=desc)
@@ -552,10 +546,6 @@ def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
             bar.set_postfix_str(f"{row.get('init') or row['planner']} {row['world']} {row['start']}->{row['end']} "
                                 f"B{row['budget']:g}: {row['mi']:.4f}", refresh=False)
 
-    # without this, SIGTERM would end this process at once and leave the workers running their cells
-    old_term = signal.getsignal(signal.SIGTERM)
-    if old_term not in (signal.SIG_IGN, None):  # an ignore set by whoever started us stays
-        signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         rows, paths, meta = run(on_done)
     except KeyboardInterrupt:
@@ -564,8 +554,6 @@ def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
               f"{out}/cells: rerun the same command to continue", file=sys.stderr)
         raise SystemExit(130) from None
     finally:
-        if old_term not in (signal.SIG_IGN, None):
-            signal.signal(signal.SIGTERM, old_term)
         if bar is not None:
             bar.close()
     print(f"{len(rows)} runs ({counts['computed']} computed, {counts['read back']} read back) in "

@@ -115,6 +115,35 @@ def test_ray_backend_on_a_local_cluster(tmp_path):
     assert len(list((tmp_path / "cells").glob("*.json"))) == 6
 
 
+def test_sigterm_during_run_cells_raises_keyboard_interrupt_and_restores_the_handler():
+    """While a process-pool sweep runs, SIGTERM becomes KeyboardInterrupt in the caller (so its
+    cleanup stops the workers); after the sweep, the handler that was there before is back."""
+    import os
+    import signal
+
+    from robot_ipp.bench.runner import run_cells
+
+    seen = []
+    before = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))  # not pytest's death
+    try:
+        mine = signal.getsignal(signal.SIGTERM)
+        cells = make_cells(PROFILES["quick"], ("area_one",))[:6]
+        got = []
+        with pytest.raises(KeyboardInterrupt):
+            for _cell, row in run_cells(fake_run, cells, workers=1):
+                got.append(row)
+                os.kill(os.getpid(), signal.SIGTERM)
+                for _ in range(100):  # the handler runs at the next bytecode boundary
+                    pass
+        assert len(got) == 1 and not seen  # stopped at the first cell, by our handler, not the sentinel
+        assert signal.getsignal(signal.SIGTERM) is mine
+        # the next sweep runs whole, and leaves the handler as it found it too
+        assert sorted(r["mi"] for _, r in run_cells(fake_run, cells, workers=1)) == sorted(fake_run(c)["mi"] for c in cells)
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 def test_table_bolds_winners_counts_rl_and_states_losses():
     cells = make_cells(PROFILES["quick"], ("area_one",))
     rows = [fake_run(c) for c in cells]

@@ -5,15 +5,20 @@ one cell at a time with one torch/BLAS thread each (set before torch loads), so 
 cores and per-cell wall times are comparable across backends.
 
 ``run_cells(fn, cells, ...)`` yields ``(cell, result)`` as cells finish, in completion order;
-``fn`` must be a picklable top-level function of one argument. ``ray_address``: None starts a
-local single-machine Ray cluster of ``workers`` CPUs for the sweep (Ray 2.x dropped its serial
-"local mode"); otherwise the address of a running cluster (``ray start --head`` prints it).
+``fn`` must be a picklable top-level function of one argument. On Ctrl-C or SIGTERM the workers
+are stopped and KeyboardInterrupt reaches the caller (the finished cells were yielded before).
+``ray_address``: None starts a local single-machine Ray cluster of ``workers`` CPUs for the sweep
+(Ray 2.x dropped its serial "local mode"); otherwise the address of a running cluster (``ray
+start --head`` prints it).
 """
 
 from __future__ import annotations
 
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 from robot_ipp.errors import UserError
 
@@ -32,6 +37,27 @@ def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (a scheduler's stop, ``kill PID``) raises KeyboardInterrupt as Ctrl-C does, so the
+    sweep's cleanup stops the workers; by default it would end this process at once and leave
+    them running their cells. An ignore set by whoever started us stays; off the main thread,
+    where Python cannot set handlers, nothing changes."""
+    old = signal.getsignal(signal.SIGTERM)
+    ours = old not in (signal.SIG_IGN, None) and threading.current_thread() is threading.main_thread()
+    if ours:
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        if ours:
+            signal.signal(signal.SIGTERM, old)
+
+
 def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backend: str = "process",
               ray_address: str | None = None) -> Iterator[tuple[dict, dict]]:
     if backend not in BACKENDS:
@@ -40,6 +66,11 @@ def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backe
         raise UserError(f"--workers must be >= 1, got {workers}")
     if not cells:
         return
+    with _sigterm_as_interrupt():
+        yield from _run(fn, cells, workers, backend, ray_address)
+
+
+def _run(fn, cells, workers, backend, ray_address):
     if backend == "ray":
         yield from _run_ray(fn, cells, workers, ray_address)
         return
