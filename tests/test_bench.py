@@ -260,7 +260,10 @@ def test_bench_ctrl_c_or_sigterm_keeps_finished_cells_and_exits_130(tmp_path, st
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None and len(list((out / "cells").glob("*.json"))) < 1:
         time.sleep(0.2)
-    ctrl_c(proc) if stop == "ctrl_c" else proc.send_signal(signal.SIGTERM)
+    if stop == "ctrl_c":
+        ctrl_c(proc)
+    else:
+        proc.send_signal(signal.SIGTERM)
     t0 = time.time()
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
