@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -33,16 +35,11 @@ def start_foreground_job(argv: list[str], **kw) -> subprocess.Popen:
 
 def ctrl_c(proc: subprocess.Popen) -> None:
     """What a terminal's Ctrl-C does: SIGINT to every process of the job's group."""
-    import os
-
     os.killpg(proc.pid, signal.SIGINT)
 
 
 def job_alive(proc: subprocess.Popen, wait_s: float = 0.0) -> bool:
     """Whether any process of the job's group is still running after ``wait_s`` seconds."""
-    import os
-    import time
-
     deadline = time.time() + wait_s
     while True:
         try:

@@ -30,8 +30,6 @@ def _init_worker() -> None:
     """One BLAS/OpenMP thread, and Ctrl-C left to the parent: a terminal sends SIGINT to the
     whole job, and the parent stops the workers and keeps the finished cells (a worker that
     raised KeyboardInterrupt itself would print a traceback)."""
-    import signal
-
     for var in _THREAD_VARS:
         os.environ[var] = "1"
     signal.signal(signal.SIGINT, signal.SIG_IGN)
