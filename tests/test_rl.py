@@ -5,7 +5,16 @@ import torch
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError
 from robot_ipp.planners import Problem, make_options, run_planner
-from robot_ipp.planners.rl import BudgetContext, QNet, RLOptions, epsilon, explore, load_checkpoint, normalised_coords
+from robot_ipp.planners.rl import (
+    BudgetContext,
+    QNet,
+    RLOptions,
+    epsilon,
+    explore,
+    load_checkpoint,
+    normalised_coords,
+    vertex_correlation,
+)
 from robot_ipp.reward import RewardModel
 
 
@@ -24,12 +33,13 @@ def brute_optima(model):
     return out
 
 
-@pytest.mark.parametrize("budget_input,visits", [(False, False), (True, False), (True, True)])
-def test_qnet_step_by_step_equals_full_sequence(model, budget_input, visits):
+@pytest.mark.parametrize("budget_input,visits,coverage", [(False, False, False), (True, False, False), (True, True, False),
+                                                         (True, False, True), (True, True, True)])
+def test_qnet_step_by_step_equals_full_sequence(model, budget_input, visits, coverage):
     torch.manual_seed(0)
     problem = Problem(model, 0, 0, 20.0)
     net = QNet(normalised_coords(problem), hidden=16, embed=8, budget=BudgetContext.of(problem) if budget_input else None,
-               visits=visits)
+               visits=visits, coverage=vertex_correlation(problem) if coverage else None)
     seq = torch.tensor([[0, 1, 3, 4, 7]])
     full = net(seq)[0]
     q, hc = net.step(seq[:, 0])
@@ -39,6 +49,38 @@ def test_qnet_step_by_step_equals_full_sequence(model, budget_input, visits):
         steps.append(q[0])
     assert torch.allclose(torch.stack(steps), full, atol=1e-6)
     assert full.shape == (5, model.world.n_vertices)
+
+
+def test_coverage_map_is_the_tanh_of_summed_kernel_correlations(model):
+    """The head's coverage input at each step, against the kernel evaluated pair by pair in float64."""
+    problem = Problem(model, 0, 0, 20.0)
+    net = QNet(normalised_coords(problem), hidden=8, embed=4, coverage=vertex_correlation(problem))
+    walk = [0, 1, 3, 1, 0]  # a revisit counts again
+    captured = []
+    net.head.register_forward_hook(lambda mod, inp, out: captured.append(inp[0].detach()))
+    net(torch.tensor([walk]))
+    got = captured[0][0, :, 8:].double().numpy()  # after the 8 LSTM outputs
+    xv, k = model.xv, model.kernel
+    n = model.world.n_vertices
+    for t in range(len(walk)):
+        for u in range(n):
+            s = sum(float(k(xv[u:u + 1], xv[v:v + 1])[0, 0] / k(xv[u:u + 1], xv[u:u + 1])[0, 0]) for v in walk[: t + 1])
+            assert got[t, u] == pytest.approx(np.tanh(s), abs=1e-6)
+    assert got.shape == (len(walk), n) and got[0, 0] == pytest.approx(np.tanh(1.0), abs=1e-6)
+
+
+def test_coverage_input_off_leaves_the_default_network_as_it_was(model):
+    """The option adds layers' weights only when on, so the defaults' runs plan as before it existed."""
+    problem = Problem(model, 0, 0, 20.0)
+    torch.manual_seed(0)
+    plain = QNet(normalised_coords(problem), hidden=8, embed=4)
+    torch.manual_seed(0)
+    off = QNet(normalised_coords(problem), hidden=8, embed=4, coverage=None)
+    torch.manual_seed(0)
+    on = QNet(normalised_coords(problem), hidden=8, embed=4, coverage=vertex_correlation(problem))
+    n = model.world.n_vertices
+    assert all(torch.equal(a, b) for a, b in zip(plain.state_dict().values(), off.state_dict().values(), strict=True))
+    assert on.head.in_features == 8 + n and plain.head.in_features == 8 and "correlation" in on.state_dict()
 
 
 def test_budget_features_are_remaining_budget_and_slack(model):
@@ -118,7 +160,7 @@ def test_same_seed_same_path_and_curve(model):
     assert [r["avg_reward"] for r in a.extra["curve"]] == [r["avg_reward"] for r in b.extra["curve"]]
 
 
-@pytest.mark.parametrize("extra", [{}, {"go_explore": 3}, {"imitate_elites": 3}])
+@pytest.mark.parametrize("extra", [{}, {"go_explore": 3}, {"imitate_elites": 3}, {"coverage_input": True}])
 def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
     """extra: Go-Explore's archive, and the basins' best walks, are part of the saved state too."""
     problem = Problem(model, 0, 0, 20.0)

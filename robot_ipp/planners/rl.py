@@ -70,7 +70,8 @@ class RLOptions:
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
                                "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0,
-                               "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0}
+                               "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0,
+                               "coverage_input": False}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
@@ -95,6 +96,11 @@ class RLOptions:
     """the conditioned network's budget scale S [m] (its training distribution's largest B)."""
     visit_input: bool = False
     """the head also reads each vertex's visit count (a conditioned network always does)."""
+    coverage_input: bool = False
+    """the head also reads a coverage map: for each vertex u, tanh(sum over the vertices v of the
+    partial path (with repeats) of the kernel's correlation k(u, v) / k(u, u)), so how well each
+    part of the area is already sampled, which is what a step's MI gain depends on, is read off
+    the input instead of inferred from the coordinate sequence by the LSTM."""
     lr: float = 1e-3
     """Adam learning rate."""
     gamma: float = 1.0
@@ -291,13 +297,17 @@ class QNet(nn.Module):
     path, so the state is unchanged; the network is told what it would otherwise have to infer
     by summing edge lengths inside the LSTM, which is what decides how long a detour still fits.
 
+    coverage (optional, the vertices' kernel correlations): the head also reads the coverage map
+    of ``RLOptions.coverage_input``, computed from the visit counts.
+
     The recurrent state returned by ``step`` is (h, c, last vertex, length so far, v_t, B, visit
-    counts, None without ``visits``); select rows of it with ``select_state``. ``forward`` and
+    counts, None without ``visits`` or ``coverage``); select rows of it with ``select_state``. ``forward`` and
     ``step`` take each sequence's v_t and B (``end``, ``budget``), which only ``CondQNet`` reads.
     """
 
     def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True,
-                 budget: BudgetContext | None = None, in_features: int | None = None, visits: bool = False):
+                 budget: BudgetContext | None = None, in_features: int | None = None, visits: bool = False,
+                 coverage: torch.Tensor | None = None):
         super().__init__()
         self.register_buffer("coords", coords)
         self.with_budget = budget is not None
@@ -310,20 +320,36 @@ class QNet(nn.Module):
         self.head = nn.Linear(hidden, coords.shape[0])
         self.value = nn.Linear(hidden, 1) if dueling else None
         self.with_visits = False
-        if visits:
-            self._read_visits()
+        self.with_coverage = coverage is not None
+        if coverage is not None:
+            self.register_buffer("correlation", coverage)
+        if visits or coverage is not None:  # only then: each new layer draws its initial weights
+            self._widen(visits)
 
-    def _read_visits(self) -> None:
-        """Widen the head to also read how often each vertex has been visited (capped at 3), so
-        what a revisit is worth (little) is read off the input instead of remembered by the LSTM."""
+    @property
+    def counts_visits(self) -> bool:
+        """whether the recurrent state carries each vertex's visit count (read by the head)."""
+        return self.with_visits or self.with_coverage
+
+    def _widen(self, visits: bool) -> None:
+        """Size the head for what it reads besides the LSTM's output: with ``visits``, how often each
+        vertex has been visited (capped at 3), so what a revisit is worth (little) is read off the
+        input instead of remembered by the LSTM; with a coverage matrix, the coverage map (see
+        ``RLOptions.coverage_input``)."""
         n, hidden = self.coords.shape[0], self.lstm.hidden_size
-        self.with_visits = True
-        self.head = nn.Linear(hidden + n, n)
-        self.value = nn.Linear(hidden + n, 1) if self.value is not None else None
+        self.with_visits = visits
+        width = hidden + n * (int(visits) + int(self.with_coverage))
+        self.head = nn.Linear(width, n)
+        self.value = nn.Linear(width, 1) if self.value is not None else None
 
     def _q(self, out: torch.Tensor, visits: torch.Tensor | None = None) -> torch.Tensor:
+        parts = [out]
         if self.with_visits:
-            out = torch.cat([out, torch.clamp(visits, max=3.0) / 3.0], dim=-1)
+            parts.append(torch.clamp(visits, max=3.0) / 3.0)
+        if self.with_coverage:
+            parts.append(torch.tanh(visits @ self.correlation))
+        if len(parts) > 1:
+            out = torch.cat(parts, dim=-1)
         adv = self.head(out)
         if self.value is None:
             return adv
@@ -344,7 +370,7 @@ class QNet(nn.Module):
         if self.with_budget:
             spent[:, 1:] = torch.cumsum(self.edge_len[ids[:, :-1], ids[:, 1:]], dim=1)
         out, _ = self.lstm(self.embed(self._features(ids, spent, end, budget)))
-        visits = torch.cumsum(F.one_hot(ids, self.coords.shape[0]).float(), dim=1) if self.with_visits else None
+        visits = torch.cumsum(F.one_hot(ids, self.coords.shape[0]).float(), dim=1) if self.counts_visits else None
         return self._q(out, visits)
 
     def step(self, ids: torch.Tensor, state=None, end: torch.Tensor | None = None, budget: torch.Tensor | None = None):
@@ -358,7 +384,7 @@ class QNet(nn.Module):
             hc = (h, c)
             if self.with_budget:
                 spent = spent + self.edge_len[last, ids]
-        if self.with_visits:
+        if self.counts_visits:
             hot = F.one_hot(ids, self.coords.shape[0]).float()
             visits = hot if visits is None else visits + hot
         out, (h, c) = self.lstm(self.embed(self._features(ids, spent, end, budget)).unsqueeze(1), hc)
@@ -378,8 +404,7 @@ class CondQNet(QNet):
 
     def __init__(self, coords: torch.Tensor, edge_len: torch.Tensor, shortest: torch.Tensor, scale: float,
                  hidden: int, embed: int, dueling: bool = True):
-        super().__init__(coords, hidden, embed, dueling, in_features=6)
-        self._read_visits()
+        super().__init__(coords, hidden, embed, dueling, in_features=6, visits=True)
         self.with_budget = True
         self.register_buffer("edge_len", edge_len)
         self.register_buffer("shortest", shortest)
@@ -503,7 +528,8 @@ def jaccard_distance(a: set, b: set) -> float:
     return 1.0 - len(a & b) / len(a | b)
 
 
-NETWORK_OPTIONS = ("hidden", "embed", "dueling", "budget_input", "conditioned", "budget_scale", "visit_input")
+NETWORK_OPTIONS = ("hidden", "embed", "dueling", "budget_input", "conditioned", "budget_scale", "visit_input",
+                   "coverage_input")
 """The RLOptions that fix a Q-network's shape: a checkpoint's are adopted by runs that load it."""
 
 
@@ -513,7 +539,8 @@ def _network_options(opts: RLOptions) -> dict:
 
 def checkpoint_network(blob: dict) -> dict:
     """A checkpoint's network options (checkpoints written before an option existed lack it)."""
-    return {"budget_input": False, "conditioned": False, "budget_scale": 0.0, "visit_input": False, **blob["network"]}
+    return {"budget_input": False, "conditioned": False, "budget_scale": 0.0, "visit_input": False,
+            "coverage_input": False, **blob["network"]}
 
 
 def make_qnet(problem: Problem, opts: RLOptions) -> QNet:
@@ -523,7 +550,15 @@ def make_qnet(problem: Problem, opts: RLOptions) -> QNet:
         return CondQNet(coords, torch.tensor(w.adjacency, dtype=torch.float32), torch.tensor(w.shortest, dtype=torch.float32),
                         opts.budget_scale, opts.hidden, opts.embed, opts.dueling)
     return QNet(coords, opts.hidden, opts.embed, opts.dueling, BudgetContext.of(problem) if opts.budget_input else None,
-                visits=opts.visit_input)
+                visits=opts.visit_input, coverage=vertex_correlation(problem) if opts.coverage_input else None)
+
+
+def vertex_correlation(problem: Problem) -> torch.Tensor:
+    """The kernel's correlation between the world's vertices, k(u, v) / k(u, u): (n, n) float32
+    (computed in float64, the GP's precision; the network runs in float32)."""
+    xv = problem.model.xv
+    k = problem.model.kernel(xv, xv)
+    return torch.tensor(k / np.diag(k)[:, None], dtype=torch.float32)
 
 
 def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device: torch.device, max_len: int) -> TrainState:
