@@ -32,7 +32,8 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
   ``archive_cells``, ``go_explore_from``, ``go_explore_learn_return``, ``go_explore_min_steps``);
-  diverse self-imitation (``imitate_elites``, ``elite_distance``): measured in part, off for now.
+  diverse self-imitation (``imitate_elites``, ``elite_distance``): measured in part, off for now;
+  a coverage map read by the head (``coverage_input``): measured in part, off.
 """
 
 from __future__ import annotations
@@ -100,7 +101,12 @@ class RLOptions:
     """the head also reads a coverage map: for each vertex u, tanh(sum over the vertices v of the
     partial path (with repeats) of the kernel's correlation k(u, v) / k(u, u)), so how well each
     part of the area is already sampled, which is what a step's MI gain depends on, is read off
-    the input instead of inferred from the coordinate sequence by the LSTM."""
+    the input instead of inferred from the coordinate sequence by the LSTM. Not the default: on
+    the AMD EPYC machine, against the defaults' same seeds there, area_two's 130 m tour ended on
+    the east wing in seed 0 (28.1274 vs 27.9485) but still below GA's 28.3362, the 140 m tour
+    moved both ways (seed 0 29.3378 vs 28.9155, seed 1 28.7428 vs 28.9231), the 120 m non-tour
+    fell (29.8483 vs 29.9026); on area_one the 40 m non-tour reached the brute-force optimum in 4
+    of 5 seeds (2 of 5) but the 45 m non-tour RG's walk in 2 of 3 (3 of 3) (README, RL planner)."""
     lr: float = 1e-3
     """Adam learning rate."""
     gamma: float = 1.0
