@@ -70,17 +70,24 @@ def test_coverage_map_is_the_tanh_of_summed_kernel_correlations(model):
 
 
 def test_coverage_input_off_leaves_the_default_network_as_it_was(model):
-    """The option adds layers' weights only when on, so the defaults' runs plan as before it existed."""
+    """The option adds layers' weights only when on, so the defaults' runs plan as before it existed:
+    the default network's initial weights under seed 0 are those the code before the option drew
+    (golden sums, from commit 4e543a4)."""
     problem = Problem(model, 0, 0, 20.0)
     torch.manual_seed(0)
-    plain = QNet(normalised_coords(problem), hidden=8, embed=4)
+    off = QNet(normalised_coords(problem), hidden=8, embed=4, budget=BudgetContext.of(problem))
+    golden = {"embed.0.weight": -1.3448340893, "lstm.weight_ih_l0": -0.3699064474, "lstm.weight_hh_l0": 0.4649875694,
+              "head.weight": 0.5457242977, "head.bias": 0.4560894426, "value.weight": -0.1892363764,
+              "value.bias": 0.3017486632}
+    params = off.state_dict()
+    for name, total in golden.items():
+        assert float(params[name].double().sum()) == pytest.approx(total, abs=1e-8), name
     torch.manual_seed(0)
-    off = QNet(normalised_coords(problem), hidden=8, embed=4, coverage=None)
-    torch.manual_seed(0)
-    on = QNet(normalised_coords(problem), hidden=8, embed=4, coverage=vertex_correlation(problem))
+    on = QNet(normalised_coords(problem), hidden=8, embed=4, budget=BudgetContext.of(problem),
+              coverage=vertex_correlation(problem))
     n = model.world.n_vertices
-    assert all(torch.equal(a, b) for a, b in zip(plain.state_dict().values(), off.state_dict().values(), strict=True))
-    assert on.head.in_features == 8 + n and plain.head.in_features == 8 and "correlation" in on.state_dict()
+    assert on.head.in_features == 8 + n and off.head.in_features == 8 and "correlation" in on.state_dict()
+    assert "correlation" not in params
 
 
 def test_budget_features_are_remaining_budget_and_slack(model):

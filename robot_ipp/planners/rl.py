@@ -307,8 +307,9 @@ class QNet(nn.Module):
     of ``RLOptions.coverage_input``, computed from the visit counts.
 
     The recurrent state returned by ``step`` is (h, c, last vertex, length so far, v_t, B, visit
-    counts, None without ``visits`` or ``coverage``); select rows of it with ``select_state``. ``forward`` and
-    ``step`` take each sequence's v_t and B (``end``, ``budget``), which only ``CondQNet`` reads.
+    counts, None without ``visits`` or ``coverage``); select rows of it with ``select_state``.
+    ``forward`` and ``step`` take each sequence's v_t and B (``end``, ``budget``), which only
+    ``CondQNet`` reads.
     """
 
     def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True,
