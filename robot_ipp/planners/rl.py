@@ -326,26 +326,25 @@ class QNet(nn.Module):
         self.lstm = nn.LSTM(embed, hidden, batch_first=True)
         self.head = nn.Linear(hidden, coords.shape[0])
         self.value = nn.Linear(hidden, 1) if dueling else None
-        self.with_visits = False
+        self.with_visits = visits
         self.with_coverage = coverage is not None
         if coverage is not None:
             self.register_buffer("correlation", coverage)
-        if visits or coverage is not None:  # only then: each new layer draws its initial weights
-            self._widen(visits)
+        if self.counts_visits:  # only then: each new layer draws its initial weights
+            self._widen()
 
     @property
     def counts_visits(self) -> bool:
         """whether the recurrent state carries each vertex's visit count (read by the head)."""
         return self.with_visits or self.with_coverage
 
-    def _widen(self, visits: bool) -> None:
+    def _widen(self) -> None:
         """Size the head for what it reads besides the LSTM's output: with ``visits``, how often each
         vertex has been visited (capped at 3), so what a revisit is worth (little) is read off the
         input instead of remembered by the LSTM; with a coverage matrix, the coverage map (see
         ``RLOptions.coverage_input``)."""
         n, hidden = self.coords.shape[0], self.lstm.hidden_size
-        self.with_visits = visits
-        width = hidden + n * (int(visits) + int(self.with_coverage))
+        width = hidden + n * (int(self.with_visits) + int(self.with_coverage))
         self.head = nn.Linear(width, n)
         self.value = nn.Linear(width, 1) if self.value is not None else None
 
