@@ -95,13 +95,24 @@ def summarise(rows: list[dict]) -> list[dict]:
     return out
 
 
+def options_label(options: dict) -> str:
+    """The RL options beyond the defaults (episodes aside) as ``key=value`` words, or "(defaults)"."""
+    extra = {k: v for k, v in options.items() if k != "episodes"}
+    return " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(extra.items())) or "(defaults)"
+
+
+def label_width(entries: list[dict], least: int) -> int:
+    """A column wide enough for every entry's options label (and at least ``least``)."""
+    return max([least] + [len(options_label(e["options"])) for e in entries])
+
+
 def print_summary(entries: list[dict]) -> None:
-    print(f"{'configuration':>18} {'options (beyond the defaults)':<34} {'n':>2} {'mean ± std':>18}  MI per seed")
+    w = label_width(entries, 34)
+    print(f"{'configuration':>18} {'options (beyond the defaults)':<{w}} {'n':>2} {'mean ± std':>18}  MI per seed")
     for e in entries:
-        extra = {k: v for k, v in e["options"].items() if k != "episodes"}
-        label = " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(extra.items())) or "(defaults)"
+        label = options_label(e["options"])
         std = "" if math.isnan(e["std"]) else f" ± {e['std']:.4f}"
-        print(f"{e['world']:>9} <{e['start']},{e['end']},{e['budget']:g}> {label:<34} {len(e['mi']):2d} "
+        print(f"{e['world']:>9} <{e['start']},{e['end']},{e['budget']:g}> {label:<{w}} {len(e['mi']):2d} "
               f"{e['mean']:>9.4f}{std:<9}  " + " ".join(f"s{s}:{m:.4f}" for s, m in zip(e["seeds"], e["mi"])))
 
 
@@ -209,12 +220,12 @@ def compare(kept: Path, rerun: Path) -> list[dict]:
 
 def cmd_compare(args) -> None:
     entries = compare(Path(args.out), Path(args.rerun))
-    print(f"{'configuration':>18} {'options (beyond the defaults)':<30} {'n':>2} {'kept mean':>10} {'rerun mean':>10}  "
+    w = label_width(entries, 30)
+    print(f"{'configuration':>18} {'options (beyond the defaults)':<{w}} {'n':>2} {'kept mean':>10} {'rerun mean':>10}  "
           "same walk  kept/rerun MI per seed")
     for e in entries:
-        extra = {k: v for k, v in e["options"].items() if k != "episodes"}
-        label = " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(extra.items())) or "(defaults)"
-        print(f"{e['world']:>9} <{e['start']},{e['end']},{e['budget']:g}> {label:<30} {len(e['seeds']):2d} "
+        label = options_label(e["options"])
+        print(f"{e['world']:>9} <{e['start']},{e['end']},{e['budget']:g}> {label:<{w}} {len(e['seeds']):2d} "
               f"{np.mean(e['kept']):10.4f} {np.mean(e['rerun']):10.4f}  {sum(e['same_walk']):>3} of {len(e['seeds']):<3} "
               + " ".join(f"s{s}:{a:.4f}/{b:.4f}" for s, a, b in zip(e["seeds"], e["kept"], e["rerun"])))
     same = sum(sum(e["same_walk"]) for e in entries)

@@ -111,6 +111,18 @@ def test_summary_groups_by_configuration_and_options(capsys):
     assert "(defaults)" in out and "go_explore=2" in out and "s1:28.0000" in out
 
 
+def test_summary_columns_line_up_past_a_long_options_label(capsys):
+    base = {"world": "area_two", "start": 0, "end": 0, "budget": 130.0, "wall_s": 1.0, "seed": 0}
+    long = {"episodes": 10000, "coverage_input": True, "imitate_elites": 3, "go_explore": 2}
+    rows = [{**base, "mi": 28.1, "options": long}, {**base, "mi": 27.9, "options": {"episodes": 10000}}]
+    rl_variants.print_summary(rl_variants.summarise(rows))
+    lines = capsys.readouterr().out.splitlines()
+    assert "coverage_input=true go_explore=2 imitate_elites=3" in lines[2]
+    # the seed count sits in the same column on every row, the header's "n" above it
+    n_col = lines[0].index(" n ") + 1
+    assert all(line[n_col - 1:n_col + 2] == "  1" for line in lines[1:])
+
+
 def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path):
     with pytest.raises(SystemExit) as e:
         rl_variants.main(["run", "--world", "area_two", "--end", "0", "--budgets", "130", "--set", "gox=1",
