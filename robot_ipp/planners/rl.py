@@ -101,16 +101,12 @@ class RLOptions:
     """the head also reads a coverage map: for each vertex u, tanh(sum over the vertices v of the
     partial path (with repeats) of the kernel's correlation k(u, v) / k(u, u)), so how well each
     part of the area is already sampled, which is what a step's MI gain depends on, is read off
-    the input instead of inferred from the coordinate sequence by the LSTM. Not the default: on
-    the AMD EPYC machine, against the defaults' same seeds there, area_two's 130 m tour ended on
-    the east wing in seed 0 (28.1274 vs 27.9485) but still below GA's 28.3362, the 140 m tour
-    moved both ways (seed 0 29.3378 vs 28.9155, seed 1 28.7428 vs 28.9231), the 120 m non-tour
-    fell (29.8483 vs 29.9026); on area_one the 40 m non-tour reached the brute-force optimum in 4
-    of 5 seeds (2 of 5) but the 45 m non-tour RG's walk in 2 of 3 (3 of 3). With
-    ``imitate_elites=3`` too, area_two's 130 m tour ended on the east wing in seeds 0-1 (28.3656,
-    28.2992; GA 28.3362) and its 120 m tour's seed 0 above GA (27.3971 vs 27.2312), but its 120 m
-    non-tour's seed 0 fell (29.6947 vs 29.9026) and area_one's 45 m non-tour reached RG's walk in 3
-    of 5 seeds (5 of 5 without) (README, RL planner)."""
+    the input instead of inferred from the coordinate sequence by the LSTM. Not the default:
+    alone it wins none of RL's losses; with ``imitate_elites=3`` too (AMD EPYC machine) area_two's
+    tours rise (the 120 m tour's seeds 0-2 all above GA's mean, the 130 m tour's all on the east
+    wing) but its non-tours fall below the defaults' same seeds (100 m seed 0, 120 m seeds 0-1),
+    and on area_one the 45 m non-tour reaches RG's walk in 3 of 5 seeds (5 of 5 without); the
+    measurements are in the README (RL planner)."""
     lr: float = 1e-3
     """Adam learning rate."""
     gamma: float = 1.0
