@@ -104,7 +104,7 @@ class RLOptions:
     the input instead of inferred from the coordinate sequence by the LSTM. Not the default:
     alone it wins none of RL's losses; with ``imitate_elites=3`` too (AMD EPYC machine) area_two's
     tours rise (the 120 m tour's seeds 0-2 all above GA's mean, the 130 m tour's all on the east
-    wing) but its non-tours fall below the defaults' same seeds (100 m seed 0, 120 m seeds 0-1),
+    wing) but its non-tours fall below the defaults (100 m seed 0, 120 m seeds 0-1),
     and on area_one the 45 m non-tour reaches RG's walk in 3 of 5 seeds (5 of 5 without); the
     measurements are in the README (RL planner)."""
     lr: float = 1e-3
