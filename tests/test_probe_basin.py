@@ -1,0 +1,59 @@
+"""benchmarks/probe_basin.py: the basin probe's log is the run's own, and the run is the planner's."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robot_ipp.planners import Problem, make_options, rl, run_planner
+from robot_ipp.reward import RewardModel
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+spec = importlib.util.spec_from_file_location("probe_basin", BENCH / "probe_basin.py")
+probe_basin = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(probe_basin)
+
+EPISODES = 40
+
+
+@pytest.fixture(scope="module")
+def model(area_two):
+    return RewardModel.for_world(area_two, "paper")
+
+
+def read(log: Path) -> list[dict]:
+    return [json.loads(line) for line in log.read_text().splitlines()]
+
+
+def test_control_arm_is_the_plain_run_and_logs_true_values(model, tmp_path):
+    """Wrapping the planner to log it changes nothing: same walk and MI as an unwrapped run of
+    the seed; every logged walk's MI, recomputed by the direct formula, is the logged one; the
+    planner's functions are restored afterwards."""
+    before = (rl.new_state, rl.greedy_rollout, rl.TrainState.offer)
+    log = tmp_path / "control.jsonl"
+    res = probe_basin.probe("control", 3, log, EPISODES, model)
+    assert (rl.new_state, rl.greedy_rollout, rl.TrainState.offer) == before
+    problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
+    plain = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=EPISODES))
+    assert res.path == plain.path and res.mi == plain.mi
+    rows = read(log)
+    assert rows[-1]["kind"] == "result" and rows[-1]["path"] == res.path
+    walks = [r for r in rows[:-1] if r["valid"]]
+    assert sum(r["kind"] == "greedy" for r in rows) == EPISODES // 10  # one rollout per greedy_every
+    assert walks and max(r["f"] for r in walks) == pytest.approx(res.mi, rel=1e-12)
+    for r in walks:
+        assert model.f_direct(r["path"]) == pytest.approx(r["f"], rel=1e-9)
+    assert not log.with_name(log.name + ".part").exists()
+
+
+def test_seeded_arm_starts_from_gas_walk(model, tmp_path):
+    ga_mi, ga_path = max(probe_basin.kept_walk(p) for p in probe_basin.GA_CELLS)
+    log = tmp_path / "seeded.jsonl"
+    res = probe_basin.probe("seeded", 0, log, EPISODES, model)
+    assert res.mi >= ga_mi
+    out = probe_basin.report(log)
+    assert out["arm"] == "seeded" and out["greedy_rollouts"] == EPISODES // 10
+    if res.path == ga_path:
+        assert out["final_dist_ga"] == 0.0 and out["final_first_found"] is None  # imported, not found
