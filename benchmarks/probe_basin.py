@@ -1,12 +1,16 @@
 """Diagnosis, not a planner feature: why does RL never reach GA's best basin on one configuration?
 
-    python benchmarks/probe_basin.py run --arm control --seed 0 --log /tmp/exp/control.jsonl
-    python benchmarks/probe_basin.py run --arm seeded  --seed 0 --log /tmp/exp/seeded.jsonl
-    python benchmarks/probe_basin.py report /tmp/exp/control.jsonl /tmp/exp/seeded.jsonl
+    python benchmarks/probe_basin.py run --arm control --seed 0 --log benchmarks/runs/probe_basin/control-s0.jsonl.gz
+    python benchmarks/probe_basin.py run --arm seeded  --seed 0 --log benchmarks/runs/probe_basin/seeded-s0.jsonl.gz
+    python benchmarks/probe_basin.py report benchmarks/runs/probe_basin/*.jsonl.gz           # JSON per log
+    python benchmarks/probe_basin.py report --table benchmarks/runs/probe_basin/*.jsonl.gz   # the README's table
 
 The configuration is area_two <0, 60, 120> (the paper's effort, 10 000 episodes, RL's defaults).
-GA's two best kept walks there (seeds 1 and 2, ``benchmarks/runs/cells``) zig-zag across the
-corridor's three rows; no kept RL walk does. Two arms of one seed answer two questions:
+GA's two best kept walks there (seeds 1 and 2, ``benchmarks/runs/cells``: 30.1067, 30.1958) go
+east from vertex 14 zig-zagging across the corridor's three rows all the way through 52-54 and
+leave the west end (29, 30) out; every kept RL walk there (29.69-29.92, 42 vertices) spends
+part of the budget on a detour west to 29 and 30 and none zig-zags through all of 52-54.
+Two arms of one seed answer two questions:
 
 - ``control``: the defaults as they are. Every valid episode's walk and every greedy rollout is
   logged, so the report says how close exploration ever comes to GA's basin (the Jaccard
@@ -18,12 +22,15 @@ corridor's three rows; no kept RL walk does. Two arms of one seed answer two que
   cannot represent it. Its final answer is at least GA's by construction; what matters is
   whether the run improves on it and where its greedy rollouts go.
 
-The log is JSON lines: {"kind": "episode"|"greedy", "episodes", "f", "valid", "path"}.
+The log is JSON lines: {"kind": "episode"|"greedy", "episodes", "f", "valid", "path"} (episodes:
+those finished before the row's round), then one "result" row; gzip-compressed when its name ends
+in .gz. The logs quoted in the README are kept in ``benchmarks/runs/probe_basin``.
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import os
 import sys
@@ -64,7 +71,7 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
     ga_mi, ga_path = max(kept_walk(p) for p in GA_CELLS)
     holder: dict = {}
     part = log.with_name(log.name + ".part")
-    out = open(part, "w")
+    out = gzip.open(part, "wt") if log.suffix == ".gz" else open(part, "w")
 
     def write(row: dict) -> None:
         out.write(json.dumps(row) + "\n")
@@ -110,8 +117,14 @@ def cmd_run(args) -> None:
     print(f"{args.arm} seed {args.seed}: {res.mi:.4f} in {res.wall_s:.0f} s", flush=True)
 
 
+def read_log(path: Path) -> list[dict]:
+    """The rows of a log written by ``probe`` (gzip-compressed when its name ends in .gz)."""
+    with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
 def report(path: Path) -> dict:
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = read_log(path)
     result = next((r for r in rows if r["kind"] == "result"), None)
     ga = [kept_walk(p)[1] for p in GA_CELLS]
     rl_walk = kept_walk(RL_CELL)[1]
@@ -121,7 +134,8 @@ def report(path: Path) -> dict:
     def dist(p):
         return min(jaccard(p, g) for g in ga)
 
-    out = {"log": str(path), "arm": result and result["arm"], "final": result and result["f"],
+    out = {"log": str(path), "arm": result and result["arm"], "seed": result and result["seed"],
+           "final": result and result["f"],
            "final_dist_ga": result and dist(result["path"]), "episodes_logged": len(episodes),
            "greedy_rollouts": len(greedy)}
     for name, rs in (("episode", episodes), ("greedy", [r for r in greedy if r["valid"]])):
@@ -148,7 +162,47 @@ def report(path: Path) -> dict:
     if result is not None:
         found = [r for r in episodes + greedy if r["valid"] and r["path"] == result["path"]]
         out["final_first_found"] = min(((r["episodes"], r["kind"]) for r in found), default=None)
+    out["blocks"] = blocks(episodes, [r for r in greedy if r["valid"]], dist)
     return out
+
+
+def blocks(episodes: list[dict], greedy: list[dict], dist, size: int = 1000, near: float = 0.2) -> list[dict]:
+    """Per ``size`` episodes: valid episodes, how many came within Jaccard ``near`` of GA's basin
+    and the best of those, and the valid greedy rollouts' median distance to it and best MI."""
+    out = []
+    last = max((r["episodes"] for r in episodes + greedy), default=0)
+    starts = list(range(0, max(last, 1), size))  # the rollout after the last round joins the last block
+
+    def inside(r: dict, lo: int) -> bool:
+        return lo <= r["episodes"] and (r["episodes"] < lo + size or lo == starts[-1])
+
+    for lo in starts:
+        ep = [r for r in episodes if inside(r, lo)]
+        gr = [r for r in greedy if inside(r, lo)]
+        close = [r["f"] for r in ep if dist(r["path"]) < near]
+        out.append({"from": lo, "valid": len(ep), "best_f": max((r["f"] for r in ep), default=None),
+                    "near": len(close), "best_near": max(close, default=None),
+                    "greedy_median_dist_ga": float(np.median([dist(r["path"]) for r in gr])) if gr else None,
+                    "greedy_best_f": max((r["f"] for r in gr), default=None)})
+    return out
+
+
+def table(reports: list[dict]) -> str:
+    """The README's table of the probe: one row per log."""
+    lines = ["| arm | seed | answer | valid walks | within 0.2 of GA's basin | best of those | greedy rollouts' median "
+             "distance, 2nd half | greedy in the basin from | answer first found at |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for out in reports:
+        near = sum(b["near"] for b in out["blocks"])
+        best = out["episode"]["best_f_within"]["0.2"]
+        found = out["final_first_found"]
+        inside = next((b["from"] for b in out["blocks"] if (b["greedy_median_dist_ga"] or 1.0) < 0.2), None)
+        lines.append(f"| {out['arm']} | {out['seed']} | {out['final']:.4f} | {out['episodes_logged']} | "
+                     f"{near} ({100 * near / out['episodes_logged']:.1f} %) | {'—' if best is None else f'{best:.4f}'} | "
+                     f"{out['greedy_second_half']['median_dist_ga']:.3f} | "
+                     f"{'never' if inside is None else f'episodes {inside}-{inside + 999}'} | "
+                     f"{'imported' if found is None else f'episode {found[0]} ({found[1]})'} |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> None:
@@ -161,11 +215,14 @@ def main(argv=None) -> None:
     r.add_argument("--episodes", type=int, default=None, help="default: the paper's effort (a short run is a smoke test)")
     q = sub.add_parser("report")
     q.add_argument("logs", nargs="+")
+    q.add_argument("--table", action="store_true", help="one markdown row per log (the README's table)")
     args = p.parse_args(argv)
     if args.cmd == "run":
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # one thread, as a bench worker
             os.environ.setdefault(var, "1")  # before torch is imported (by the planner, in probe)
         cmd_run(args)
+    elif args.table:
+        print(table([report(Path(log)) for log in args.logs]))
     else:
         for log in args.logs:
             print(json.dumps(report(Path(log)), indent=1))

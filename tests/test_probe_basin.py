@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robot_ipp.planners import Problem, make_options, rl, run_planner
+from robot_ipp.planners import Problem, check_answer, make_options, rl, run_planner
 from robot_ipp.reward import RewardModel
 
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
@@ -57,3 +57,49 @@ def test_seeded_arm_starts_from_gas_walk(model, tmp_path):
     assert out["arm"] == "seeded" and out["greedy_rollouts"] == EPISODES // 10
     if res.path == ga_path:
         assert out["final_dist_ga"] == 0.0 and out["final_first_found"] is None  # imported, not found
+
+
+KEPT = sorted((BENCH / "runs" / "probe_basin").glob("*.jsonl.gz"))
+"""the probe's logs quoted in the README (Benchmarks, "Why RL misses GA's basin")"""
+
+
+def test_probe_logs_are_kept():
+    arms = {p.name.split("-")[0] for p in KEPT}
+    assert arms == {"control", "seeded"}
+
+
+@pytest.mark.parametrize("log", KEPT, ids=[p.stem for p in KEPT])
+def test_each_kept_log_holds_true_walks(log, model):
+    """The answer is a valid walk of its recorded MI, and so are 10 logged walks drawn at random
+    (by the direct formula); a control run is the kept RL run of its seed on the machine it ran on."""
+    rows = probe_basin.read_log(log)
+    result = rows[-1]
+    assert result["kind"] == "result" and log.name.startswith(f"{result['arm']}-s{result['seed']}.")
+    problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
+    check_answer(problem, result["path"])
+    assert model.f_direct(result["path"]) == pytest.approx(result["f"], rel=1e-9)
+    walks = [r for r in rows[:-1] if r["valid"]]
+    for i in np.random.default_rng(0).choice(len(walks), 10, replace=False):
+        assert model.f_direct(walks[i]["path"]) == pytest.approx(walks[i]["f"], rel=1e-9)
+    if result["arm"] == "control":
+        kept = BENCH / "runs" / "rerun_amd_epyc" / "cells" / (
+            f"area_two-0-60-B120-rl-episodes10000-s{result['seed']}.json")
+        if kept.exists():
+            row = json.loads(kept.read_text())
+            assert (row["path"], row["mi"]) == (result["path"], result["f"])
+
+
+def test_the_readmes_findings_follow_from_the_kept_logs():
+    """What the README says the probe found: without help, under 1 % of a run's valid walks come
+    within Jaccard 0.2 of GA's basin and none scores as well as the run's answer; started from
+    GA's walk, every seed ends above it and its greedy rollouts stay near the basin."""
+    ga_mi = max(probe_basin.kept_walk(p)[0] for p in probe_basin.GA_CELLS)
+    for log in KEPT:
+        out = probe_basin.report(log)
+        near = sum(b["near"] for b in out["blocks"])
+        if out["arm"] == "control":
+            assert near < 0.01 * out["episodes_logged"]
+            assert out["episode"]["best_f_within"]["0.2"] < out["final"] < ga_mi
+        else:
+            assert out["final"] > ga_mi
+            assert out["greedy_second_half"]["median_dist_ga"] < 0.2
