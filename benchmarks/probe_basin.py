@@ -57,10 +57,11 @@ def jaccard(a: list[int], b: list[int]) -> float:
     return 1.0 - len(sa & sb) / len(sa | sb)
 
 
-def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=None):
+def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=None, options: dict | None = None):
     """One run of ``arm`` ("control" or "seeded"), logged to ``log`` (written whole at the end: an
-    interrupted run leaves only ``log``.part). Returns the planner's result. The planner's
-    functions are wrapped for the run only and restored afterwards."""
+    interrupted run leaves only ``log``.part). options: RL options besides the defaults (as
+    ``rl_variants.py run --set``). Returns the planner's result. The planner's functions are
+    wrapped for the run only and restored afterwards."""
     from robot_ipp.bench import paper
     from robot_ipp.planners import Problem, make_options, rl, run_planner
     from robot_ipp.reward import RewardModel
@@ -87,7 +88,11 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
 
     def logged_rollout(*a, **k):
         valid, f, path = rollout(*a, **k)
-        write({"kind": "greedy", "episodes": holder["st"].episodes, "f": f, "valid": valid, "path": path})
+        st = holder["st"]
+        row = {"kind": "greedy", "episodes": st.episodes, "f": f, "valid": valid, "path": path}
+        if st.elites is not None:  # the basins imitated (imitate_elites > 1), before this rollout's offer
+            row["elites"] = [[e, p] for e, p in st.elites.walks]
+        write(row)
         holder["greedy"] = valid  # plan_rl offers a valid rollout next: not an episode
         return valid, f, path
 
@@ -99,13 +104,13 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
     rl.new_state, rl.greedy_rollout, rl.TrainState.offer = seeded_state, logged_rollout, logged_offer
     try:
         n = episodes or paper.PROFILES["full"].rl_episodes[WORLD]
-        res = run_planner("rl", problem, np.random.default_rng(seed), make_options("rl", episodes=n))
+        res = run_planner("rl", problem, np.random.default_rng(seed), make_options("rl", episodes=n, **(options or {})))
     except BaseException:
         out.close()
         raise
     finally:
         rl.new_state, rl.greedy_rollout, rl.TrainState.offer = new_state, rollout, offer
-    write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed,
+    write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed, "options": options or {},
            "episodes": n, "seeded_with": ga_mi if arm == "seeded" else None})
     out.close()
     os.replace(part, log)
@@ -113,7 +118,9 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
 
 
 def cmd_run(args) -> None:
-    res = probe(args.arm, args.seed, Path(args.log), args.episodes)
+    from rl_variants import parse_set  # this script's folder is on sys.path when it runs
+
+    res = probe(args.arm, args.seed, Path(args.log), args.episodes, options=parse_set(args.set))
     print(f"{args.arm} seed {args.seed}: {res.mi:.4f} in {res.wall_s:.0f} s", flush=True)
 
 
@@ -135,6 +142,7 @@ def report(path: Path) -> dict:
         return min(jaccard(p, g) for g in ga)
 
     out = {"log": str(path), "arm": result and result["arm"], "seed": result and result["seed"],
+           "options": result and result.get("options", {}),
            "final": result and result["f"],
            "final_dist_ga": result and dist(result["path"]), "episodes_logged": len(episodes),
            "greedy_rollouts": len(greedy)}
@@ -163,6 +171,12 @@ def report(path: Path) -> dict:
         found = [r for r in episodes + greedy if r["valid"] and r["path"] == result["path"]]
         out["final_first_found"] = min(((r["episodes"], r["kind"]) for r in found), default=None)
     out["blocks"] = blocks(episodes, [r for r in greedy if r["valid"]], dist)
+    with_elites = [r for r in greedy if "elites" in r]
+    if with_elites:  # imitate_elites > 1: did GA's basin ever hold one of the imitated places?
+        near = [(r["episodes"], e) for r in with_elites for e, p in r["elites"] if dist(p) < 0.2]
+        out["elites"] = {"snapshots": len(with_elites), "with_one_near_ga": len({ep for ep, _ in near}),
+                         "best_near": max((e for _, e in near), default=None),
+                         "first_near": min((ep for ep, _ in near), default=None)}
     return out
 
 
@@ -189,15 +203,16 @@ def blocks(episodes: list[dict], greedy: list[dict], dist, size: int = 1000, nea
 
 def table(reports: list[dict]) -> str:
     """The README's table of the probe: one row per log."""
-    lines = ["| arm | seed | answer | valid walks | within 0.2 of GA's basin | best of those | greedy rollouts' median "
+    lines = ["| arm | options | seed | answer | valid walks | within 0.2 of GA's basin | best of those | greedy rollouts' median "
              "distance, 2nd half | greedy in the basin from | answer first found at |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for out in reports:
         near = sum(b["near"] for b in out["blocks"])
         best = out["episode"]["best_f_within"]["0.2"]
         found = out["final_first_found"]
         inside = next((b["from"] for b in out["blocks"] if (b["greedy_median_dist_ga"] or 1.0) < 0.2), None)
-        lines.append(f"| {out['arm']} | {out['seed']} | {out['final']:.4f} | {out['episodes_logged']} | "
+        opts = " ".join(f"{k}={v}" for k, v in sorted(out["options"].items())) or "defaults"
+        lines.append(f"| {out['arm']} | {opts} | {out['seed']} | {out['final']:.4f} | {out['episodes_logged']} | "
                      f"{near} ({100 * near / out['episodes_logged']:.1f} %) | {'—' if best is None else f'{best:.4f}'} | "
                      f"{out['greedy_second_half']['median_dist_ga']:.3f} | "
                      f"{'never' if inside is None else f'episodes {inside}-{inside + 999}'} | "
@@ -213,6 +228,7 @@ def main(argv=None) -> None:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--log", required=True)
     r.add_argument("--episodes", type=int, default=None, help="default: the paper's effort (a short run is a smoke test)")
+    r.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="RL options besides the defaults")
     q = sub.add_parser("report")
     q.add_argument("logs", nargs="+")
     q.add_argument("--table", action="store_true", help="one markdown row per log (the README's table)")

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robot_ipp.bench import paper
 from robot_ipp.planners import Problem, check_answer, make_options, rl, run_planner
 from robot_ipp.reward import RewardModel
 
@@ -74,7 +75,8 @@ def test_each_kept_log_holds_true_walks(log, model):
     (by the direct formula); a control run is the kept RL run of its seed on the machine it ran on."""
     rows = probe_basin.read_log(log)
     result = rows[-1]
-    assert result["kind"] == "result" and log.name.startswith(f"{result['arm']}-s{result['seed']}.")
+    tag = "".join(f"-{k}{v}" for k, v in sorted(result.get("options", {}).items()))
+    assert result["kind"] == "result" and log.name == f"{result['arm']}{tag}-s{result['seed']}.jsonl.gz"
     problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
     check_answer(problem, result["path"])
     assert model.f_direct(result["path"]) == pytest.approx(result["f"], rel=1e-9)
@@ -82,8 +84,9 @@ def test_each_kept_log_holds_true_walks(log, model):
     for i in np.random.default_rng(0).choice(len(walks), 10, replace=False):
         assert model.f_direct(walks[i]["path"]) == pytest.approx(walks[i]["f"], rel=1e-9)
     if result["arm"] == "control":
-        kept = BENCH / "runs" / "rerun_amd_epyc" / "cells" / (
-            f"area_two-0-60-B120-rl-episodes10000-s{result['seed']}.json")
+        cell = {"world": "area_two", "start": 0, "end": 60, "budget": 120.0, "planner": "rl", "seed": result["seed"],
+                "options": {"episodes": 10000, **result.get("options", {})}}
+        kept = BENCH / "runs" / "rerun_amd_epyc" / "cells" / f"{paper.cell_id(cell)}.json"
         if kept.exists():
             row = json.loads(kept.read_text())
             assert (row["path"], row["mi"]) == (result["path"], result["f"])
@@ -97,6 +100,8 @@ def test_the_readmes_findings_follow_from_the_kept_logs():
     for log in KEPT:
         out = probe_basin.report(log)
         near = sum(b["near"] for b in out["blocks"])
+        if out["options"]:
+            continue  # imitate_elites=3: see the next test
         if out["arm"] == "control":
             assert near < 0.01 * out["episodes_logged"]
             assert out["episode"]["best_f_within"]["0.2"] < out["final"] < ga_mi
