@@ -44,7 +44,7 @@ WORLD, START, END, BUDGET = "area_two", 0, 60, 120.0
 GA_CELLS = [CELLS / f"{WORLD}-{START}-{END}-B{BUDGET:g}-ga-generations100-s{s}.json" for s in (1, 2)]
 RL_CELL = CELLS / f"{WORLD}-{START}-{END}-B{BUDGET:g}-rl-episodes10000-s1.json"
 STRIP = {52, 53, 54, 55, 56}
-"""row three east of x = 28 m: GA's zig-zag walks cross it, every kept RL walk leaves it out."""
+"""row three east of x = 28 m: GA's zig-zag walks cross it; no kept RL walk crosses all of 52-54."""
 
 
 def kept_walk(path: Path) -> tuple[float, list[int]]:
@@ -110,17 +110,19 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
         raise
     finally:
         rl.new_state, rl.greedy_rollout, rl.TrainState.offer = new_state, rollout, offer
-    write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed, "options": options or {},
-           "episodes": n, "seeded_with": ga_mi if arm == "seeded" else None})
+    write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed,
+           "options": options or {}, "episodes": n, "seeded_with": ga_mi if arm == "seeded" else None})
     out.close()
     os.replace(part, log)
     return res
 
 
 def cmd_run(args) -> None:
-    from rl_variants import parse_set  # this script's folder is on sys.path when it runs
+    from rl_variants import make_cells, parse_set  # this script's folder is on sys.path when it runs
 
-    res = probe(args.arm, args.seed, Path(args.log), args.episodes, options=parse_set(args.set))
+    options = parse_set(args.set)
+    make_cells(WORLD, [END], [BUDGET], [args.seed], options)  # one clear line for an option RL has not
+    res = probe(args.arm, args.seed, Path(args.log), args.episodes, options=options)
     print(f"{args.arm} seed {args.seed}: {res.mi:.4f} in {res.wall_s:.0f} s", flush=True)
 
 
@@ -171,6 +173,13 @@ def report(path: Path) -> dict:
         found = [r for r in episodes + greedy if r["valid"] and r["path"] == result["path"]]
         out["final_first_found"] = min(((r["episodes"], r["kind"]) for r in found), default=None)
     out["blocks"] = blocks(episodes, [r for r in greedy if r["valid"]], dist)
+    incumbent, above = -np.inf, []  # walks near GA's basin that beat the run's best walk of their time
+    for r in rows:
+        if r["kind"] in ("episode", "greedy") and r["valid"]:
+            if r["f"] > incumbent and dist(r["path"]) < 0.2:
+                above.append([r["episodes"], r["f"], incumbent])
+            incumbent = max(incumbent, r["f"])
+    out["near_above_incumbent"] = above if result is None or result.get("seeded_with") is None else None
     with_elites = [r for r in greedy if "elites" in r]
     if with_elites:  # imitate_elites > 1: did GA's basin ever hold one of the imitated places?
         near = [(r["episodes"], e) for r in with_elites for e, p in r["elites"] if dist(p) < 0.2]
@@ -233,15 +242,27 @@ def main(argv=None) -> None:
     q.add_argument("logs", nargs="+")
     q.add_argument("--table", action="store_true", help="one markdown row per log (the README's table)")
     args = p.parse_args(argv)
-    if args.cmd == "run":
-        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # one thread, as a bench worker
-            os.environ.setdefault(var, "1")  # before torch is imported (by the planner, in probe)
-        cmd_run(args)
-    elif args.table:
-        print(table([report(Path(log)) for log in args.logs]))
-    else:
-        for log in args.logs:
-            print(json.dumps(report(Path(log)), indent=1))
+    from robot_ipp.errors import UserError
+
+    try:
+        if args.cmd == "run":
+            for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # one thread, as a bench worker
+                os.environ.setdefault(var, "1")  # before torch is imported (by the planner, in probe)
+            cmd_run(args)
+        elif args.table:
+            print(table([report(Path(log)) for log in args.logs]))
+        else:
+            for log in args.logs:
+                print(json.dumps(report(Path(log)), indent=1))
+    except UserError as e:
+        print(f"probe_basin: {e}", file=sys.stderr)
+        sys.exit(2)
+    except (OSError, ValueError) as e:  # a log that is missing, unwritable or not a probe's
+        print(f"probe_basin: {e}; give a log written by 'probe_basin.py run'", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        print("probe_basin: interrupted; the run's log is left as LOG.part", file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -94,7 +94,8 @@ def test_each_kept_log_holds_true_walks(log, model):
 
 def test_the_readmes_findings_follow_from_the_kept_logs():
     """What the README says the probe found: without help, under 1 % of a run's valid walks come
-    within Jaccard 0.2 of GA's basin and none scores as well as the run's answer; started from
+    within Jaccard 0.2 of GA's basin, none scores as well as the run's answer and at most one
+    beats the run's best walk of its moment; started from
     GA's walk, every seed ends above it and its greedy rollouts stay near the basin."""
     ga_mi = max(probe_basin.kept_walk(p)[0] for p in probe_basin.GA_CELLS)
     for log in KEPT:
@@ -105,6 +106,7 @@ def test_the_readmes_findings_follow_from_the_kept_logs():
         if out["arm"] == "control":
             assert near < 0.01 * out["episodes_logged"]
             assert out["episode"]["best_f_within"]["0.2"] < out["final"] < ga_mi
+            assert len(out["near_above_incumbent"]) <= 1
         else:
             assert out["final"] > ga_mi
             assert out["greedy_second_half"]["median_dist_ga"] < 0.2
