@@ -110,3 +110,16 @@ def test_the_readmes_findings_follow_from_the_kept_logs():
         else:
             assert out["final"] > ga_mi
             assert out["greedy_second_half"]["median_dist_ga"] < 0.2
+
+
+def test_diverse_self_imitation_drops_gas_basin_before_refining_it():
+    """The README's finding on ``imitate_elites=3``: a walk near GA's basin is among the imitated
+    basins at times, but never better than 29, and the run ends below GA's best."""
+    ga_mi = max(probe_basin.kept_walk(p)[0] for p in probe_basin.GA_CELLS)
+    logs = [p for p in KEPT if "imitate_elites3" in p.name]
+    assert logs
+    for log in logs:
+        out = probe_basin.report(log)
+        assert out["options"] == {"imitate_elites": 3}
+        assert out["elites"]["with_one_near_ga"] > 0 and out["elites"]["best_near"] < 29.0
+        assert out["final"] < ga_mi
