@@ -217,13 +217,13 @@ def table(reports: list[dict]) -> str:
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for out in reports:
         near = sum(b["near"] for b in out["blocks"])
-        best = out["episode"]["best_f_within"]["0.2"]
+        best = out.get("episode", {}).get("best_f_within", {}).get("0.2")  # None: no valid episode
         found = out["final_first_found"]
         inside = next((b["from"] for b in out["blocks"] if (b["greedy_median_dist_ga"] or 1.0) < 0.2), None)
         opts = " ".join(f"{k}={v}" for k, v in sorted(out["options"].items())) or "defaults"
         lines.append(f"| {out['arm']} | {opts} | {out['seed']} | {out['final']:.4f} | {out['episodes_logged']} | "
                      f"{near} ({100 * near / out['episodes_logged']:.1f} %) | {'—' if best is None else f'{best:.4f}'} | "
-                     f"{out['greedy_second_half']['median_dist_ga']:.3f} | "
+                     f"{out.get('greedy_second_half', {}).get('median_dist_ga', float('nan')):.3f} | "
                      f"{'never' if inside is None else f'episodes {inside}-{inside + 999}'} | "
                      f"{'imported' if found is None else f'episode {found[0]} ({found[1]})'} |")
     return "\n".join(lines)
@@ -257,8 +257,12 @@ def main(argv=None) -> None:
     except UserError as e:
         print(f"probe_basin: {e}", file=sys.stderr)
         sys.exit(2)
-    except (OSError, ValueError) as e:  # a log that is missing, unwritable or not a probe's
-        print(f"probe_basin: {e}; give a log written by 'probe_basin.py run'", file=sys.stderr)
+    except OSError as e:  # a log missing or unwritable
+        print(f"probe_basin: {e}", file=sys.stderr)
+        sys.exit(2)
+    except (ValueError, KeyError, TypeError) as e:  # a file that is not a probe's log
+        print(f"probe_basin: not a probe's log ({type(e).__name__}: {e}); give one written by "
+              "'probe_basin.py run'", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:
         print("probe_basin: interrupted; the run's log is left as LOG.part", file=sys.stderr)
