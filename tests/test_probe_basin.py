@@ -56,8 +56,8 @@ def test_seeded_arm_starts_from_gas_walk(model, tmp_path):
     assert res.mi >= ga_mi
     out = probe_basin.report(log)
     assert out["arm"] == "seeded" and out["greedy_rollouts"] == EPISODES // 10
-    if res.path == ga_path:
-        assert out["final_dist_ga"] == 0.0 and out["final_first_found"] is None  # imported, not found
+    assert res.path == ga_path  # 40 episodes do not beat it
+    assert out["final_dist_ga"] == 0.0 and out["final_first_found"] is None  # imported, not found
 
 
 KEPT = sorted((BENCH / "runs" / "probe_basin").glob("*.jsonl.gz"))
@@ -67,6 +67,11 @@ KEPT = sorted((BENCH / "runs" / "probe_basin").glob("*.jsonl.gz"))
 def test_probe_logs_are_kept():
     arms = {p.name.split("-")[0] for p in KEPT}
     assert arms == {"control", "seeded"}
+    names = {p.name for p in KEPT}  # the two control runs whose cells are kept, compared below
+    assert {"control-s0.jsonl.gz", "control-imitate_elites3-s0.jsonl.gz"} <= names
+    cells = BENCH / "runs" / "rerun_amd_epyc" / "cells"
+    for opts in ("", "-imitate_elites3"):
+        assert (cells / f"area_two-0-60-B120-rl-episodes10000{opts}-s0.json").exists()
 
 
 @pytest.mark.parametrize("log", KEPT, ids=[p.stem for p in KEPT])
@@ -95,8 +100,8 @@ def test_each_kept_log_holds_true_walks(log, model):
 def test_the_readmes_findings_follow_from_the_kept_logs():
     """What the README says the probe found: without help, under 1 % of a run's valid walks come
     within Jaccard 0.2 of GA's basin, none scores as well as the run's answer and at most one
-    beats the run's best walk of its moment; started from
-    GA's walk, every seed ends above it and its greedy rollouts stay near the basin."""
+    beats the run's best walk of its moment; started from GA's walk, every seed ends above it
+    and its greedy rollouts stay near the basin."""
     ga_mi = max(probe_basin.kept_walk(p)[0] for p in probe_basin.GA_CELLS)
     for log in KEPT:
         out = probe_basin.report(log)
