@@ -45,6 +45,8 @@ GA_CELLS = [CELLS / f"{WORLD}-{START}-{END}-B{BUDGET:g}-ga-generations100-s{s}.j
 RL_CELL = CELLS / f"{WORLD}-{START}-{END}-B{BUDGET:g}-rl-episodes10000-s1.json"
 STRIP = {52, 53, 54, 55, 56}
 """row three east of x = 28 m: GA's zig-zag walks cross it; no kept RL walk crosses all of 52-54."""
+NEAR = 0.2
+"""a walk within this Jaccard distance of either of GA's walks is in GA's basin (the report's default)."""
 
 
 def kept_walk(path: Path) -> tuple[float, list[int]]:
@@ -52,9 +54,9 @@ def kept_walk(path: Path) -> tuple[float, list[int]]:
     return float(row["mi"]), list(row["path"])
 
 
-def jaccard(a: list[int], b: list[int]) -> float:
-    sa, sb = set(a), set(b)
-    return 1.0 - len(sa & sb) / len(sa | sb)
+def open_log(path: Path, mode: str, gz: bool):
+    """A probe's log opened as text ("r" or "w"), gzip-compressed when ``gz``."""
+    return gzip.open(path, mode + "t") if gz else open(path, mode)
 
 
 def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=None, options: dict | None = None):
@@ -72,7 +74,6 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
     ga_mi, ga_path = max(kept_walk(p) for p in GA_CELLS)
     holder: dict = {}
     part = log.with_name(log.name + ".part")
-    out = gzip.open(part, "wt") if log.suffix == ".gz" else open(part, "w")
 
     def write(row: dict) -> None:
         out.write(json.dumps(row) + "\n")
@@ -101,18 +102,16 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
             write({"kind": "episode", "episodes": st.episodes, "f": f, "valid": True, "path": list(path)})
         offer(st, f, path)
 
-    rl.new_state, rl.greedy_rollout, rl.TrainState.offer = seeded_state, logged_rollout, logged_offer
-    try:
-        n = episodes or paper.PROFILES["full"].rl_episodes[WORLD]
-        res = run_planner("rl", problem, np.random.default_rng(seed), make_options("rl", episodes=n, **(options or {})))
-    except BaseException:
-        out.close()
-        raise
-    finally:
-        rl.new_state, rl.greedy_rollout, rl.TrainState.offer = new_state, rollout, offer
-    write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed,
-           "options": options or {}, "episodes": n, "seeded_with": ga_mi if arm == "seeded" else None})
-    out.close()
+    n = episodes or paper.PROFILES["full"].rl_episodes[WORLD]
+    with open_log(part, "w", log.suffix == ".gz") as out:
+        rl.new_state, rl.greedy_rollout, rl.TrainState.offer = seeded_state, logged_rollout, logged_offer
+        try:
+            res = run_planner("rl", problem, np.random.default_rng(seed),
+                              make_options("rl", episodes=n, **(options or {})))
+        finally:
+            rl.new_state, rl.greedy_rollout, rl.TrainState.offer = new_state, rollout, offer
+        write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed,
+               "options": options or {}, "episodes": n, "seeded_with": ga_mi if arm == "seeded" else None})
     os.replace(part, log)
     return res
 
@@ -128,20 +127,29 @@ def cmd_run(args) -> None:
 
 def read_log(path: Path) -> list[dict]:
     """The rows of a log written by ``probe`` (gzip-compressed when its name ends in .gz)."""
-    with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as f:
+    with open_log(path, "r", path.suffix == ".gz") as f:
         return [json.loads(line) for line in f if line.strip()]
 
 
 def report(path: Path) -> dict:
+    """What a log shows (see the module's docstring); each logged walk's distance to GA's basin is
+    computed once, into its row's "dist"."""
+    from robot_ipp.planners.rl import jaccard_distance
+
     rows = read_log(path)
     result = next((r for r in rows if r["kind"] == "result"), None)
-    ga = [kept_walk(p)[1] for p in GA_CELLS]
-    rl_walk = kept_walk(RL_CELL)[1]
+    ga_walks = [kept_walk(p)[1] for p in GA_CELLS]
+    ga = [set(w) for w in ga_walks]
+    rl_walk = set(kept_walk(RL_CELL)[1])
     episodes = [r for r in rows if r["kind"] == "episode"]
     greedy = [r for r in rows if r["kind"] == "greedy"]
 
     def dist(p):
-        return min(jaccard(p, g) for g in ga)
+        verts = set(p)
+        return min(jaccard_distance(verts, g) for g in ga)
+
+    for r in episodes + greedy:
+        r["dist"] = dist(r["path"])
 
     out = {"log": str(path), "arm": result and result["arm"], "seed": result and result["seed"],
            "options": result and result.get("options", {}),
@@ -151,47 +159,48 @@ def report(path: Path) -> dict:
     for name, rs in (("episode", episodes), ("greedy", [r for r in greedy if r["valid"]])):
         if not rs:
             continue
-        d = np.array([dist(r["path"]) for r in rs])
+        d = np.array([r["dist"] for r in rs])
         f = np.array([r["f"] for r in rs])
         strip = np.array([len(STRIP & set(r["path"])) for r in rs])
         out[name] = {"min_dist_ga": float(d.min()), "median_dist_ga": float(np.median(d)),
-                     "median_dist_rl": float(np.median([jaccard(r["path"], rl_walk) for r in rs])),
+                     "median_dist_rl": float(np.median([jaccard_distance(set(r["path"]), rl_walk) for r in rs])),
                      "share_strip3": float(np.mean(strip >= 3)), "best_f": float(f.max()),
                      "best_f_within": {str(t): (float(f[d < t].max()) if (d < t).any() else None)
-                                       for t in (0.1, 0.2, 0.3)}}
+                                       for t in (0.1, NEAR, 0.3)}}
     if greedy:
         tail = greedy[len(greedy) // 2:]
         out["greedy_second_half"] = {"share_valid": float(np.mean([r["valid"] for r in tail])),
-                                     "median_dist_ga": float(np.median([dist(r["path"]) for r in tail])),
-                                     "share_equal_ga": float(np.mean([r["path"] in ga for r in tail])),
+                                     "median_dist_ga": float(np.median([r["dist"] for r in tail])),
+                                     "share_equal_ga": float(np.mean([r["path"] in ga_walks for r in tail])),
                                      "share_equal_final": result and float(np.mean([r["path"] == result["path"]
                                                                                      for r in tail])),
                                      "median_f": (float(np.median([r["f"] for r in tail if r["valid"]]))
                                                   if any(r["valid"] for r in tail) else None),
-                                     "last": tail[-1]["f"], "last_dist_ga": dist(tail[-1]["path"])}
+                                     "last": tail[-1]["f"], "last_dist_ga": tail[-1]["dist"]}
     if result is not None:
         found = [r for r in episodes + greedy if r["valid"] and r["path"] == result["path"]]
         out["final_first_found"] = min(((r["episodes"], r["kind"]) for r in found), default=None)
-    out["blocks"] = blocks(episodes, [r for r in greedy if r["valid"]], dist)
+    out["blocks"] = blocks(episodes, [r for r in greedy if r["valid"]])
     incumbent, above = -np.inf, []  # walks near GA's basin that beat the run's best walk of their time
     for r in rows:
         if r["kind"] in ("episode", "greedy") and r["valid"]:
-            if r["f"] > incumbent and dist(r["path"]) < 0.2:
+            if r["f"] > incumbent and r["dist"] < NEAR:
                 above.append([r["episodes"], r["f"], incumbent])
             incumbent = max(incumbent, r["f"])
     out["near_above_incumbent"] = above if result is None or result.get("seeded_with") is None else None
     with_elites = [r for r in greedy if "elites" in r]
     if with_elites:  # imitate_elites > 1: did GA's basin ever hold one of the imitated places?
-        near = [(r["episodes"], e) for r in with_elites for e, p in r["elites"] if dist(p) < 0.2]
+        near = [(r["episodes"], e) for r in with_elites for e, p in r["elites"] if dist(p) < NEAR]
         out["elites"] = {"snapshots": len(with_elites), "with_one_near_ga": len({ep for ep, _ in near}),
                          "best_near": max((e for _, e in near), default=None),
                          "first_near": min((ep for ep, _ in near), default=None)}
     return out
 
 
-def blocks(episodes: list[dict], greedy: list[dict], dist, size: int = 1000, near: float = 0.2) -> list[dict]:
-    """Per ``size`` episodes: valid episodes, how many came within Jaccard ``near`` of GA's basin
-    and the best of those, and the valid greedy rollouts' median distance to it and best MI."""
+def blocks(episodes: list[dict], greedy: list[dict], size: int = 1000) -> list[dict]:
+    """Per ``size`` episodes: valid episodes, how many came within ``NEAR`` of GA's basin and the
+    best of those, and the valid greedy rollouts' median distance to it and best MI (rows carry
+    their "dist", see ``report``)."""
     out = []
     last = max((r["episodes"] for r in episodes + greedy), default=0)
     starts = list(range(0, max(last, 1), size))  # the rollout after the last round joins the last block
@@ -202,24 +211,24 @@ def blocks(episodes: list[dict], greedy: list[dict], dist, size: int = 1000, nea
     for lo in starts:
         ep = [r for r in episodes if inside(r, lo)]
         gr = [r for r in greedy if inside(r, lo)]
-        close = [r["f"] for r in ep if dist(r["path"]) < near]
+        close = [r["f"] for r in ep if r["dist"] < NEAR]
         out.append({"from": lo, "valid": len(ep), "best_f": max((r["f"] for r in ep), default=None),
                     "near": len(close), "best_near": max(close, default=None),
-                    "greedy_median_dist_ga": float(np.median([dist(r["path"]) for r in gr])) if gr else None,
+                    "greedy_median_dist_ga": float(np.median([r["dist"] for r in gr])) if gr else None,
                     "greedy_best_f": max((r["f"] for r in gr), default=None)})
     return out
 
 
 def table(reports: list[dict]) -> str:
     """The README's table of the probe: one row per log."""
-    lines = ["| arm | options | seed | answer | valid walks | within 0.2 of GA's basin | best of those | greedy rollouts' median "
-             "distance, 2nd half | greedy in the basin from | answer first found at |",
+    lines = [f"| arm | options | seed | answer | valid walks | within {NEAR:g} of GA's basin | best of those | greedy "
+             "rollouts' median distance, 2nd half | greedy in the basin from | answer first found at |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for out in reports:
         near = sum(b["near"] for b in out["blocks"])
-        best = out.get("episode", {}).get("best_f_within", {}).get("0.2")  # None: no valid episode
+        best = out.get("episode", {}).get("best_f_within", {}).get(str(NEAR))  # None: no valid episode
         found = out["final_first_found"]
-        inside = next((b["from"] for b in out["blocks"] if (b["greedy_median_dist_ga"] or 1.0) < 0.2), None)
+        inside = next((b["from"] for b in out["blocks"] if (b["greedy_median_dist_ga"] or 1.0) < NEAR), None)
         opts = " ".join(f"{k}={v}" for k, v in sorted(out["options"].items())) or "defaults"
         lines.append(f"| {out['arm']} | {opts} | {out['seed']} | {out['final']:.4f} | {out['episodes_logged']} | "
                      f"{near} ({100 * near / out['episodes_logged']:.1f} %) | {'—' if best is None else f'{best:.4f}'} | "

@@ -24,10 +24,6 @@ def model(area_two):
     return RewardModel.for_world(area_two, "paper")
 
 
-def read(log: Path) -> list[dict]:
-    return [json.loads(line) for line in log.read_text().splitlines()]
-
-
 def test_control_arm_is_the_plain_run_and_logs_true_values(model, tmp_path):
     """Wrapping the planner to log it changes nothing: same walk and MI as an unwrapped run of
     the seed; every logged walk's MI, recomputed by the direct formula, is the logged one; the
@@ -39,7 +35,7 @@ def test_control_arm_is_the_plain_run_and_logs_true_values(model, tmp_path):
     problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
     plain = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=EPISODES))
     assert res.path == plain.path and res.mi == plain.mi
-    rows = read(log)
+    rows = probe_basin.read_log(log)
     assert rows[-1]["kind"] == "result" and rows[-1]["path"] == res.path
     walks = [r for r in rows[:-1] if r["valid"]]
     assert sum(r["kind"] == "greedy" for r in rows) == EPISODES // 10  # one rollout per greedy_every
