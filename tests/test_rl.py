@@ -447,6 +447,43 @@ def test_go_explore_from_best_returns_to_prefixes_of_the_incumbent(model, monkey
     assert len(set(np.round(f, 9))) > 1  # and it improved during the run (so the check above has teeth)
 
 
+def test_go_explore_from_elites_returns_to_prefixes_of_the_runner_up_basins(model, monkeypatch):
+    """With go_explore_from="elites" the walks offered each round are the prefixes of the kept
+    basins' walks other than the best one (none while there is only the incumbent's basin), and
+    the returning episodes replay one of them."""
+    from robot_ipp.planners import rl
+
+    el = rl.Elites(size=3, distance=0.5)
+    assert rl.elite_prefixes(None, None) == [] and rl.elite_prefixes(el, None) == []
+    best, other, third = [0, 1, 3, 1, 0], [0, 5, 6, 0], [0, 8, 9, 8, 0]
+    for f, p in ((3.0, best), (2.0, other), (1.0, third)):
+        el.offer(f, p)
+    assert rl.elite_prefixes(el, best) == [[0, 5], [0, 5, 6], [0, 8], [0, 8, 9], [0, 8, 9, 8]]
+    offered, snapshots, goals = [], [], []
+    real_returns, real_prefixes = rl.archive_returns, rl.elite_prefixes
+
+    def spy_prefixes(elites, best):
+        snapshots.append(([list(p) for _, p in elites.walks], list(best) if best else None))
+        return real_prefixes(elites, best)
+
+    def spy_returns(walks, k, n, rng):
+        offered.append(walks)
+        goals.append(real_returns(walks, k, n, rng))
+        return goals[-1]
+
+    monkeypatch.setattr(rl, "elite_prefixes", spy_prefixes)
+    monkeypatch.setattr(rl, "archive_returns", spy_returns)
+    run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(0),
+                make_options("rl", episodes=200, envs=10, imitate_elites=3, go_explore=2, go_explore_from="elites"))
+    assert len(snapshots) == len(offered) == 20
+    for (walks, best), prefixes, drawn in zip(snapshots, offered, goals):
+        others = [p for p in walks if p != best]
+        assert prefixes == [p[:j] for p in others for j in range(2, len(p))]
+        assert all(g in prefixes for g in drawn if g is not None)
+        assert sum(g is not None for g in drawn) == (2 if prefixes else 0)
+    assert sum(bool(p) for p in offered) >= 10  # runner-up basins were returned to for most of the run
+
+
 @pytest.mark.parametrize("learn", [True, False])
 def test_go_explore_learn_return_false_keeps_the_replayed_steps_out_of_the_replay(model, monkeypatch, learn):
     """Every step of every training episode is one transition in the replay, except, with
@@ -509,7 +546,8 @@ def test_go_explore_returns_only_between_go_explore_start_and_end(model, monkeyp
     ({"go_explore": 2, "go_explore_start": -0.1}, "go_explore_start must be in"),
     ({"go_explore": 2, "go_explore_start": 0.6, "go_explore_end": 0.5}, "go_explore_start must be in"),
     ({"go_explore": 2, "go_explore_start": float("nan")}, "go_explore_start must be in"),
-    ({"go_explore": 2, "go_explore_from": "cells"}, "go_explore_from must be 'archive' or 'best'"),
+    ({"go_explore": 2, "go_explore_from": "cells"}, "go_explore_from must be 'archive', 'best' or 'elites'"),
+    ({"go_explore": 2, "go_explore_from": "elites"}, "needs imitate_elites >= 2, got 1"),
     ({"go_explore": 2, "go_explore_min_steps": -1.0}, "go_explore_min_steps must be >= 0"),
     ({"go_explore": 2, "go_explore_min_steps": float("nan")}, "go_explore_min_steps must be >= 0")])
 def test_go_explore_options_are_checked(model, bad, message):

@@ -31,7 +31,8 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
-  ``archive_cells``, ``go_explore_from``, ``go_explore_learn_return``, ``go_explore_min_steps``);
+  ``archive_cells``, ``go_explore_from`` (the archive, the incumbent's prefixes or the runner-up
+  basins'), ``go_explore_learn_return``, ``go_explore_min_steps``);
   diverse self-imitation (``imitate_elites``, ``elite_distance``): measured in part, off for now;
   a coverage map read by the head (``coverage_input``): measured in part, off.
 """
@@ -199,7 +200,11 @@ class RLOptions:
     drawn uniformly, so the episode is a detour from the incumbent (in the spirit of the GA's
     mutation) whose transitions the network learns from; no archive is kept then. Not the default: with go_explore 2 from
     30 % of the run, seed 0 of area_two <0, 0, 130> ended on the west wing (27.9854) and
-    <0, 60, 120> at 29.9084, inside the defaults' 29.89-29.92 (README, RL planner)."""
+    <0, 60, 120> at 29.9084, inside the defaults' 29.89-29.92 (README, RL planner).
+    "elites": a prefix, drawn the same way, of one of the runner-up basins' walks (``imitate_elites``
+    > 1; none while there is no runner-up), so that exploration searches around those basins too:
+    imitation alone keeps their Q-values, but episodes act on the incumbent's and seldom follow
+    them (``benchmarks/probe_basin.py``)."""
     go_explore_learn_return: bool = True
     """store a returning episode's replayed steps in the replay like any others. False: only the
     steps it takes after the return are stored (Go-Explore's exploration phase does not learn
@@ -775,6 +780,14 @@ def incumbent_prefixes(best: list[int] | None) -> list[list[int]]:
     return [] if not best else [best[:j] for j in range(2, len(best))]
 
 
+def elite_prefixes(elites: Elites | None, best: list[int] | None) -> list[list[int]]:
+    """The prefixes (as ``incumbent_prefixes``) of the runner-up basins' walks, the walks to return
+    to with go_explore_from="elites"; the incumbent's basin is left out."""
+    if elites is None:
+        return []
+    return [q for _, p in elites.walks if p != best for q in incumbent_prefixes(p)]
+
+
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
     """A random action: naive = any neighbour; constrained = A', unvisited vertices first."""
     nbrs = env.world.neighbours[env.path[-1]]
@@ -922,7 +935,9 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         returning = opts.go_explore_start * opts.episodes <= st.episodes < opts.go_explore_end * opts.episodes
         walks = None
         if returns and returning:
-            walks = incumbent_prefixes(st.best_path) if archive is None else [p for _, p in archive.values()]
+            walks = [p for _, p in archive.values()] if archive is not None else \
+                elite_prefixes(st.elites, st.best_path) if opts.go_explore_from == "elites" else \
+                incumbent_prefixes(st.best_path)
         goals = archive_returns(walks, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
@@ -1006,8 +1021,11 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
-    if opts.go_explore_from not in ("archive", "best"):
-        raise UserError(f"go_explore_from must be 'archive' or 'best', got {opts.go_explore_from!r}")
+    if opts.go_explore_from not in ("archive", "best", "elites"):
+        raise UserError(f"go_explore_from must be 'archive', 'best' or 'elites', got {opts.go_explore_from!r}")
+    if opts.go_explore_from == "elites" and opts.imitate_elites < 2:
+        raise UserError("go_explore_from='elites' returns to runner-up basins: it needs imitate_elites >= 2, "
+                        f"got {opts.imitate_elites}")
     if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
         raise UserError(f"go_explore_start must be in [0, go_explore_end = {opts.go_explore_end}] (a fraction of the run), "
                         f"got {opts.go_explore_start}")
