@@ -117,7 +117,7 @@ def test_diverse_self_imitation_drops_gas_basin_before_refining_it():
     """The README's finding on ``imitate_elites=3``: a walk near GA's basin is among the imitated
     basins at times, but never better than 29, and the run ends below GA's best."""
     ga_mi = max(probe_basin.kept_walk(p)[0] for p in probe_basin.GA_CELLS)
-    logs = [p for p in KEPT if "imitate_elites3" in p.name]
+    logs = [p for p in KEPT if p.name.startswith("control-imitate_elites3-s")]
     assert logs
     for log in logs:
         out = probe_basin.report(log)
