@@ -166,9 +166,12 @@ def cmd_polish(args) -> None:
     from robot_ipp.reward import RewardModel
     from robot_ipp.world import load_world, write_json_atomic
 
-    out, models = Path(args.out), {}
+    out, models, only = Path(args.out), {}, parse_set(args.set) if args.set is not None else None
     for row in kept_runs(out):
         if row["options"].get("polish", 0) or (args.seeds and row["seed"] not in args.seeds):
+            continue
+        if (args.world and row["world"] != args.world) or \
+                (only is not None and {k: v for k, v in row["options"].items() if k != "episodes"} != only):
             continue
         cell = polished_cell(row, args.trials)
         target = out / "cells" / f"{paper.cell_id(cell)}.json"
@@ -256,6 +259,9 @@ def main(argv=None) -> None:
     q = sub.add_parser("polish", help="derive each kept run's polish=TRIALS cell from its walk (no retraining)")
     q.add_argument("--trials", type=int, required=True)
     q.add_argument("--seeds", type=int, nargs="*", default=[])
+    q.add_argument("--world", default=None, help="only this world's runs")
+    q.add_argument("--set", nargs="*", default=None, metavar="KEY=VALUE",
+                   help="only the runs of exactly these options beyond the defaults (--set alone: the defaults')")
     q.add_argument("--out", default=str(DEFAULT_OUT))
     t = sub.add_parser("table", help="the paper's comparison table of the kept runs (RL defaults and baselines)")
     t.add_argument("--out", default=str(DEFAULT_OUT))

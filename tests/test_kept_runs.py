@@ -165,6 +165,32 @@ def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
     assert capsys.readouterr().out == "" and derived[0].stat().st_mtime_ns == stamp  # read back, not climbed again
 
 
+def test_polish_command_derives_only_the_runs_asked_for(tmp_path, capsys):
+    """--world and --set pick the kept runs to derive: --set with options, the runs of exactly
+    those options; --set alone, the defaults' runs."""
+    import shutil
+
+    plain = next(p for p in KEPT_RL if p.stem.startswith("area_one-0-26-B30-rl-episodes5000-s"))
+    elites = next(p for p in KEPT_RL if p.stem.startswith("area_one-0-26-B30-rl-episodes5000-imitate_elites3-s"))
+    two = next(p for p in KEPT_RL if p.stem.startswith("area_two-") and "polish" not in p.stem)
+    (tmp_path / "cells").mkdir()
+    for src in (plain, elites, two):
+        shutil.copy(src, tmp_path / "cells" / src.name)
+
+    def derived(*extra):
+        rl_variants.main(["polish", "--trials", "5", "--out", str(tmp_path), *extra])
+        capsys.readouterr()
+        made = sorted(p.name for p in (tmp_path / "cells").glob("*-polish5-*.json"))
+        for p in (tmp_path / "cells").glob("*-polish5-*.json"):
+            p.unlink()
+        return made
+
+    assert derived("--world", "area_one", "--set", "imitate_elites=3") == \
+        [elites.name.replace("imitate_elites3-s", "imitate_elites3-polish5-s")]
+    assert derived("--world", "area_one", "--set") == [plain.name.replace("episodes5000-s", "episodes5000-polish5-s")]
+    assert len(derived("--world", "area_one")) == 2 and len(derived()) == 3
+
+
 def test_compare_pairs_kept_runs_with_their_reruns(tmp_path, capsys):
     """Two kept runs of one configuration, one planned again to the same walk and one to another;
     a rerun cell that is not kept is left out, and a folder with none kept is one error line."""

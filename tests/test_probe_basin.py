@@ -124,3 +124,29 @@ def test_diverse_self_imitation_drops_gas_basin_before_refining_it():
         assert out["options"] == {"imitate_elites": 3}
         assert out["elites"]["with_one_near_ga"] > 0 and out["elites"]["best_near"] < 29.0
         assert out["final"] < ga_mi
+
+
+def test_returns_to_runner_up_basins_reach_gas_basin_in_one_of_two_seeds(model):
+    """The README's finding on ``go_explore_from="elites"`` (with imitate_elites=3, go_explore=2):
+    seed 0 holds a walk within 0.2 of GA's basin among the imitated basins for most of the run and
+    ends there, below GA's mean until polished (the planner's own polish stream: above GA's mean
+    within 200 trials); seed 1 ends in RL's usual basin."""
+    from robot_ipp.planners.local_search import hill_climb
+
+    logs = {p.name: p for p in KEPT if "go_explore_fromelites" in p.name}
+    assert len(logs) == 2
+    ga_cells = [probe_basin.CELLS / p.name.replace("-s1.json", f"-s{s}.json") for s in range(5) for p in probe_basin.GA_CELLS[:1]]
+    ga_mean = float(np.mean([probe_basin.kept_walk(p)[0] for p in ga_cells]))
+    assert round(ga_mean, 4) == 29.9983  # the README table's GA mean there (5 seeds)
+    problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
+    for seed, inside in ((0, True), (1, False)):
+        log = logs[f"control-go_explore2-go_explore_fromelites-imitate_elites3-s{seed}.jsonl.gz"]
+        out = probe_basin.report(log)
+        assert out["options"] == {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites"}
+        assert (out["final_dist_ga"] < probe_basin.NEAR) is inside
+        assert out["final"] < ga_mean
+        if inside:
+            assert out["elites"]["with_one_near_ga"] > 0.9 * out["elites"]["snapshots"]
+            final = probe_basin.read_log(log)[-1]["path"]
+            climb = hill_climb(problem, final, np.random.default_rng(seed).spawn(1)[0], 200)
+            assert climb.mi > ga_mean
