@@ -135,7 +135,7 @@ def test_returns_to_runner_up_basins_reach_gas_basin_in_one_of_two_seeds(model):
 
     logs = {p.name: p for p in KEPT if "go_explore_fromelites" in p.name}
     assert len(logs) == 2
-    ga_cells = [probe_basin.CELLS / p.name.replace("-s1.json", f"-s{s}.json") for s in range(5) for p in probe_basin.GA_CELLS[:1]]
+    ga_cells = [probe_basin.CELLS / f"area_two-0-60-B120-ga-generations100-s{s}.json" for s in range(5)]
     ga_mean = float(np.mean([probe_basin.kept_walk(p)[0] for p in ga_cells]))
     assert round(ga_mean, 4) == 29.9983  # the README table's GA mean there (5 seeds)
     problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)

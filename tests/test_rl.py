@@ -481,7 +481,7 @@ def test_go_explore_from_elites_returns_to_prefixes_of_the_runner_up_basins(mode
         assert prefixes == [p[:j] for p in others for j in range(2, len(p))]
         assert all(g in prefixes for g in drawn if g is not None)
         assert sum(g is not None for g in drawn) == (2 if prefixes else 0)
-    assert sum(bool(p) for p in offered) >= 10  # runner-up basins were returned to for most of the run
+    assert sum(bool(p) for p in offered) >= 10  # runner-up basins were returned to in half the rounds or more
 
 
 @pytest.mark.parametrize("learn", [True, False])
