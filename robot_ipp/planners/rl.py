@@ -208,8 +208,8 @@ class RLOptions:
     (AMD EPYC machine, seed 0 unless said) area_two <0, 60, 120> ended in GA's better basin in 1 of
     2 seeds, though less refined (29.8862; 30.1878 after polish 4000), <0, 0, 140> at 29.3781
     (above RG's 29.0955), <0, 60, 140> at 32.1127 (above GA's 31.8250), <0, 0, 130> on the east
-    wing in 2 of 2 seeds (28.3249, 28.2569; GA 28.3362), but <0, 0, 100> at 25.3847 and
-    <0, 0, 120> at 27.1270, below GA, and on area_one <0, 26, 45> reached RG's walk in 1 of 3
+    wing in 2 of 2 seeds (28.3249, 28.2569; GA 28.3362), <0, 0, 120> at 27.1270 and 27.5223 (GA
+    27.2312), but <0, 0, 100> at 25.3847, below GA, and on area_one <0, 26, 45> reached RG's walk in 1 of 3
     seeds (E = 3 alone: 5 of 5) (README, "Why RL misses GA's basin")."""
     go_explore_learn_return: bool = True
     """store a returning episode's replayed steps in the replay like any others. False: only the
