@@ -95,10 +95,14 @@ def summarise(rows: list[dict]) -> list[dict]:
     return out
 
 
+def variant_options(options: dict) -> dict:
+    """A cell's RL options beyond the defaults, its effort (episodes) aside: what ``--set`` gives."""
+    return {k: v for k, v in options.items() if k != "episodes"}
+
+
 def options_label(options: dict) -> str:
     """The RL options beyond the defaults (episodes aside) as ``key=value`` words, or "(defaults)"."""
-    extra = {k: v for k, v in options.items() if k != "episodes"}
-    return " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(extra.items())) or "(defaults)"
+    return " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(variant_options(options).items())) or "(defaults)"
 
 
 def label_width(entries: list[dict], least: int) -> int:
@@ -140,7 +144,7 @@ def cmd_run(args) -> None:
 def polished_cell(row: dict, trials: int) -> dict:
     """The cell of the kept run ``row`` with ``polish=trials`` added to its options."""
     return make_cells(row["world"], [row["end"]], [row["budget"]], [row["seed"]],
-                      {**{k: v for k, v in row["options"].items() if k != "episodes"}, "polish": trials})[0]
+                      {**variant_options(row["options"]), "polish": trials})[0]
 
 
 def polished(row: dict, trials: int, model) -> dict:
@@ -171,7 +175,7 @@ def cmd_polish(args) -> None:
         if row["options"].get("polish", 0) or (args.seeds and row["seed"] not in args.seeds):
             continue
         if (args.world and row["world"] != args.world) or \
-                (only is not None and {k: v for k, v in row["options"].items() if k != "episodes"} != only):
+                (only is not None and variant_options(row["options"]) != only):
             continue
         cell = polished_cell(row, args.trials)
         target = out / "cells" / f"{paper.cell_id(cell)}.json"
