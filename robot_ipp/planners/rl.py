@@ -786,12 +786,25 @@ def incumbent_prefixes(best: list[int] | None) -> list[list[int]]:
     return [] if not best else [best[:j] for j in range(2, len(best))]
 
 
+def runner_ups(elites: Elites | None, best: list[int] | None) -> list[list[int]]:
+    """The kept basins' walks other than the best walk ``best``, best first (none without elites)."""
+    return [] if elites is None else [p for _, p in elites.walks if p != best]
+
+
 def elite_prefixes(elites: Elites | None, best: list[int] | None) -> list[list[int]]:
     """The prefixes (as ``incumbent_prefixes``) of the runner-up basins' walks, the walks to return
     to with go_explore_from="elites"; the incumbent's basin is left out."""
-    if elites is None:
-        return []
-    return [q for _, p in elites.walks if p != best for q in incumbent_prefixes(p)]
+    return [q for p in runner_ups(elites, best) for q in incumbent_prefixes(p)]
+
+
+def return_walks(opts: RLOptions, st: TrainState, archive: dict | None) -> list[list[int]]:
+    """The partial walks a round's returning episodes draw from (``go_explore_from``): the archive's
+    cells, the runner-up basins' prefixes or the incumbent's."""
+    if archive is not None:
+        return [p for _, p in archive.values()]
+    if opts.go_explore_from == "elites":
+        return elite_prefixes(st.elites, st.best_path)
+    return incumbent_prefixes(st.best_path)
 
 
 def explore(env: IPPEnv, visited: set[int], naive: bool, rng: np.random.Generator) -> int:
@@ -861,9 +874,7 @@ def store_walk(replay: PrioritizedReplay, path: list[int], rewards: list[float],
 
 def elite_turn(elites: Elites | None, best: list[int], turn: int) -> list[int] | None:
     """The runner-up basin's walk imitated at imitation number ``turn`` (in rotation), or None."""
-    if elites is None:
-        return None
-    others = [p for _, p in elites.walks if p != best and len(p) > 1]
+    others = [p for p in runner_ups(elites, best) if len(p) > 1]
     return others[turn % len(others)] if others else None
 
 
@@ -941,9 +952,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
         returning = opts.go_explore_start * opts.episodes <= st.episodes < opts.go_explore_end * opts.episodes
         walks = None
         if returns and returning:
-            walks = [p for _, p in archive.values()] if archive is not None else \
-                elite_prefixes(st.elites, st.best_path) if opts.go_explore_from == "elites" else \
-                incumbent_prefixes(st.best_path)
+            walks = return_walks(opts, st, archive)
         goals = archive_returns(walks, k, opts.go_explore, rng)
         pending: list[list[tuple[int, int, float]]] = [[] for _ in range(k)]  # (|s|, a, r) not yet stored
         ret = [e.f0 for e in envs]
