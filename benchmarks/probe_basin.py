@@ -251,31 +251,29 @@ def main(argv=None) -> None:
     q.add_argument("logs", nargs="+")
     q.add_argument("--table", action="store_true", help="one markdown row per log (the README's table)")
     args = p.parse_args(argv)
-    from robot_ipp.errors import UserError
+    from robot_ipp.errors import UserError, one_line_exit
 
-    try:
+    with one_line_exit("probe_basin", "interrupted; the run's log is left as LOG.part"):
         if args.cmd == "run":
             for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # one thread, as a bench worker
                 os.environ.setdefault(var, "1")  # before torch is imported (by the planner, in probe)
-            cmd_run(args)
-        elif args.table:
-            print(table([report(Path(log)) for log in args.logs]))
+            try:
+                cmd_run(args)
+            except OSError as e:  # the log unwritable
+                raise UserError(str(e)) from None
+            return
+        try:
+            reports = [report(Path(log)) for log in args.logs]
+        except OSError as e:  # a log missing
+            raise UserError(str(e)) from None
+        except (ValueError, KeyError, TypeError) as e:  # a file that is not a probe's log
+            raise UserError(f"not a probe's log ({type(e).__name__}: {e}); give one written by "
+                            "'probe_basin.py run'") from None
+        if args.table:
+            print(table(reports))
         else:
-            for log in args.logs:
-                print(json.dumps(report(Path(log)), indent=1))
-    except UserError as e:
-        print(f"probe_basin: {e}", file=sys.stderr)
-        sys.exit(2)
-    except OSError as e:  # a log missing or unwritable
-        print(f"probe_basin: {e}", file=sys.stderr)
-        sys.exit(2)
-    except (ValueError, KeyError, TypeError) as e:  # a file that is not a probe's log
-        print(f"probe_basin: not a probe's log ({type(e).__name__}: {e}); give one written by "
-              "'probe_basin.py run'", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        print("probe_basin: interrupted; the run's log is left as LOG.part", file=sys.stderr)
-        sys.exit(130)
+            for out in reports:
+                print(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

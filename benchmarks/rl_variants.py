@@ -20,13 +20,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from robot_ipp.bench import paper
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, one_line_exit
 from robot_ipp.planners import RUN_ONLY_OPTIONS, options_fingerprint
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "runs"
@@ -277,15 +276,9 @@ def main(argv=None) -> None:
     c.add_argument("--rerun", required=True, help="the folder the cells were planned again into (run --out DIR)")
     c.add_argument("--out", default=str(DEFAULT_OUT))
     args = ap.parse_args(argv)
-    try:
+    with one_line_exit("rl_variants", "interrupted; finished runs are kept"):
         {"run": cmd_run, "polish": cmd_polish, "table": cmd_table, "summary": cmd_summary,
          "compare": cmd_compare}[args.what](args)
-    except UserError as e:
-        print(f"rl_variants: {e}", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        print("rl_variants: interrupted; finished runs are kept", file=sys.stderr)
-        sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -150,3 +150,37 @@ def test_returns_to_runner_up_basins_reach_gas_basin_in_one_of_two_seeds(model):
             final = probe_basin.read_log(log)[-1]["path"]
             climb = hill_climb(problem, final, np.random.default_rng(seed).spawn(1)[0], 200)
             assert climb.mi > ga_mean
+
+
+@pytest.mark.parametrize("content, expected", [
+    (None, "probe_basin: [Errno 2] No such file or directory"),
+    ("not json\n", "probe_basin: not a probe's log (JSONDecodeError"),
+    ('{"kind": "episode"}\n', "probe_basin: not a probe's log (KeyError"),
+])
+def test_report_of_a_bad_log_is_one_line_and_exit_2(tmp_path, capsys, content, expected):
+    log = tmp_path / "log.jsonl"
+    if content is not None:
+        log.write_text(content)
+    with pytest.raises(SystemExit) as e:
+        probe_basin.main(["report", str(log)])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.startswith(expected) and err.count("\n") == 1, err
+
+
+def test_run_with_an_unknown_option_or_interrupted_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(BENCH))  # as when the script runs: it imports rl_variants beside it
+    log = tmp_path / "run.jsonl"
+    with pytest.raises(SystemExit) as e:
+        probe_basin.main(["run", "--arm", "control", "--log", str(log), "--set", "gox=1"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.startswith("probe_basin: ") and "gox" in err and err.count("\n") == 1, err
+    assert not log.exists()
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(probe_basin, "cmd_run", interrupted)
+    with pytest.raises(SystemExit) as e:
+        probe_basin.main(["run", "--arm", "control", "--log", str(log)])
+    assert e.value.code == 130
+    assert capsys.readouterr().err == "probe_basin: interrupted; the run's log is left as LOG.part\n"
