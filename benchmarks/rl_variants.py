@@ -162,7 +162,7 @@ def polished(row: dict, trials: int, model) -> dict:
                        np.random.default_rng(row["seed"]).spawn(1)[0], trials)
     return {**cell, "mi": climb.mi, "cost": model.world.check_path(climb.path),
             "wall_s": row["wall_s"] + time.perf_counter() - t0, "path": climb.path, "complete": True,
-            "effort": row["effort"], "derived_from": paper.cell_id(row)}
+            "effort": row["effort"] + trials, "derived_from": paper.cell_id(row)}  # walks: its trials on top
 
 
 def cmd_polish(args) -> None:

@@ -206,7 +206,7 @@ def test_reports_cover_every_saved_seed_and_the_csv_names_effort_and_options(tmp
     with (tmp_path / "runs.csv").open() as fh:
         table = list(csv.DictReader(fh))
     assert sorted({int(r["seed"]) for r in table}) == [0, 1, 2] and len(table) == 12
-    assert all(r["effort_unit"] == "episodes" and json.loads(r["options"]) == {"episodes": 500} and r["defaults"]
+    assert all(r["effort_unit"] == "episodes + local-search trials (polish)" and json.loads(r["options"]) == {"episodes": 500} and r["defaults"]
                for r in table)
     assert "RL: area_one 3 seeds" in (tmp_path / "table.md").read_text()
 

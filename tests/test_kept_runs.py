@@ -43,7 +43,8 @@ def test_each_kept_run_is_a_valid_walk_of_its_recorded_mi(path, models):
     full = paper.PROFILES["full"]
     assert row["start"] == 0 and row["end"] in full.ends[row["world"]] and row["budget"] in full.budgets[row["world"]]
     if row["planner"] == "rl":
-        assert row["options"]["episodes"] == full.rl_episodes[row["world"]] == row["effort"]
+        assert row["options"]["episodes"] == full.rl_episodes[row["world"]]  # walks: episodes + polish's trials
+        assert row["effort"] == row["options"]["episodes"] + row["options"].get("polish", 0)
     else:  # a baseline's kept run is exactly its bench paper cell
         same = [c for c in paper.make_cells(full, (row["world"],), planners=(row["planner"],))
                 if (c["end"], c["budget"], c["seed"]) == (row["end"], row["budget"], row["seed"])]

@@ -728,6 +728,38 @@ def test_polish_climbs_from_the_runs_answer_and_leaves_training_as_it_was(model)
         run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, polish=-1))
 
 
+def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
+    """polish_share=s of E episodes is the run of E - round(sE) episodes with polish=round(sE):
+    the same answer and curve; its effort (bench paper's cell) is E walks, where polish comes on
+    top; a run stopped and resumed goes on as it began; bad shares get one line."""
+    from robot_ipp.bench.paper import run_cell
+
+    problem = Problem(model, 0, 26, 30.0)
+    shared = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=100, polish_share=0.4))
+    plain = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60, polish=40))
+    assert (shared.path, shared.mi, shared.episodes) == (plain.path, plain.mi, 60)
+    assert [c["avg_reward"] for c in shared.extra["curve"]] == [c["avg_reward"] for c in plain.extra["curve"]]
+    assert shared.extra["polish"]["trials"] == 40 and shared.extra["polish"]["mi_before"] < shared.mi  # it climbed
+    cell = {"world": "area_one", "start": 0, "end": 26, "budget": 30.0, "planner": "rl", "seed": 4}
+    assert run_cell({**cell, "options": {"episodes": 20, "polish_share": 0.5}})["effort"] == 20
+    assert run_cell({**cell, "options": {"episodes": 20, "polish": 10}})["effort"] == 30
+
+    ck, calls = tmp_path / "run.pt", []
+    half = run_planner("rl", problem, np.random.default_rng(4), make_options(
+        "rl", episodes=100, polish_share=0.4, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 3))
+    assert half.episodes == 30 and half.extra["interrupted"]
+    resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck)))
+    assert (resumed.path, resumed.mi, resumed.episodes) == (shared.path, shared.mi, 60)
+
+    for bad, match in (({"polish_share": 1.0}, r"polish_share must be in \[0, 1\)"),
+                       ({"polish_share": -0.1}, r"polish_share must be in \[0, 1\)"),
+                       ({"polish_share": 0.3, "polish": 10}, "not both"),
+                       ({"polish_share": 0.01}, "leaves no trial or no training episode"),
+                       ({"polish_share": 0.99}, "leaves no trial or no training episode")):
+        with pytest.raises(UserError, match=match):
+            run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+
+
 def test_elites_keep_the_best_walk_of_each_basin():
     """Clearing by Jaccard distance of vertex sets: a walk within the distance of a kept walk competes
     with it (the better stays), a walk far from every kept one joins, and only ``size`` basins stay."""

@@ -27,7 +27,7 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
 - Fine-tuning (``init_from``): a trained network's parameters, its walk as the first incumbent,
   epsilon from 0.3.
 - Local search on the answer (``polish``, off by default): hill climbing with the GA's mutation
-  from the best walk, once training has ended.
+  from the best walk, once training has ended; ``polish_share`` takes its trials from the episodes.
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
@@ -71,7 +71,7 @@ class RLOptions:
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
-                               "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0,
+                               "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0, "polish_share": 0.0,
                                "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0,
                                "coverage_input": False}
     """options added after benchmark results were recorded, at the value that plans as before
@@ -242,6 +242,13 @@ class RLOptions:
     loops, still there at 4000); of the defaults' area_two walks kept (seed 0 of the four
     configurations RL loses there) only the 130 m tour's rose, by 0.07 %; after ``go_explore`` 2 it
     gained up to 0.67 % (seed 0, four configurations) (README, RL planner)."""
+    polish_share: float = 0.0
+    """``polish`` within the run's effort: this share of ``episodes`` is spent on local-search trials
+    instead of training, so a run of E episodes trains for E - round(share * E) and then
+    hill-climbs for round(share * E) trials (``polish``): E walks generated in all, the paper's
+    equal effort with GA's population x generations, where ``polish`` comes on top of the E
+    episodes. The schedule (exploration, Go-Explore's and imitation's fractions) spans the
+    training episodes. 0: off. Not with ``polish``."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -591,10 +598,11 @@ def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, devic
 
 
 def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RLOptions, rng: np.random.Generator,
-                    elapsed_s: float, policy: dict | None = None) -> None:
+                    elapsed_s: float, policy: dict | None = None, polish_rng: np.random.Generator | None = None) -> None:
     """Atomic write: a crash mid-save leaves the previous checkpoint intact. elapsed_s: training time so far [s].
     policy: a conditioned network trained across configurations (``planners.policy``) saves its
-    configuration space and evaluations here, and no problem."""
+    configuration space and evaluations here, and no problem. polish_rng: ``polish``'s generator,
+    spawned at the run's start (a resumed run's own generator would spawn another)."""
     path = Path(path)
     rep = {k: (torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else v)
            for k, v in st.replay.state_dict().items()}
@@ -607,6 +615,7 @@ def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RL
         "options": {f.name: getattr(opts, f.name) for f in fields(opts) if f.name not in ("stop", "resume", "checkpoint")},
         "qnet": st.qnet.state_dict(), "target": st.target.state_dict(), "optim": st.optim.state_dict(),
         "replay": rep, "rng": rng.bit_generator.state,
+        "polish_rng": None if polish_rng is None else polish_rng.bit_generator.state,
         "counters": {"episodes": st.episodes, "env_steps": st.env_steps, "updates": st.updates,
                      "update_credit": st.update_credit, "elapsed_s": elapsed_s},
         "best": {"mi": st.best_mi, "path": st.best_path},
@@ -1032,6 +1041,13 @@ def check_options(opts: RLOptions) -> None:
         v = getattr(opts, name)
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
             raise UserError(f"{name} must be an integer >= {least}{what}, got {v!r}")
+    if not 0.0 <= opts.polish_share < 1.0:
+        raise UserError(f"polish_share must be in [0, 1) (a share of the run's episodes), got {opts.polish_share}")
+    if opts.polish_share and opts.polish:
+        raise UserError("give polish (trials on top of the episodes) or polish_share (trials taken from them), not both")
+    if opts.polish_share and not 1 <= round(opts.polish_share * opts.episodes) < opts.episodes:
+        raise UserError(f"polish_share {opts.polish_share} of {opts.episodes} episodes leaves no trial or no training "
+                        f"episode; give a share between 1/{opts.episodes} and 1 - 1/{opts.episodes}")
     if not opts.go_explore_min_steps >= 0.0:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
@@ -1071,6 +1087,15 @@ def resumed_options(opts: RLOptions, blob: dict) -> RLOptions:
     return replace(opts, **kw)
 
 
+def within_effort(opts: RLOptions) -> RLOptions:
+    """``polish_share`` as the run it stands for: fewer training episodes and that many ``polish``
+    trials (what a checkpoint records, so a resumed run goes on as it began)."""
+    if not opts.polish_share:
+        return opts
+    trials = round(opts.polish_share * opts.episodes)
+    return replace(opts, episodes=opts.episodes - trials, polish=trials, polish_share=0.0)
+
+
 def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
     """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
     blob = load_checkpoint(opts.resume) if opts.resume else None
@@ -1083,6 +1108,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         opts = replace(opts, eps_start=saved if saved is not None else
                        (FINE_TUNE_EPS_START if opts.init_from else EPS_START))
     check_options(opts)
+    opts = within_effort(opts)
     polish_rng = rng.spawn(1)[0] if opts.polish else None  # before training: the run's own stream is untouched
     device = resolve_device(opts.device)
     t0 = time.perf_counter()
@@ -1092,6 +1118,8 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     max_len = envs[0].max_len
     if blob is not None:
         st = restore_state(blob, problem, opts, rng, device, opts.resume)
+        if polish_rng is not None and blob.get("polish_rng") is not None:  # the stream spawned when the run began
+            polish_rng.bit_generator.state = blob["polish_rng"]
     else:
         st, opts = init_state(problem, opts, rng, device, max_len) if opts.init_from else \
             (new_state(problem, opts, rng, device, max_len), opts)
@@ -1129,14 +1157,15 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                 imitate(runner_up)
 
     def save() -> None:
-        save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0)
+        save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0,
+                        polish_rng=polish_rng)
 
     go_explore = go_explore_applies(problem, opts)
     interrupted = learn(st, opts, rng, device, draw, after_round, save if opts.checkpoint else None, progress, mask_np,
                         go_explore=go_explore)
     wall = st.elapsed_s + time.perf_counter() - t0
     if opts.checkpoint:
-        save_checkpoint(opts.checkpoint, st, problem, opts, rng, wall)
+        save_checkpoint(opts.checkpoint, st, problem, opts, rng, wall, polish_rng=polish_rng)
     if st.best_path is None:
         raise UserError(f"no valid path found in {st.episodes} episodes ({opts.exploration} exploration); "
                         f"train for more --episodes")
