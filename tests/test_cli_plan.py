@@ -66,6 +66,10 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     assert "polish" not in plain and plan["polish"]["trials"] == 300 and plan["polish"]["mi_before"] == plain["mi"]
     assert plan["mi"] > plain["mi"] and plan["mi"] == plan["polish"]["steps"][-1][1]
     assert plan["mi"] == pytest.approx(RewardModel.for_world(area_one, "paper").f_direct(plan["path"]), rel=1e-9)
+    rc, text, err = run(capsys, *common, "--episodes", "100", "--polish-share", "0.4")  # the last --episodes counts
+    assert rc == 0, err
+    shared = json.loads(text)  # 60 episodes trained (the run above), then the 40 trials taken from the 100
+    assert shared["episodes"] == 60 and shared["polish"]["trials"] == 40 and shared["polish"]["mi_before"] == plain["mi"]
 
 
 def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):
@@ -90,6 +94,7 @@ def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):
         (["--start", "0", "--end", "0", "--budget", "20", "--episodes", "0"], "--episodes must be >= 1"),
         (["--start", "0", "--end", "0", "--budget", "20", "--resume", "/nonexistent.pt"], "does not exist"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish", "-5"], "polish must be an integer >= 0"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish-share", "1"], "polish_share must be in [0, 1)"),
         (["--start", "0", "--end", "0", "--budget", "20", "--imitate-elites", "0"], "imitate_elites must be an integer >= 1"),
     ],
 )
