@@ -1,6 +1,7 @@
 """The runs kept in the repository (benchmarks/runs: RL variants quoted in the README, and the baselines
 of the paper's comparison) and the script that keeps them."""
 
+import gzip
 import importlib.util
 import json
 import math
@@ -255,3 +256,29 @@ def test_table_of_an_empty_folder_is_one_line_and_exit_2(capsys, tmp_path):
         rl_variants.main(["table", "--out", str(tmp_path)])
     assert e.value.code == 2
     assert capsys.readouterr().err.strip() == f"rl_variants: no kept run of the paper's comparison in {tmp_path}/cells"
+
+
+def test_polish_within_the_effort_is_the_readmes_finding():
+    """README (Benchmarks, "Why RL misses GA's basin"): with returns to the runner-up basins, seed 0
+    on all ten area_two configurations, polish_share=0.4 (6000 episodes + 4000 trials) against the
+    same options' 10000-episode run, the defaults' run and the best baseline's mean."""
+    returns = {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites"}
+    runs = {(r["end"], r["budget"], rl_variants.options_label(r["options"])): r["mi"]
+            for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") if r["world"] == "area_two" and r["seed"] == 0}
+    summary = rl_variants.kept_summary(BENCH / "runs")
+    shared_label, full_label = (rl_variants.options_label(o) for o in ({**returns, "polish_share": 0.4}, returns))
+    with gzip.open(BENCH / "runs" / "probe_basin" / "control-go_explore2-go_explore_fromelites-imitate_elites3-s0.jsonl.gz",
+                   "rt") as f:  # the 120 m non-tour's 10000-episode run is the probe's (the same run, logged)
+        probed = json.loads(f.read().splitlines()[-1])
+    assert probed["kind"] == "result" and probed["options"] == returns and probed["episodes"] == 10000
+    runs[(60, 120.0, full_label)] = probed["f"]
+    above_full = wins = above_defaults = defaults_kept = 0
+    for end in (0, 60):
+        for budget in (100.0, 110.0, 120.0, 130.0, 140.0):
+            shared = runs[(end, budget, shared_label)]
+            above_full += shared > runs[(end, budget, full_label)]
+            wins += shared >= max(v["mean"] for p, v in summary[("area_two", 0, end, budget)].items() if p != "rl")
+            if (end, budget, "(defaults)") in runs:
+                defaults_kept += 1
+                above_defaults += shared > runs[(end, budget, "(defaults)")]
+    assert (above_full, wins, above_defaults, defaults_kept) == (5, 5, 7, 8)
