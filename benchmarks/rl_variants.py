@@ -171,7 +171,8 @@ def cmd_polish(args) -> None:
 
     out, models, only = Path(args.out), {}, parse_set(args.set) if args.set is not None else None
     for row in kept_runs(out):
-        if row["options"].get("polish", 0) or (args.seeds and row["seed"] not in args.seeds):
+        if row["options"].get("polish", 0) or row["options"].get("polish_share", 0) or \
+                (args.seeds and row["seed"] not in args.seeds):  # a run that polished already is not derived from
             continue
         if (args.world and row["world"] != args.world) or \
                 (only is not None and variant_options(row["options"]) != only):

@@ -169,14 +169,16 @@ def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
 
 def test_polish_command_derives_only_the_runs_asked_for(tmp_path, capsys):
     """--world and --set pick the kept runs to derive: --set with options, the runs of exactly
-    those options; --set alone, the defaults' runs."""
+    those options; --set alone, the defaults' runs. A run that polished within its effort
+    (polish_share) is never derived from."""
     import shutil
 
     plain = next(p for p in KEPT_RL if p.stem.startswith("area_one-0-26-B30-rl-episodes5000-s"))
     elites = next(p for p in KEPT_RL if p.stem.startswith("area_one-0-26-B30-rl-episodes5000-imitate_elites3-s"))
     two = next(p for p in KEPT_RL if p.stem.startswith("area_two-") and "polish" not in p.stem)
+    shared = next(p for p in RERUN if "polish_share" in p.stem)
     (tmp_path / "cells").mkdir()
-    for src in (plain, elites, two):
+    for src in (plain, elites, two, shared):
         shutil.copy(src, tmp_path / "cells" / src.name)
 
     def derived(*extra):
