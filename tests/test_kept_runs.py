@@ -284,3 +284,31 @@ def test_polish_within_the_effort_is_the_readmes_finding():
                 defaults_kept += 1
                 above_defaults += shared > runs[(end, budget, "(defaults)")]
     assert (above_full, wins, above_defaults, defaults_kept) == (5, 5, 7, 8)
+
+
+def test_area_one_with_polish_within_the_effort_is_the_readmes_finding():
+    """README (the same section): on area_one, E = 3 with polish_share=0.4 (returns off there), seeds
+    0-4: how many seeds end at the best walk known (RG's walk, or brute force's optimum at the 40 m
+    non-tour), against the defaults' and E = 3's runs on the same machine."""
+    best = {(0, 50.0): 29.2666, (26, 45.0): 28.6334, (26, 40.0): 26.5638, (26, 50.0): 30.4745}
+    label = rl_variants.options_label({"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
+                                       "go_explore_min_steps": 25, "polish_share": 0.4})
+    runs: dict = {}
+    for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc"):
+        if r["world"] == "area_one" and (r["end"], r["budget"]) in best:
+            runs.setdefault((r["end"], r["budget"], rl_variants.options_label(r["options"])), {})[r["seed"]] = r["mi"]
+
+    def at_best(end, budget, options):
+        got = runs[(end, budget, options)]
+        assert sorted(got) == [0, 1, 2, 3, 4]
+        return sum(round(mi, 4) == best[(end, budget)] for mi in got.values())
+
+    assert [at_best(e, b, label) for e, b in best] == [5, 5, 4, 4]
+    assert [at_best(e, b, "(defaults)") for e, b in best] == [4, 5, 2, 3]
+    assert [at_best(e, b, "imitate_elites=3") for e, b in best] == [3, 5, 5, 4]
+    summary = rl_variants.kept_summary(BENCH / "runs")
+    assert best[(0, 50.0)] == round(summary[("area_one", 0, 0, 50.0)]["rg"]["mean"], 4)
+    assert best[(26, 45.0)] == round(summary[("area_one", 0, 26, 45.0)]["rg"]["mean"], 4)
+    assert best[(26, 40.0)] == round(summary[("area_one", 0, 26, 40.0)]["brute"]["mean"], 4)
+    means = [round(float(np.mean(list(runs[(26, 50.0, o)].values()))), 4) for o in (label, "(defaults)")]
+    assert means == [30.4696, 30.4432] and means[0] > summary[("area_one", 0, 26, 50.0)]["ga"]["mean"]
