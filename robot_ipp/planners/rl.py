@@ -251,7 +251,8 @@ class RLOptions:
     training episodes. 0: off. Not with ``polish``. With ``imitate_elites`` 3, ``go_explore`` 2 and
     ``go_explore_from="elites"``, 0.4 ended seed 0 at or above the best baseline's mean in 5 of
     area_two's 10 configurations (the same options without it: 4), above the defaults' seed 0 in 7
-    of 8, and below the 10000-episode run in 5 of 10 (README, "Why RL misses GA's basin")."""
+    of 8 (yet on those 8 the defaults' seed 0 wins 4, it 3), and below the 10000-episode run in 5
+    of 10 (README, "Why RL misses GA's basin")."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
