@@ -252,7 +252,8 @@ def cmd_plan(args) -> None:
         raise SystemExit(130)
     plan = {
         "planner": args.planner, "world": world.name, "start": args.start, "end": args.end, "budget": args.budget,
-        "path": res.path, "mi": res.mi, "cost": res.cost, "episodes": res.episodes, "wall_s": res.wall_s,
+        "path": res.path, "mi": res.mi, "cost": res.cost, "episodes": res.episodes, "effort": res.effort,
+        "wall_s": res.wall_s,
         "seed": args.seed, "kernel": {"preset": args.kernel or world.kernel.get("default", "fitted"), **kernel.to_json()},
         "world_dir": str(world.root), "n_samples": len(problem.model.samples(res.path)),
     }

@@ -39,6 +39,20 @@ def policy_path(model, tmp_path_factory):
     return str(out)
 
 
+def effort_count(name: str, res) -> int:
+    """What the planner ``name`` scored, in its unit of ``bench.paper.EFFORT_UNIT``, from its run's
+    own record: RL its episodes (no climbing here), GA its distinct walks (at most population x
+    generations), greedy and RG their evaluations, brute force its complete walks, a zero-shot
+    policy its one rollout."""
+    if name.startswith("rl"):
+        return FAST[name]["episodes"]
+    if name == "ga":
+        assert 0 < res.extra["walks_scored"] <= 100 * FAST["ga"]["generations"]
+        return res.extra["walks_scored"]
+    key = {"greedy": "evaluations", "rg": "evaluations", "brute": "walks"}.get(name)
+    return 1 if name == "policy" else res.extra[key]
+
+
 @pytest.mark.parametrize("name", sorted(REGISTRY))
 @pytest.mark.parametrize("end,budget", [(0, 16.0), (0, 22.0), (26, 22.0), (26, 25.0)])
 def test_every_planner_is_valid_and_at_most_the_brute_force_optimum(model, optima, name, end, budget, request):
@@ -55,6 +69,7 @@ def test_every_planner_is_valid_and_at_most_the_brute_force_optimum(model, optim
     assert res.cost == pytest.approx(check_answer(problem, res.path))
     assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9)
     assert res.mi <= optima[(end, budget)].mi * (1 + 1e-9)
+    assert res.effort == effort_count(name, res), res.effort  # each planner's own count of what it scored
     if not name.startswith("rl"):  # (RL's determinism has its own test)
         again = run_planner(name, problem, np.random.default_rng(3), make_options(name, **fast))
         assert again.path == res.path  # seeded and deterministic

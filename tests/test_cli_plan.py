@@ -70,6 +70,7 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     assert rc == 0, err
     shared = json.loads(text)  # 60 episodes trained (the run above), then the 40 trials taken from the 100
     assert shared["episodes"] == 60 and shared["polish"]["trials"] == 40 and shared["polish"]["mi_before"] == plain["mi"]
+    assert (plain["effort"], plan["effort"], shared["effort"]) == (60, 360, 100)  # walks: episodes + trials
 
 
 def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):

@@ -102,10 +102,8 @@ def run_cell(cell: dict) -> dict:
     problem = Problem(_MODELS[cell["world"]], cell["start"], cell["end"], cell["budget"])
     res = run_planner(cell["planner"], problem, np.random.default_rng(cell["seed"]),
                       make_options(cell["planner"], **cell["options"]))
-    effort = (res.episodes + res.extra.get("polish", {}).get("trials", 0) if res.episodes else None) \
-        or res.extra.get("walks_scored") or res.extra.get("evaluations") or res.extra.get("walks")
     row = {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path,
-           "complete": bool(res.extra.get("complete", True)), "effort": effort, "cpu": cpu_model(),
+           "complete": bool(res.extra.get("complete", True)), "effort": res.effort, "cpu": cpu_model(),
            "versions": versions()}
     if "curve" in res.extra:  # RL: when the answer was found (from the per-epoch learning curve)
         row["best_at"] = best_at(res.extra["curve"])
@@ -270,7 +268,7 @@ def markdown_table(summary: dict, title: str) -> str:
 
 EFFORT_UNIT = {"rl": "episodes + local-search trials (polish)", "ga": "distinct walks scored", "greedy": "evaluations",
                "rg": "evaluations", "brute": "complete walks"}
-"""what each planner's ``effort`` counts (``run_cell``)"""
+"""what each planner's ``effort`` counts (``PlanResult.effort``, a row's ``effort``)"""
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:

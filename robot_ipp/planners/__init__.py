@@ -58,7 +58,9 @@ class Problem:
 
 
 class PlanResult(NamedTuple):
-    """A planner's answer: the walk, f_D [nats], cost [m], wall time [s], effort, planner extras."""
+    """A planner's answer: the walk, f_D [nats], cost [m], wall time [s], training episodes (RL),
+    planner extras, and its effort: the walks or evaluations it scored, in the planner's own unit
+    (``bench.paper.EFFORT_UNIT``), the quantity the paper's comparison holds equal."""
 
     path: list[int]
     mi: float
@@ -66,6 +68,7 @@ class PlanResult(NamedTuple):
     wall_s: float
     episodes: int | None = None
     extra: dict = {}
+    effort: int | None = None
 
 
 @dataclass(frozen=True)

@@ -72,4 +72,4 @@ def plan_brute(problem: Problem, rng: np.random.Generator, opts: BruteOptions, p
         best_f = problem.model.f_direct(best_path)
     cost = world.check_path(best_path)
     return PlanResult(best_path, float(best_f), cost, time.perf_counter() - t0, None,
-                      {"complete": complete, "walks": walks, "nodes": nodes})
+                      {"complete": complete, "walks": walks, "nodes": nodes}, walks)

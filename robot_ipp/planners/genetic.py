@@ -124,4 +124,4 @@ def plan_ga(problem: Problem, rng: np.random.Generator, opts: GAOptions, progres
     path = list(best)
     return PlanResult(path, float(f), ga.cost(best), time.perf_counter() - t0, None,
                       {"generations": opts.generations, "population": opts.population,
-                       "walks_scored": len(ga.fitness), "best_per_generation": history})
+                       "walks_scored": len(ga.fitness), "best_per_generation": history}, len(ga.fitness))

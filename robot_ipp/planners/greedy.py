@@ -162,4 +162,4 @@ def plan_greedy(problem: Problem, rng: np.random.Generator, opts: GreedyOptions,
         if progress is not None:
             progress(rounds, 0, {"best_mi": f, "stops": len(chosen)})
     return PlanResult(walk, float(f), cost, time.perf_counter() - t0, None,
-                      {"evaluations": evaluations, "tsp_solves": router.solves, "stops": sorted(chosen)})
+                      {"evaluations": evaluations, "tsp_solves": router.solves, "stops": sorted(chosen)}, evaluations)

@@ -209,5 +209,5 @@ def plan_zero_shot(problem: Problem, rng: np.random.Generator, opts: ZeroShotOpt
     (f, path), = zero_shot(qnet, [env], device)
     space = ConfigSpace(**blob["policy"]["space"])
     return PlanResult(path, f, problem.world.check_path(path), time.perf_counter() - t0, 0,
-                      {"policy": str(opts.init_from), "in_training_space": space.contains(problem)})
+                      {"policy": str(opts.init_from), "in_training_space": space.contains(problem)}, 1)  # one rollout
 

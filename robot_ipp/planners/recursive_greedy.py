@@ -142,4 +142,4 @@ def plan_rg(problem: Problem, rng: np.random.Generator, opts: RGOptions, progres
         progress(1, 1, {"best_mi": f0 + gain})
     mi = problem.model.f(path)
     return PlanResult(path, mi, problem.world.check_path(path), time.perf_counter() - t0, None,
-                      {"evaluations": rg.evaluations, "depth": opts.depth, "split_step": opts.split_step})
+                      {"evaluations": rg.evaluations, "depth": opts.depth, "split_step": opts.split_step}, rg.evaluations)

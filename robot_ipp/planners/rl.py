@@ -1182,4 +1182,5 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
                        "exploration": opts.exploration, "go_explore": go_explore,
-                       "torch_cpu": torch.backends.cpu.get_cpu_capability(), **extra})
+                       "torch_cpu": torch.backends.cpu.get_cpu_capability(), **extra},
+                      st.episodes + opts.polish)  # walks generated: episodes, then climbing trials
