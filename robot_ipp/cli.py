@@ -237,8 +237,8 @@ def cmd_plan(args) -> None:
                             resume=args.resume, init_from=getattr(args, "init_from", None),
                             init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
                             population=args.population, depth=args.depth, split_step=args.split_step,
-                            polish=args.polish, polish_share=args.polish_share, imitate_elites=args.imitate_elites,
-                            stop=stop)
+                            polish=args.polish, polish_share=args.polish_share, polish_from=args.polish_from,
+                            imitate_elites=args.imitate_elites, stop=stop)
         bar, progress = _progress_bar(args.quiet, args.planner)
         t0 = time.perf_counter()
         try:
@@ -504,7 +504,7 @@ def cmd_run(args) -> None:
     say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
     plan_args = argparse.Namespace(**{**vars(args), "out": str(plan_path), "json": False, "time_limit": None,
                                       "checkpoint": None, "resume": None, "polish": None, "polish_share": None,
-                                      "imitate_elites": None})
+                                      "polish_from": None, "imitate_elites": None})
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         cmd_plan(plan_args)
@@ -729,6 +729,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--polish-share", type=float, default=None,
                    help="rl: the same climb with its trials taken from --episodes: train (1 - S) x N episodes, then "
                    "S x N trials (default 0)")
+    q.add_argument("--polish-from", choices=("best", "elites"), default=None,
+                   help="rl: climb from the best walk (default), or share the trials among the best walks of the "
+                   "basins --imitate-elites keeps")
     q.add_argument("--imitate-elites", type=int, default=None,
                    help="rl: self-imitate the best walks of this many basins, not only the best walk (default 1)")
     baseline_opts(q)

@@ -71,6 +71,10 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     shared = json.loads(text)  # 60 episodes trained (the run above), then the 40 trials taken from the 100
     assert shared["episodes"] == 60 and shared["polish"]["trials"] == 40 and shared["polish"]["mi_before"] == plain["mi"]
     assert (plain["effort"], plan["effort"], shared["effort"]) == (60, 360, 100)  # walks: episodes + trials
+    rc, text, err = run(capsys, *common, "--polish", "300", "--imitate-elites", "3", "--polish-from", "elites")
+    assert rc == 0, err
+    basins = json.loads(text)["polish"]  # the best walk's climb first, then the runner-up basins'
+    assert 2 <= len(basins["starts"]) <= 3 and basins["starts"][basins["won"]][1] == json.loads(text)["mi"]
 
 
 def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):
@@ -97,6 +101,9 @@ def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):
         (["--start", "0", "--end", "0", "--budget", "20", "--polish", "-5"], "polish must be an integer >= 0"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish-share", "1"], "polish_share must be in [0, 1)"),
         (["--start", "0", "--end", "0", "--budget", "20", "--imitate-elites", "0"], "imitate_elites must be an integer >= 1"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish", "9", "--polish-from", "elites"],
+         "give imitate_elites >= 2 and polish or polish_share"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish-from", "all"], "--polish-from: invalid choice: 'all'"),
     ],
 )
 def test_plan_bad_input(capsys, argv, message):

@@ -55,7 +55,7 @@ from torch import nn
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError
 from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress
-from robot_ipp.planners.local_search import hill_climb
+from robot_ipp.planners.local_search import Climb, hill_climb
 from robot_ipp.planners.replay import PrioritizedReplay
 
 CHECKPOINT_FORMAT = "robot_ipp.rl/1"
@@ -72,6 +72,7 @@ class RLOptions:
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
                                "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0, "polish_share": 0.0,
+                               "polish_from": "best",
                                "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0,
                                "coverage_input": False}
     """options added after benchmark results were recorded, at the value that plans as before
@@ -253,6 +254,14 @@ class RLOptions:
     area_two's 10 configurations (the same options without it: 4), above the defaults' seed 0 in 7
     of 8 (yet on those 8 the defaults' seed 0 wins 4, it 3), and below the 10000-episode run in 5
     of 10 (README, "Why RL misses GA's basin")."""
+    polish_from: str = "best"
+    """where ``polish`` climbs from: "best", the best walk of the run (all the trials); "elites",
+    the best walk of each basin ``imitate_elites`` keeps (best first), each with an equal share of
+    the trials (the first takes the remainder), the answer the best of their climbs. A runner-up
+    basin may climb above the incumbent's: RL's losses to GA on area_two are other basins more than
+    less refined walks (README, "Why RL misses GA's basin"), and four climbs of a quarter of the
+    trials each gained about what one climb of them all did (of 12 area_two walks, 4000 trials).
+    "elites" needs ``imitate_elites`` > 1."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -1056,6 +1065,11 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
+    if opts.polish_from not in ("best", "elites"):
+        raise UserError(f"polish_from must be 'best' or 'elites', got {opts.polish_from!r}")
+    if opts.polish_from == "elites" and (opts.imitate_elites < 2 or not (opts.polish or opts.polish_share)):
+        raise UserError("polish_from='elites' climbs from the basins imitate_elites keeps: give imitate_elites >= 2 "
+                        "and polish or polish_share")
     if opts.go_explore_from not in ("archive", "best", "elites"):
         raise UserError(f"go_explore_from must be 'archive', 'best' or 'elites', got {opts.go_explore_from!r}")
     if opts.go_explore_from == "elites" and opts.imitate_elites < 2:
@@ -1098,6 +1112,21 @@ def within_effort(opts: RLOptions) -> RLOptions:
         return opts
     trials = round(opts.polish_share * opts.episodes)
     return replace(opts, episodes=opts.episodes - trials, polish=trials, polish_share=0.0)
+
+
+def polish_starts(st: TrainState, opts: RLOptions) -> list[list[int]]:
+    """The walks ``polish`` climbs from (``RLOptions.polish_from``), the run's best walk first."""
+    best = list(st.best_path)
+    if opts.polish_from != "elites" or st.elites is None:
+        return [best]
+    return [best] + [list(w) for _, w in st.elites.walks if list(w) != best][: st.elites.size - 1]
+
+
+def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generator, trials: int) -> list[Climb]:
+    """One hill climb from each walk of ``starts`` in turn, ``trials`` shared equally (the first takes
+    the remainder), all drawing from ``rng``."""
+    share, extra = divmod(trials, len(starts))
+    return [hill_climb(problem, w, rng, share + (extra if i == 0 else 0)) for i, w in enumerate(starts)]
 
 
 def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
@@ -1175,9 +1204,12 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                         f"train for more --episodes")
     path, mi, extra = st.best_path, st.best_mi, {}
     if polish_rng is not None:
-        climb = hill_climb(problem, st.best_path, polish_rng, opts.polish)
-        path, mi = climb.path, climb.mi
-        extra["polish"] = {"trials": opts.polish, "mi_before": st.best_mi, "steps": climb.steps}
+        starts = polish_starts(st, opts)
+        climbs = climb_each(problem, starts, polish_rng, opts.polish)
+        won = max(range(len(climbs)), key=lambda i: climbs[i].mi)  # the first of equals: the incumbent's
+        path, mi = climbs[won].path, climbs[won].mi
+        extra["polish"] = {"trials": opts.polish, "mi_before": st.best_mi, "steps": climbs[won].steps,
+                           "starts": [[model.f(w), c.mi] for w, c in zip(starts, climbs)], "won": won}
         wall = st.elapsed_s + time.perf_counter() - t0
     return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
