@@ -742,7 +742,9 @@ def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
     assert shared.extra["polish"]["trials"] == 40 and shared.extra["polish"]["mi_before"] < shared.mi  # it climbed
     cell = {"world": "area_one", "start": 0, "end": 26, "budget": 30.0, "planner": "rl", "seed": 4}
     assert run_cell({**cell, "options": {"episodes": 20, "polish_share": 0.5}})["effort"] == 20
-    assert run_cell({**cell, "options": {"episodes": 20, "polish": 10}})["effort"] == 30
+    row = run_cell({**cell, "options": {"episodes": 20, "polish": 10}})
+    assert row["effort"] == 30 and row["polish"]["trials"] == 10 and row["polish"]["won"] == 0  # the cell keeps the climb
+    assert row["polish"]["start_walks"][0] != row["path"] or row["polish"]["starts"][0][0] == row["mi"]
 
     ck, calls = tmp_path / "run.pt", []
     half = run_planner("rl", problem, np.random.default_rng(4), make_options(
@@ -782,6 +784,7 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
     assert (res.path, res.mi, res.extra["polish"]["won"]) == (climbs[won].path, climbs[won].mi, won)
     assert res.extra["polish"]["starts"] == [[pytest.approx(model.f(w), rel=1e-12), c.mi] for w, c in zip(elites, climbs)]
     assert res.extra["polish"]["starts"][0][0] == pytest.approx(best.extra["polish"]["mi_before"], rel=1e-12)
+    assert res.extra["polish"]["start_walks"] == elites
     assert res.mi >= res.extra["polish"]["mi_before"] and res.effort == 361
     assert won == 2 and res.mi > best.mi  # here the third basin climbs above the incumbent's (the checks have teeth)
     for bad in ({"polish_from": "elites"}, {"polish_from": "elites", "polish": 5},

@@ -108,6 +108,8 @@ def run_cell(cell: dict) -> dict:
     if "curve" in res.extra:  # RL: when the answer was found (from the per-epoch learning curve)
         row["best_at"] = best_at(res.extra["curve"])
         row["torch_cpu"] = res.extra["torch_cpu"]  # the kernels torch ran (RL walks can differ across them)
+        if "polish" in res.extra:  # the climb: its start(s), each one's MI before and after, and which won
+            row["polish"] = {k: res.extra["polish"][k] for k in ("trials", "mi_before", "starts", "won", "start_walks")}
     return row
 
 

@@ -1209,7 +1209,8 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
         won = max(range(len(climbs)), key=lambda i: climbs[i].mi)  # the first of equals: the incumbent's
         path, mi = climbs[won].path, climbs[won].mi
         extra["polish"] = {"trials": opts.polish, "mi_before": st.best_mi, "steps": climbs[won].steps,
-                           "starts": [[model.f(w), c.mi] for w, c in zip(starts, climbs)], "won": won}
+                           "starts": [[model.f(w), c.mi] for w, c in zip(starts, climbs)], "won": won,
+                           "start_walks": starts}
         wall = st.elapsed_s + time.perf_counter() - t0
     return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
