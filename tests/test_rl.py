@@ -744,7 +744,7 @@ def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
     assert run_cell({**cell, "options": {"episodes": 20, "polish_share": 0.5}})["effort"] == 20
     row = run_cell({**cell, "options": {"episodes": 20, "polish": 10}})
     assert row["effort"] == 30 and row["polish"]["trials"] == 10 and row["polish"]["won"] == 0  # the cell keeps the climb
-    assert row["polish"]["start_walks"][0] != row["path"] or row["polish"]["starts"][0][0] == row["mi"]
+    assert row["polish"]["starts"] == [[pytest.approx(row["polish"]["mi_before"], rel=1e-12), row["mi"]]]  # one climb
 
     ck, calls = tmp_path / "run.pt", []
     half = run_planner("rl", problem, np.random.default_rng(4), make_options(
