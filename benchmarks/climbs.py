@@ -1,0 +1,80 @@
+"""Is one long climb worth more than several short ones? The question behind ``polish_from``.
+
+    python benchmarks/climbs.py                       # the README's figures (4000 trials, 1 vs 4 climbs)
+    python benchmarks/climbs.py --trials 2000 --climbs 1 2 4 --seeds 100 101 102
+
+``RLOptions.polish_from="elites"`` shares ``polish``'s trials among the best walks of up to three
+basins, so each climb gets a third of them. That is only worth it if a climb of T/k trials keeps
+most of the gain of one of T. This takes the kept walks of area_two's 10000-episode runs with
+``imitate_elites=3 go_explore=2 go_explore_from=elites`` (seeds 0-1, ``benchmarks/runs/rerun_amd_epyc``,
+12 walks on 10 configurations) and, for each climb count k and each climbing seed, runs k climbs
+of T/k trials from the same walk (``rl.climb_each``, the planner's own code, one generator drawn
+in turn) and reports the mean and median gain of the best climb over the walk's MI [nats], and
+the wall time. Every walk is climbed from its own kept answer, so the comparison holds the start
+fixed: it measures the climbs, not the training.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent
+WALKS = ROOT / "runs" / "rerun_amd_epyc" / "cells"
+PATTERN = "area_two-*-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-s[01].json"
+
+
+def kept_walks(folder: Path) -> list[dict]:
+    rows = [json.loads(f.read_text()) for f in sorted(folder.glob(PATTERN))]
+    if not rows:
+        from robot_ipp.errors import UserError
+
+        raise UserError(f"no kept walks match {PATTERN} in {folder}; give --cells the folder of rerun_amd_epyc's cells")
+    return rows
+
+
+def gains(rows: list[dict], trials: int, climbs: int, seeds: list[int]) -> tuple[list[float], float]:
+    """The best climb's gain over each row's MI, for each row and seed; and the wall time [s]."""
+    from robot_ipp.planners import Problem
+    from robot_ipp.planners.rl import climb_each
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world
+
+    model = RewardModel.for_world(load_world("area_two"), "paper")
+    out, t0 = [], time.perf_counter()
+    for row in rows:
+        problem = Problem(model, row["start"], row["end"], row["budget"])
+        for seed in seeds:
+            best = max(c.mi for c in climb_each(problem, [row["path"]] * climbs, np.random.default_rng(seed), trials))
+            out.append(best - row["mi"])
+    return out, time.perf_counter() - t0
+
+
+def main(argv=None) -> None:
+    from robot_ipp.errors import UserError, one_line_exit
+
+    ap = argparse.ArgumentParser(prog="climbs.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=4000, help="trials in all, shared by the climbs")
+    ap.add_argument("--climbs", type=int, nargs="+", default=[1, 4], help="climb counts to compare")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[100, 101], help="climbing seeds (each a generator)")
+    ap.add_argument("--cells", default=str(WALKS), help="the folder of the kept runs")
+    args = ap.parse_args(argv)
+    with one_line_exit("climbs.py", "interrupted; nothing is written"):
+        if args.trials < 1 or any(k < 1 or k > args.trials for k in args.climbs):
+            raise UserError(f"--trials must be >= 1 and each --climbs between 1 and --trials, got {args.trials} and "
+                            f"{args.climbs}")
+        rows = kept_walks(Path(args.cells))
+        print(f"{len(rows)} kept walks, {args.trials} trials, climbing seeds {args.seeds}", flush=True)
+        for k in args.climbs:
+            g, wall = gains(rows, args.trials, k, args.seeds)
+            print(f"{k} climb(s) of {args.trials // k}: mean gain {np.mean(g):.4f}, median {np.median(g):.4f}, "
+                  f"best {max(g):.4f} nats ({len(g)} climbs from kept walks, {wall:.0f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
