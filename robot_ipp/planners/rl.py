@@ -27,7 +27,8 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
 - Fine-tuning (``init_from``): a trained network's parameters, its walk as the first incumbent,
   epsilon from 0.3.
 - Local search on the answer (``polish``, off by default): hill climbing with the GA's mutation
-  from the best walk, once training has ended; ``polish_share`` takes its trials from the episodes.
+  from the best walk (or, ``polish_from="elites"``, from each kept basin's), once training has
+  ended; ``polish_share`` takes its trials from the episodes.
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
