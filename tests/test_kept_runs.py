@@ -312,3 +312,28 @@ def test_area_one_with_polish_within_the_effort_is_the_readmes_finding():
     assert best[(26, 40.0)] == round(summary[("area_one", 0, 26, 40.0)]["brute"]["mean"], 4)
     means = [round(float(np.mean(list(runs[(26, 50.0, o)].values()))), 4) for o in (label, "(defaults)")]
     assert means == [30.4696, 30.4432] and means[0] > summary[("area_one", 0, 26, 50.0)]["ga"]["mean"]
+
+
+def test_polish_from_elites_is_the_readmes_finding():
+    """README (Benchmarks, "Why RL misses GA's basin"): polish_from="elites" against the climb from
+    the best walk alone after the same training (same options but polish_from, same seed: the
+    climb's generator is spawned before training), in every kept pair on area_two: higher, equal,
+    lower; how often a runner-up basin's climb won; and at or above the best baseline's mean."""
+    returns = {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites", "polish_share": 0.4}
+    alone, elites = (rl_variants.options_label(o) for o in (returns, {**returns, "polish_from": "elites"}))
+    runs = {(r["end"], r["budget"], r["seed"], rl_variants.options_label(r["options"])): r
+            for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") if r["world"] == "area_two"}
+    summary = rl_variants.kept_summary(BENCH / "runs")
+    pairs = sorted(k[:3] for k in runs if k[3] == elites)
+    gaps = [runs[(*k, elites)]["mi"] - runs[(*k, alone)]["mi"] for k in pairs]
+    for k in pairs:
+        climb = runs[(*k, elites)]["polish"]
+        assert climb["trials"] == 4000 and len(climb["starts"]) == 3 and climb["starts"][climb["won"]][1] == runs[(*k, elites)]["mi"]
+    runner_up = sum(runs[(*k, elites)]["polish"]["won"] > 0 for k in pairs)
+
+    def wins(label):
+        return sum(runs[(*k, label)]["mi"] >= max(v["mean"] for p, v in summary[("area_two", 0, k[0], k[1])].items()
+                                                 if p != "rl") for k in pairs)
+
+    counts = (len(pairs), sum(g > 1e-9 for g in gaps), sum(abs(g) <= 1e-9 for g in gaps), sum(g < -1e-9 for g in gaps))
+    assert counts == (10, 3, 5, 2) and runner_up == 4 and (wins(elites), wins(alone)) == (4, 3)

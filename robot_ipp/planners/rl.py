@@ -261,8 +261,11 @@ class RLOptions:
     the trials (the first takes the remainder), the answer the best of their climbs. A runner-up
     basin may climb above the incumbent's: RL's losses to GA on area_two are other basins more than
     less refined walks (README, "Why RL misses GA's basin"), and four climbs of a quarter of the
-    trials each gained about what one climb of them all did (of 12 area_two walks, 4000 trials).
-    "elites" needs ``imitate_elites`` > 1."""
+    trials each gained about what one climb of them all did (of 12 area_two walks, 4000 trials:
+    ``benchmarks/climbs.py``). "elites" needs ``imitate_elites`` > 1 and ``polish`` or
+    ``polish_share``. Not the default: after the same training as the best walk's climb (``imitate_elites``
+    3, ``go_explore`` 2 from the elites, ``polish_share`` 0.4), higher in 3 of 10 area_two pairs (up
+    to +0.94 % at the 100 m tour, which it wins from GA), equal in 5, lower in 2 by < 0.05 %."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
