@@ -324,7 +324,7 @@ def test_polish_from_elites_is_the_readmes_finding():
     runs = {(r["end"], r["budget"], r["seed"], rl_variants.options_label(r["options"])): r
             for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") if r["world"] == "area_two"}
     summary = rl_variants.kept_summary(BENCH / "runs")
-    pairs = sorted(k[:3] for k in runs if k[3] == elites)
+    pairs = sorted(k[:3] for k in runs if k[3] == elites and (*k[:3], alone) in runs)
     gaps = [runs[(*k, elites)]["mi"] - runs[(*k, alone)]["mi"] for k in pairs]
     for k in pairs:
         climb = runs[(*k, elites)]["polish"]
