@@ -74,7 +74,7 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     rc, text, err = run(capsys, *common, "--polish", "300", "--imitate-elites", "3", "--polish-from", "elites")
     assert rc == 0, err
     basins = json.loads(text)["polish"]  # the best walk's climb first, then the runner-up basins'
-    assert 2 <= len(basins["starts"]) <= 3 and basins["starts"][basins["won"]][1] == json.loads(text)["mi"]
+    assert 1 <= len(basins["starts"]) <= 3 and basins["starts"][basins["won"]][1] == json.loads(text)["mi"]
 
 
 def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):

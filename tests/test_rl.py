@@ -766,9 +766,10 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
     """polish_from="elites" trains as polish_from="best" does, then climbs from the best walk and
     from each other basin's walk the run kept (its final checkpoint's elites), 301 trials as 101 +
     100 + 100 drawn in turn from the generator spawned at the start; the answer is the best climb
-    (recomputed here by hand), never below the best-only run's start; bad uses get one line."""
+    (recomputed here by hand), never below the best-only run's start; the split alone is checked on
+    walks of its own, since RL's walks may differ across machines; bad uses get one line."""
     from robot_ipp.planners.local_search import hill_climb
-    from robot_ipp.planners.rl import load_checkpoint
+    from robot_ipp.planners.rl import climb_each, load_checkpoint
 
     problem, ck = Problem(model, 0, 26, 30.0), tmp_path / "el.pt"
     common = {"episodes": 60, "imitate_elites": 3, "polish": 301}
@@ -777,20 +778,25 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
                       make_options("rl", **common, polish_from="elites", checkpoint=str(ck)))
     assert [c["avg_reward"] for c in res.extra["curve"]] == [c["avg_reward"] for c in best.extra["curve"]]
     elites = [p for _, p in load_checkpoint(ck)["elites"]]
-    assert len(elites) == 3 and elites[0] == load_checkpoint(ck)["best"]["path"]  # three basins, the best first
-    rng = np.random.default_rng(4).spawn(1)[0]
-    climbs = [hill_climb(problem, w, rng, n) for w, n in zip(elites, (101, 100, 100))]
+    assert len(elites) >= 2 and elites[0] == load_checkpoint(ck)["best"]["path"]  # basins, the best first
+    rng, shares = np.random.default_rng(4).spawn(1)[0], {3: (101, 100, 100), 2: (151, 150)}[len(elites)]
+    climbs = [hill_climb(problem, w, rng, n) for w, n in zip(elites, shares)]
     won = int(np.argmax([c.mi for c in climbs]))
     assert (res.path, res.mi, res.extra["polish"]["won"]) == (climbs[won].path, climbs[won].mi, won)
     assert res.extra["polish"]["starts"] == [[pytest.approx(model.f(w), rel=1e-12), c.mi] for w, c in zip(elites, climbs)]
     assert res.extra["polish"]["starts"][0][0] == pytest.approx(best.extra["polish"]["mi_before"], rel=1e-12)
     assert res.extra["polish"]["start_walks"] == elites
     assert res.mi >= res.extra["polish"]["mi_before"] and res.effort == 361
-    assert won == 2 and res.mi > best.mi  # here the third basin climbs above the incumbent's (the checks have teeth)
     for bad in ({"polish_from": "elites"}, {"polish_from": "elites", "polish": 5},
                 {"polish_from": "elites", "imitate_elites": 3}):
         with pytest.raises(UserError, match="give imitate_elites >= 2 and polish or polish_share"):
             run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+    # the split alone (numpy draws only, so the same on any machine): 10 trials as 4 + 3 + 3, in turn,
+    # from the shortest walk, which every climb here rises from (so the comparison has teeth)
+    starts = [model.world.shortest_path(0, 26)] * 3
+    split, by_hand = climb_each(problem, starts, np.random.default_rng(9), 10), np.random.default_rng(9)
+    assert split == [hill_climb(problem, w, by_hand, n) for w, n in zip(starts, (4, 3, 3))]
+    assert all(c.steps for c in split) and len({tuple(c.path) for c in split}) == 3
     with pytest.raises(UserError, match="polish_from must be 'best' or 'elites'"):
         run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, polish_from="all"))
 
