@@ -337,3 +337,7 @@ def test_polish_from_elites_is_the_readmes_finding():
 
     counts = (len(pairs), sum(g > 1e-9 for g in gaps), sum(abs(g) <= 1e-9 for g in gaps), sum(g < -1e-9 for g in gaps))
     assert counts == (10, 3, 5, 2) and runner_up == 4 and (wins(elites), wins(alone)) == (4, 3)
+    for (end, budget), seeds, mean in (((0, 130.0), [0, 1, 2, 3], 28.2983), ((60, 120.0), [0, 1, 2], 29.9151)):
+        got = {k[2]: r["mi"] for k, r in runs.items() if k[:2] == (end, budget) and k[3] == elites}
+        assert sorted(got) == seeds and round(float(np.mean(list(got.values()))), 4) == mean  # the README's means
+        assert mean < summary[("area_two", 0, end, budget)]["ga"]["mean"]  # still below GA's
