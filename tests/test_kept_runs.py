@@ -260,6 +260,11 @@ def test_table_of_an_empty_folder_is_one_line_and_exit_2(capsys, tmp_path):
     assert capsys.readouterr().err.strip() == f"rl_variants: no kept run of the paper's comparison in {tmp_path}/cells"
 
 
+def best_baseline_mean(summary: dict, end: int, budget: float) -> float:
+    """The best mean MI of a baseline (every planner but RL) at area_two <0, end, budget>."""
+    return max(v["mean"] for p, v in summary[("area_two", 0, end, budget)].items() if p != "rl")
+
+
 def test_polish_within_the_effort_is_the_readmes_finding():
     """README (Benchmarks, "Why RL misses GA's basin"): with returns to the runner-up basins, seed 0
     on all ten area_two configurations, polish_share=0.4 (6000 episodes + 4000 trials) against the
@@ -279,7 +284,7 @@ def test_polish_within_the_effort_is_the_readmes_finding():
         for budget in (100.0, 110.0, 120.0, 130.0, 140.0):
             shared = runs[(end, budget, shared_label)]
             above_full += shared > runs[(end, budget, full_label)]
-            wins += shared >= max(v["mean"] for p, v in summary[("area_two", 0, end, budget)].items() if p != "rl")
+            wins += shared >= best_baseline_mean(summary, end, budget)
             if (end, budget, "(defaults)") in runs:
                 defaults_kept += 1
                 above_defaults += shared > runs[(end, budget, "(defaults)")]
@@ -332,8 +337,7 @@ def test_polish_from_elites_is_the_readmes_finding():
     runner_up = sum(runs[(*k, elites)]["polish"]["won"] > 0 for k in pairs)
 
     def wins(label):
-        return sum(runs[(*k, label)]["mi"] >= max(v["mean"] for p, v in summary[("area_two", 0, k[0], k[1])].items()
-                                                 if p != "rl") for k in pairs)
+        return sum(runs[(*k, label)]["mi"] >= best_baseline_mean(summary, k[0], k[1]) for k in pairs)
 
     counts = (len(pairs), sum(g > 1e-9 for g in gaps), sum(abs(g) <= 1e-9 for g in gaps), sum(g < -1e-9 for g in gaps))
     assert counts == (10, 3, 5, 2) and runner_up == 4 and (wins(elites), wins(alone)) == (4, 3)
