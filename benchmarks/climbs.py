@@ -38,14 +38,12 @@ def kept_walks(folder: Path) -> list[dict]:
     return rows
 
 
-def gains(rows: list[dict], trials: int, climbs: int, seeds: list[int]) -> tuple[list[float], float]:
-    """The best climb's gain over each row's MI, for each row and seed; and the wall time [s]."""
+def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -> tuple[list[float], float]:
+    """The best climb's gain over each row's MI, for each row and seed (``model``: area_two's
+    reward model, ``paper`` kernel); and the wall time [s]."""
     from robot_ipp.planners import Problem
     from robot_ipp.planners.rl import climb_each
-    from robot_ipp.reward import RewardModel
-    from robot_ipp.world import load_world
 
-    model = RewardModel.for_world(load_world("area_two"), "paper")
     out, t0 = [], time.perf_counter()
     for row in rows:
         problem = Problem(model, row["start"], row["end"], row["budget"])
@@ -68,10 +66,13 @@ def main(argv=None) -> None:
         if args.trials < 1 or any(k < 1 or k > args.trials for k in args.climbs):
             raise UserError(f"--trials must be >= 1 and each --climbs between 1 and --trials, got {args.trials} and "
                             f"{args.climbs}")
-        rows = kept_walks(Path(args.cells))
+        from robot_ipp.reward import RewardModel
+        from robot_ipp.world import load_world
+
+        rows, model = kept_walks(Path(args.cells)), RewardModel.for_world(load_world("area_two"), "paper")
         print(f"{len(rows)} kept walks, {args.trials} trials, climbing seeds {args.seeds}", flush=True)
         for k in args.climbs:
-            g, wall = gains(rows, args.trials, k, args.seeds)
+            g, wall = gains(model, rows, args.trials, k, args.seeds)
             print(f"{k} climb(s) of {args.trials // k}: mean gain {np.mean(g):.4f}, median {np.median(g):.4f}, "
                   f"best {max(g):.4f} nats ({len(g)} climbs from kept walks, {wall:.0f} s)", flush=True)
 
