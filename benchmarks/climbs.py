@@ -2,6 +2,7 @@
 
     python benchmarks/climbs.py                       # the README's figures (4000 trials, 1 vs 4 climbs)
     python benchmarks/climbs.py --trials 2000 --climbs 1 2 4 --seeds 100 101 102
+    python benchmarks/climbs.py --spread --seeds 100 101 102 103 104 105   # the climb's own luck
 
 ``RLOptions.polish_from="elites"`` shares ``polish``'s trials among the best walks of up to three
 basins, so each climb gets a third of them. That is only worth it if a climb of T/k trials keeps
@@ -12,6 +13,14 @@ of T/k trials from the same walk (``rl.climb_each``, the planner's own code, one
 in turn) and reports the mean and median gain of the best climb over the walk's MI [nats], and
 the wall time. Every walk is climbed from its own kept answer, so the comparison holds the start
 fixed: it measures the climbs, not the training.
+
+``--spread`` asks how much of a run's answer is the climb's luck. A run with
+``polish_from="elites"`` keeps the walks its climb started from (``"polish"``), and the climb's
+generator is spawned from the run's seed before training (``rl.climb_generator``), so the climb
+can be replayed offline from the cell alone. For each such run of area_two
+(``SPREAD_PATTERN``), this replays the run's own climb (and says whether it gives the kept answer:
+exactly, on the machine that ran it), then climbs the same starts with the same trials with each
+``--seeds`` generator instead: the training is held fixed and only the climb's draws change.
 """
 
 from __future__ import annotations
@@ -27,14 +36,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent
 WALKS = ROOT / "runs" / "rerun_amd_epyc" / "cells"
 PATTERN = "area_two-*-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-s[01].json"
+SPREAD_PATTERN = ("area_two-*-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-polish_fromelites-"
+                  "polish_share0.4-s*.json")
 
 
-def kept_walks(folder: Path) -> list[dict]:
-    rows = [json.loads(f.read_text()) for f in sorted(folder.glob(PATTERN))]
+def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:
+    rows = [json.loads(f.read_text()) for f in sorted(folder.glob(pattern))]
     if not rows:
         from robot_ipp.errors import UserError
 
-        raise UserError(f"no kept walks match {PATTERN} in {folder}; give --cells the folder of rerun_amd_epyc's cells")
+        raise UserError(f"no kept walks match {pattern} in {folder}; give --cells the folder of rerun_amd_epyc's cells")
     return rows
 
 
@@ -53,6 +64,34 @@ def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -
     return out, time.perf_counter() - t0
 
 
+def replayed_climbs(model, row: dict, seeds: list[int]) -> tuple[float, list[float]]:
+    """The best climb's MI of the run's own climb, replayed from its kept starts with its own generator,
+    and of the same starts and trials climbed with each of ``seeds`` instead."""
+    from robot_ipp.planners import Problem
+    from robot_ipp.planners.rl import climb_each, climb_generator
+
+    problem = Problem(model, row["start"], row["end"], row["budget"])
+    starts, trials = row["polish"]["start_walks"], row["polish"]["trials"]
+
+    def best(rng: np.random.Generator) -> float:
+        return max(c.mi for c in climb_each(problem, starts, rng, trials))
+
+    return best(climb_generator(np.random.default_rng(row["seed"]))), [best(np.random.default_rng(s)) for s in seeds]
+
+
+def spread(model, rows: list[dict], seeds: list[int]) -> None:
+    """Print each run's answer, its replay, and the range of the other climbs; then the mean range."""
+    ranges = []
+    for row in rows:
+        own, others = replayed_climbs(model, row, seeds)
+        ranges.append(max(others) - min(others))
+        replay = "replays it exactly" if own == row["mi"] else f"replay gives {own:.4f} (another machine?)"
+        print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']}: answer {row['mi']:.4f}, {replay}; "
+              f"{len(seeds)} other climbs {min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})", flush=True)
+    print(f"{len(rows)} runs: the other climbs' range averages {np.mean(ranges):.4f} nats, "
+          f"largest {max(ranges):.4f}", flush=True)
+
+
 def main(argv=None) -> None:
     from robot_ipp.errors import UserError, one_line_exit
 
@@ -61,6 +100,9 @@ def main(argv=None) -> None:
     ap.add_argument("--climbs", type=int, nargs="+", default=[1, 4], help="climb counts to compare")
     ap.add_argument("--seeds", type=int, nargs="+", default=[100, 101], help="climbing seeds (each a generator)")
     ap.add_argument("--cells", default=str(WALKS), help="the folder of the kept runs")
+    ap.add_argument("--spread", action="store_true",
+                    help="replay each polish_from=elites run's climb, then climb its starts with each --seeds instead "
+                         "(each run's own trials: --trials and --climbs do not apply)")
     args = ap.parse_args(argv)
     with one_line_exit("climbs.py", "interrupted; nothing is written"):
         if args.trials < 1 or any(k < 1 or k > args.trials for k in args.climbs):
@@ -69,7 +111,11 @@ def main(argv=None) -> None:
         from robot_ipp.reward import RewardModel
         from robot_ipp.world import load_world
 
-        rows, model = kept_walks(Path(args.cells)), RewardModel.for_world(load_world("area_two"), "paper")
+        rows = kept_walks(Path(args.cells), SPREAD_PATTERN if args.spread else PATTERN)
+        model = RewardModel.for_world(load_world("area_two"), "paper")
+        if args.spread:
+            spread(model, rows, args.seeds)
+            return
         print(f"{len(rows)} kept walks, {args.trials} trials, climbing seeds {args.seeds}", flush=True)
         for k in args.climbs:
             g, wall = gains(model, rows, args.trials, k, args.seeds)

@@ -1,11 +1,13 @@
 """benchmarks/climbs.py: its climbs are the planner's, from the kept walks, and bad input is one line."""
 
 import importlib.util
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from robot_ipp.bench.paper import cpu_model
 from robot_ipp.planners import Problem
 from robot_ipp.planners.local_search import hill_climb
 from robot_ipp.reward import RewardModel
@@ -28,6 +30,35 @@ def test_split_climbs_are_hill_climbs_drawn_in_turn_from_one_generator(area_two)
     by_hand = max(hill_climb(problem, row["path"], rng, 20).mi for _ in range(3))
     assert got == [pytest.approx(by_hand - row["mi"], abs=1e-12)] and got[0] >= 0.0
     assert by_hand > row["mi"]  # this walk rises within 60 trials (so the check has teeth)
+
+
+def test_spread_replays_a_kept_runs_own_climb_exactly(area_two):
+    """A polish_from=elites run's climb, replayed from the starts its cell keeps with the generator spawned
+    from its seed (``rl.climb_generator``, as ``plan_rl`` spawns it), gives the run's kept answer to the
+    last digit: the offline climbs of ``--spread`` are the planner's own, with only the draws changed."""
+    rows = climbs.kept_walks(climbs.WALKS, climbs.SPREAD_PATTERN)
+    row = max(rows, key=lambda r: r["budget"] == 110 and r["end"] == 0 and r["seed"] == 0)
+    if cpu_model() != row["cpu"]:
+        pytest.skip(f"the kept climb ran on {row['cpu']}: numpy's kernels, and so a near-tie's order, differ by processor")
+    own, others = climbs.replayed_climbs(RewardModel.for_world(area_two, "paper"), row, [])
+    assert own == row["mi"] and others == []
+    assert row["polish"]["trials"] == 4000 and len(row["polish"]["start_walks"]) == 3  # the README's runs
+
+
+def test_spread_prints_each_runs_replay_and_the_other_climbs(tmp_path, capsys):
+    """``--spread`` on one kept run whose trials are cut to 30: the replay no longer gives the kept
+    answer (which 4000 trials reached) and says so; the other climbs' range is printed, never below the
+    best start (a climb keeps only gains)."""
+    row = climbs.kept_walks(climbs.WALKS, climbs.SPREAD_PATTERN)[0]
+    row["polish"]["trials"] = 30
+    (tmp_path / "area_two-0-0-B100-rl-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-polish_fromelites-"
+     "polish_share0.4-s0.json").write_text(json.dumps(row))
+    climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2"])
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 2 and out[0].startswith(f"<0,0,100> seed {row['seed']}: answer {row['mi']:.4f}, replay gives ")
+    low, high = (float(x) for x in out[0].split("2 other climbs ")[1].split(" ")[0].split("-"))
+    assert max(f for f, _ in row["polish"]["starts"]) <= low <= high < row["mi"]
+    assert out[1].startswith("1 runs: the other climbs' range averages ")
 
 
 @pytest.mark.parametrize("argv,message", [(["--trials", "0"], "--trials must be >= 1"),

@@ -1133,6 +1133,12 @@ def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generat
     return [hill_climb(problem, w, rng, share + (extra if i == 0 else 0)) for i, w in enumerate(starts)]
 
 
+def climb_generator(rng: np.random.Generator) -> np.random.Generator:
+    """``polish``'s generator: spawned from the run's before training, so training draws exactly what
+    the run without ``polish`` draws, and a run's climb can be replayed from its seed alone."""
+    return rng.spawn(1)[0]
+
+
 def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progress: Progress | None = None) -> PlanResult:
     """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
     blob = load_checkpoint(opts.resume) if opts.resume else None
@@ -1146,7 +1152,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
                        (FINE_TUNE_EPS_START if opts.init_from else EPS_START))
     check_options(opts)
     opts = within_effort(opts)
-    polish_rng = rng.spawn(1)[0] if opts.polish else None  # before training: the run's own stream is untouched
+    polish_rng = climb_generator(rng) if opts.polish else None  # before training: the run's own stream is untouched
     device = resolve_device(opts.device)
     t0 = time.perf_counter()
     model = problem.model
