@@ -85,7 +85,7 @@ def spread(model, rows: list[dict], seeds: list[int]) -> None:
     for row in rows:
         own, others = replayed_climbs(model, row, seeds)
         ranges.append(max(others) - min(others))
-        replay = "replays it exactly" if own == row["mi"] else f"replay gives {own:.4f} (another machine?)"
+        replay = "replays it exactly" if own == row["mi"] else f"replay gives {own:.4f}, not the answer"
         print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']}: answer {row['mi']:.4f}, {replay}; "
               f"{len(seeds)} other climbs {min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})", flush=True)
     print(f"{len(rows)} runs: the other climbs' range averages {np.mean(ranges):.4f} nats, "
