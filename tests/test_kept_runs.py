@@ -340,8 +340,23 @@ def test_polish_from_elites_is_the_readmes_finding():
         return sum(runs[(*k, label)]["mi"] >= best_baseline_mean(summary, k[0], k[1]) for k in pairs)
 
     counts = (len(pairs), sum(g > 1e-9 for g in gaps), sum(abs(g) <= 1e-9 for g in gaps), sum(g < -1e-9 for g in gaps))
-    assert counts == (10, 3, 5, 2) and runner_up == 4 and (wins(elites), wins(alone)) == (4, 3)
-    for (end, budget), seeds, mean in (((0, 130.0), [0, 1, 2, 3], 28.2983), ((60, 120.0), [0, 1, 2], 29.9151)):
-        got = {k[2]: r["mi"] for k, r in runs.items() if k[:2] == (end, budget) and k[3] == elites}
-        assert sorted(got) == seeds and round(float(np.mean(list(got.values()))), 4) == mean  # the README's means
-        assert mean < summary[("area_two", 0, end, budget)]["ga"]["mean"]  # still below GA's
+    assert counts == (11, 3, 5, 3) and runner_up == 4 and (wins(elites), wins(alone)) == (5, 4)
+
+
+def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():
+    """README ("Five seeds on area_two's four losses"): polish_from="elites" with the returns, seeds 0-4
+    of the four area_two configurations the table's RL loses to GA: each mean, and which are below
+    GA's 5-seed mean."""
+    label = rl_variants.options_label({"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
+                                       "polish_share": 0.4, "polish_from": "elites"})
+    summary = rl_variants.kept_summary(BENCH / "runs")
+    means = {}
+    for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc"):
+        if r["world"] == "area_two" and rl_variants.options_label(r["options"]) == label:
+            means.setdefault((r["end"], r["budget"]), {})[r["seed"]] = r["mi"]
+    readme = {(0, 120.0): 27.3704, (0, 130.0): 28.3170, (60, 100.0): 28.4784, (60, 120.0): 29.9845}
+    for (end, budget), mean in readme.items():
+        assert sorted(means[(end, budget)]) == [0, 1, 2, 3, 4]
+        assert round(float(np.mean(list(means[(end, budget)].values()))), 4) == mean
+        ga = summary[("area_two", 0, end, budget)]["ga"]
+        assert ga["n"] == 5 and (mean < ga["mean"]) == ((end, budget) in {(0, 130.0), (60, 120.0)})
