@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError
@@ -345,8 +346,8 @@ def test_polish_from_elites_is_the_readmes_finding():
 
 def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():
     """README ("Five seeds on area_two's four losses"): polish_from="elites" with the returns, seeds 0-4
-    of the four area_two configurations the table's RL loses to GA: each mean, and which are below
-    GA's 5-seed mean."""
+    of the four area_two configurations the table's RL loses to GA: each mean, which are below GA's
+    5-seed mean, and the Welch t-test's p against GA's seeds."""
     label = rl_variants.options_label({"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
                                        "polish_share": 0.4, "polish_from": "elites"})
     summary = rl_variants.kept_summary(BENCH / "runs")
@@ -354,9 +355,12 @@ def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():
     for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc"):
         if r["world"] == "area_two" and rl_variants.options_label(r["options"]) == label:
             means.setdefault((r["end"], r["budget"]), {})[r["seed"]] = r["mi"]
-    readme = {(0, 120.0): 27.3704, (0, 130.0): 28.3170, (60, 100.0): 28.4784, (60, 120.0): 29.9845}
-    for (end, budget), mean in readme.items():
-        assert sorted(means[(end, budget)]) == [0, 1, 2, 3, 4]
-        assert round(float(np.mean(list(means[(end, budget)].values()))), 4) == mean
+    readme = {(0, 120.0): (27.3704, 0.29), (0, 130.0): (28.3170, 0.74), (60, 100.0): (28.4784, 0.15),
+              (60, 120.0): (29.9845, 0.89)}
+    for (end, budget), (mean, p) in readme.items():
+        mi = np.array([m for _, m in sorted(means[(end, budget)].items())])
+        assert sorted(means[(end, budget)]) == [0, 1, 2, 3, 4] and round(float(mi.mean()), 4) == mean
         ga = summary[("area_two", 0, end, budget)]["ga"]
         assert ga["n"] == 5 and (mean < ga["mean"]) == ((end, budget) in {(0, 130.0), (60, 120.0)})
+        welch = stats.ttest_ind_from_stats(mi.mean(), mi.std(ddof=1), 5, ga["mean"], ga["std"], 5, equal_var=False)
+        assert round(float(welch.pvalue), 2) == p
