@@ -261,6 +261,10 @@ def test_table_of_an_empty_folder_is_one_line_and_exit_2(capsys, tmp_path):
     assert capsys.readouterr().err.strip() == f"rl_variants: no kept run of the paper's comparison in {tmp_path}/cells"
 
 
+RETURNS = {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites"}
+"""The RL options of the kept runs with returns to the runner-up basins (README, "Why RL misses GA's basin")."""
+
+
 def best_baseline_mean(summary: dict, end: int, budget: float) -> float:
     """The best mean MI of a baseline (every planner but RL) at area_two <0, end, budget>."""
     return max(v["mean"] for p, v in summary[("area_two", 0, end, budget)].items() if p != "rl")
@@ -270,15 +274,14 @@ def test_polish_within_the_effort_is_the_readmes_finding():
     """README (Benchmarks, "Why RL misses GA's basin"): with returns to the runner-up basins, seed 0
     on all ten area_two configurations, polish_share=0.4 (6000 episodes + 4000 trials) against the
     same options' 10000-episode run, the defaults' run and the best baseline's mean."""
-    returns = {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites"}
     runs = {(r["end"], r["budget"], rl_variants.options_label(r["options"])): r["mi"]
             for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") if r["world"] == "area_two" and r["seed"] == 0}
     summary = rl_variants.kept_summary(BENCH / "runs")
-    shared_label, full_label = (rl_variants.options_label(o) for o in ({**returns, "polish_share": 0.4}, returns))
+    shared_label, full_label = (rl_variants.options_label(o) for o in ({**RETURNS, "polish_share": 0.4}, RETURNS))
     with gzip.open(BENCH / "runs" / "probe_basin" / "control-go_explore2-go_explore_fromelites-imitate_elites3-s0.jsonl.gz",
                    "rt") as f:  # the 120 m non-tour's 10000-episode run is the probe's (the same run, logged)
         probed = json.loads(f.read().splitlines()[-1])
-    assert probed["kind"] == "result" and probed["options"] == returns and probed["episodes"] == 10000
+    assert probed["kind"] == "result" and probed["options"] == RETURNS and probed["episodes"] == 10000
     runs[(60, 120.0, full_label)] = probed["f"]
     above_full = wins = above_defaults = defaults_kept = 0
     for end in (0, 60):
@@ -297,8 +300,7 @@ def test_area_one_with_polish_within_the_effort_is_the_readmes_finding():
     0-4: how many seeds end at the best walk known (RG's walk, or brute force's optimum at the 40 m
     non-tour), against the defaults' and E = 3's runs on the same machine."""
     best = {(0, 50.0): 29.2666, (26, 45.0): 28.6334, (26, 40.0): 26.5638, (26, 50.0): 30.4745}
-    label = rl_variants.options_label({"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
-                                       "go_explore_min_steps": 25, "polish_share": 0.4})
+    label = rl_variants.options_label({**RETURNS, "go_explore_min_steps": 25, "polish_share": 0.4})
     runs: dict = {}
     for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc"):
         if r["world"] == "area_one" and (r["end"], r["budget"]) in best:
@@ -325,7 +327,7 @@ def test_polish_from_elites_is_the_readmes_finding():
     the best walk alone after the same training (same options but polish_from, same seed: the
     climb's generator is spawned before training), in every kept pair on area_two: higher, equal,
     lower; how often a runner-up basin's climb won; and at or above the best baseline's mean."""
-    returns = {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites", "polish_share": 0.4}
+    returns = {**RETURNS, "polish_share": 0.4}
     alone, elites = (rl_variants.options_label(o) for o in (returns, {**returns, "polish_from": "elites"}))
     runs = {(r["end"], r["budget"], r["seed"], rl_variants.options_label(r["options"])): r
             for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") if r["world"] == "area_two"}
@@ -348,18 +350,17 @@ def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():
     """README ("Five seeds on area_two's four losses"): polish_from="elites" with the returns, seeds 0-4
     of the four area_two configurations the table's RL loses to GA: each mean, which are below GA's
     5-seed mean, and the Welch t-test's p against GA's seeds."""
-    label = rl_variants.options_label({"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
-                                       "polish_share": 0.4, "polish_from": "elites"})
+    label = rl_variants.options_label({**RETURNS, "polish_share": 0.4, "polish_from": "elites"})
     summary = rl_variants.kept_summary(BENCH / "runs")
-    means = {}
+    by_seed: dict = {}
     for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc"):
         if r["world"] == "area_two" and rl_variants.options_label(r["options"]) == label:
-            means.setdefault((r["end"], r["budget"]), {})[r["seed"]] = r["mi"]
+            by_seed.setdefault((r["end"], r["budget"]), {})[r["seed"]] = r["mi"]
     readme = {(0, 120.0): (27.3704, 0.29), (0, 130.0): (28.3170, 0.74), (60, 100.0): (28.4784, 0.15),
               (60, 120.0): (29.9845, 0.89)}
     for (end, budget), (mean, p) in readme.items():
-        mi = np.array([m for _, m in sorted(means[(end, budget)].items())])
-        assert sorted(means[(end, budget)]) == [0, 1, 2, 3, 4] and round(float(mi.mean()), 4) == mean
+        mi = np.array([m for _, m in sorted(by_seed[(end, budget)].items())])
+        assert sorted(by_seed[(end, budget)]) == [0, 1, 2, 3, 4] and round(float(mi.mean()), 4) == mean
         ga = summary[("area_two", 0, end, budget)]["ga"]
         assert ga["n"] == 5 and (mean < ga["mean"]) == ((end, budget) in {(0, 130.0), (60, 120.0)})
         welch = stats.ttest_ind_from_stats(mi.mean(), mi.std(ddof=1), 5, ga["mean"], ga["std"], 5, equal_var=False)
