@@ -46,18 +46,18 @@ def test_spread_replays_a_kept_runs_own_climb_exactly(area_two):
 
 
 def test_spread_prints_each_runs_replay_and_the_other_climbs(tmp_path, capsys):
-    """``--spread`` on one kept run whose trials are cut to 30: the replay no longer gives the kept
+    """``--spread`` on one kept run whose trials are cut to 120: the replay no longer gives the kept
     answer (which 4000 trials reached) and says so; the other climbs' range is printed, never below the
-    best start (a climb keeps only gains)."""
+    best start (a climb keeps only gains), and here one of them rises above it and the other does not."""
     row = climbs.kept_walks(climbs.WALKS, climbs.SPREAD_PATTERN)[0]
-    row["polish"]["trials"] = 30
+    row["polish"]["trials"] = 120
     (tmp_path / "area_two-0-0-B100-rl-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-polish_fromelites-"
      "polish_share0.4-s0.json").write_text(json.dumps(row))
     climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2"])
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 2 and out[0].startswith(f"<0,0,100> seed {row['seed']}: answer {row['mi']:.4f}, replay gives ")
     low, high = (float(x) for x in out[0].split("2 other climbs ")[1].split(" ")[0].split("-"))
-    assert max(f for f, _ in row["polish"]["starts"]) <= low <= high < row["mi"]
+    assert max(f for f, _ in row["polish"]["starts"]) <= low < high < row["mi"]
     assert out[1].startswith("1 runs: the other climbs' range averages ")
 
 
