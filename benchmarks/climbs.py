@@ -49,34 +49,34 @@ def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:
     return rows
 
 
-def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -> tuple[list[float], float]:
-    """The best climb's gain over each row's MI, for each row and seed (``model``: area_two's
-    reward model, ``paper`` kernel); and the wall time [s]."""
+def best_climb(model, row: dict, starts: list[list[int]], rng: np.random.Generator, trials: int) -> float:
+    """The MI of the best of the climbs from ``starts`` (``rl.climb_each``: ``trials`` shared, all from
+    ``rng``) on ``row``'s configuration (``model``: area_two's reward model, ``paper`` kernel)."""
     from robot_ipp.planners import Problem
     from robot_ipp.planners.rl import climb_each
 
+    problem = Problem(model, row["start"], row["end"], row["budget"])
+    return max(c.mi for c in climb_each(problem, starts, rng, trials))
+
+
+def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -> tuple[list[float], float]:
+    """The best climb's gain over each row's MI, for each row and seed, ``climbs`` climbs from the row's
+    walk; and the wall time [s]."""
     out, t0 = [], time.perf_counter()
     for row in rows:
-        problem = Problem(model, row["start"], row["end"], row["budget"])
         for seed in seeds:
-            best = max(c.mi for c in climb_each(problem, [row["path"]] * climbs, np.random.default_rng(seed), trials))
-            out.append(best - row["mi"])
+            out.append(best_climb(model, row, [row["path"]] * climbs, np.random.default_rng(seed), trials) - row["mi"])
     return out, time.perf_counter() - t0
 
 
 def replayed_climbs(model, row: dict, seeds: list[int]) -> tuple[float, list[float]]:
     """The best climb's MI of the run's own climb, replayed from its kept starts with its own generator,
     and of the same starts and trials climbed with each of ``seeds`` instead."""
-    from robot_ipp.planners import Problem
-    from robot_ipp.planners.rl import climb_each, climb_generator
+    from robot_ipp.planners.rl import climb_generator
 
-    problem = Problem(model, row["start"], row["end"], row["budget"])
     starts, trials = row["polish"]["start_walks"], row["polish"]["trials"]
-
-    def best(rng: np.random.Generator) -> float:
-        return max(c.mi for c in climb_each(problem, starts, rng, trials))
-
-    return best(climb_generator(np.random.default_rng(row["seed"]))), [best(np.random.default_rng(s)) for s in seeds]
+    own = best_climb(model, row, starts, climb_generator(np.random.default_rng(row["seed"])), trials)
+    return own, [best_climb(model, row, starts, np.random.default_rng(s), trials) for s in seeds]
 
 
 def spread(model, rows: list[dict], seeds: list[int]) -> None:
