@@ -5,6 +5,8 @@
     python benchmarks/rl_variants.py summary --world area_two --json
     python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
     python benchmarks/rl_variants.py compare --rerun benchmarks/runs/rerun_amd_epyc   # kept runs planned again
+    python benchmarks/rl_variants.py versus --world area_two --runs benchmarks/runs/rerun_amd_epyc --set go_explore=2
+                                                                 # one variant against the best baseline, per configuration
 
 A run is a cell of ``robot-ipp bench paper`` (the same ``run_cell``: ``run_planner("rl", problem,
 np.random.default_rng(seed), make_options("rl", episodes=N, **options))`` with the paper's N for
@@ -249,6 +251,66 @@ def cmd_summary(args) -> None:
         print_summary(entries)
 
 
+def versus(summary: dict, rows: list[dict], world: str, options: dict) -> list[dict]:
+    """Per configuration of ``world`` where the RL variant ``options`` (beyond the defaults) has
+    runs in ``rows``: its MI per seed, mean and std, the best baseline of ``summary`` (every planner
+    but RL, by mean), the gap to it and, where the variant's mean is below it, ``paper.loss_test``'s
+    words for the shortfall."""
+    label = options_label(options)
+    mine = [r for r in rows if r["world"] == world and options_label(r["options"]) == label]
+    if not mine:
+        raise UserError(f"no kept run of {world} with options {label} in that folder; "
+                        "see `rl_variants.py summary` for the options kept")
+    out = []
+    for e in summarise(mine):
+        config = tuple(e[k] for k in CONFIG)
+        others = {p: c for p, c in summary.get(config, {}).items() if p != "rl"}
+        if not others:
+            raise UserError(f"no baseline kept for {world} <{e['start']},{e['end']},{e['budget']:g}>; "
+                            "plan them with `robot-ipp bench paper --planners greedy rg ga --out DIR`")
+        best = max(others, key=lambda p: others[p]["mean"])
+        ref = others[best]
+        at_or_above = e["mean"] >= ref["mean"] - 1e-9 * abs(ref["mean"])
+        out.append({**e, "best": best, "best_mean": ref["mean"], "best_std": ref["std"], "best_n": ref["n"],
+                    "gap_pct": 100 * (e["mean"] - ref["mean"]) / ref["mean"],
+                    "at_or_above": at_or_above,
+                    "test": "" if at_or_above else paper.loss_test(e["mi"], ref["values"])})
+    return out
+
+
+def gap_words(pct: float) -> str:
+    """A gap in per cent to two decimals, "0.00 %" for one that rounds to zero (no "-0.00")."""
+    return "0.00 %" if round(pct, 2) == 0 else f"{pct:+.2f} %"
+
+
+def versus_table(entries: list[dict]) -> str:
+    """``versus``'s entries as a markdown table and a count of the configurations at or above the
+    best baseline (all, and those with the paper's five seeds)."""
+    seeds = paper.PROFILES["full"].seeds
+    lines = ["| configuration | seeds | MI per seed | mean ± std | best baseline (mean ± std, runs) | against it |",
+             "|---|---|---|---:|---|---|"]
+    for e in entries:
+        kind = "tour" if e["end"] == e["start"] else "non-tour"
+        std = "" if math.isnan(e["std"]) else f" ± {e['std']:.4f}"
+        ref = f"{e['best']} {e['best_mean']:.4f}" + (f" ± {e['best_std']:.4f}" if e["best_n"] > 1 else "") + f" ({e['best_n']})"
+        mean = f"{e['mean']:.4f}{std}"
+        lines.append(f"| {e['world']} {e['budget']:g} m {kind} | {' '.join(map(str, e['seeds']))} | "
+                     + ", ".join(f"{m:.4f}" for m in e["mi"]) + f" | {f'**{mean}**' if e['at_or_above'] else mean} | "
+                     f"{ref if e['at_or_above'] else f'**{ref}**'} | {gap_words(e['gap_pct'])}"
+                     + (f" ({e['test']})" if e["test"] else "") + " |")
+    full = [e for e in entries if len(e["seeds"]) >= seeds]
+    lines += ["", f"At or above the best baseline's mean in {sum(e['at_or_above'] for e in entries)} of {len(entries)} "
+              f"configurations; with all {seeds} seeds kept, in {sum(e['at_or_above'] for e in full)} of {len(full)}."]
+    return "\n".join(lines) + "\n"
+
+
+def cmd_versus(args) -> None:
+    options = parse_set(args.set)
+    make_cells(args.world, [0], [1.0], [0], options)  # checks the world and the option names
+    rows = kept_runs(Path(args.runs or args.out))
+    print(versus_table(versus(kept_summary(Path(args.out)), rows, args.world, options)), end="")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -276,10 +338,16 @@ def main(argv=None) -> None:
     c = sub.add_parser("compare", help="the kept runs against the same cells planned again (e.g. on another machine)")
     c.add_argument("--rerun", required=True, help="the folder the cells were planned again into (run --out DIR)")
     c.add_argument("--out", default=str(DEFAULT_OUT))
+    v = sub.add_parser("versus", help="one RL variant's kept runs against the best baseline, per configuration")
+    v.add_argument("--world", required=True)
+    v.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="the variant: exactly these options beyond the defaults (none: the defaults)")
+    v.add_argument("--runs", default=None, help="the folder of the variant's runs (default: --out)")
+    v.add_argument("--out", default=str(DEFAULT_OUT), help="the folder of the baselines' runs")
     args = ap.parse_args(argv)
     with one_line_exit("rl_variants", "interrupted; finished runs are kept"):
         {"run": cmd_run, "polish": cmd_polish, "table": cmd_table, "summary": cmd_summary,
-         "compare": cmd_compare}[args.what](args)
+         "compare": cmd_compare, "versus": cmd_versus}[args.what](args)
 
 
 if __name__ == "__main__":

@@ -135,6 +135,50 @@ def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path):
     assert err.count("\n") == 0 and err.startswith("rl_variants: 'gox' is not an RL option")
 
 
+def test_versus_compares_a_variant_with_the_best_baseline_per_configuration():
+    """Hand-made runs: the best baseline by mean (not RL's own default rows), the gap, a loss test only
+    for a shortfall, ties at or above, and the count of configurations with all five seeds."""
+    def stats_of(values):
+        mi = np.array(values)
+        return {"mean": float(mi.mean()), "std": float(mi.std(ddof=1)) if len(mi) > 1 else 0.0, "n": len(mi),
+                "values": list(values)}
+
+    summary = {("area_two", 0, 0, 130.0): {"rl": stats_of([30.0] * 5), "ga": stats_of([28.0, 28.2, 28.4, 28.1, 28.3]),
+                                           "rg": stats_of([28.1])},
+               ("area_two", 0, 0, 110.0): {"ga": stats_of([26.0, 26.2])},
+               ("area_two", 0, 60, 100.0): {"ga": stats_of([28.4, 28.5]), "greedy": stats_of([26.0])}}
+    opts = {"episodes": 10000, "go_explore": 2}
+    base = {"world": "area_two", "start": 0, "wall_s": 1.0, "options": opts}
+    rows = [{**base, "end": 0, "budget": 130.0, "seed": s, "mi": m} for s, m in enumerate([28.1, 28.0, 28.3, 28.2, 28.1])]
+    rows += [{**base, "end": 60, "budget": 100.0, "seed": 0, "mi": 28.45},
+             {**base, "end": 0, "budget": 110.0, "seed": 0, "mi": 26.3}, {**base, "end": 0, "budget": 110.0, "seed": 1, "mi": 26.5},
+             {**base, "end": 0, "budget": 130.0, "seed": 0, "mi": 99.0, "options": {"episodes": 10000}},  # another variant
+             {**base, "world": "area_one", "end": 0, "budget": 130.0, "seed": 0, "mi": 99.0}]  # another world
+    got = rl_variants.versus(summary, rows, "area_two", {"go_explore": 2})
+    assert [(e["budget"], e["best"], e["seeds"], e["at_or_above"]) for e in got] == [
+        (110.0, "ga", [0, 1], True), (130.0, "ga", [0, 1, 2, 3, 4], False), (100.0, "ga", [0], True)]
+    assert got[1]["gap_pct"] == pytest.approx(100 * (28.14 - 28.2) / 28.2)
+    assert got[1]["test"] == paper.loss_test([28.1, 28.0, 28.3, 28.2, 28.1], [28.0, 28.2, 28.4, 28.1, 28.3]) != ""
+    assert paper.loss_test([26.3, 26.5], [26.0, 26.2]) != "" and got[0]["test"] == ""  # above it: no loss to test
+    assert got[2]["test"] == "" and got[2]["gap_pct"] == pytest.approx(0.0)
+    table = rl_variants.versus_table(got)
+    assert "| area_two 130 m tour | 0 1 2 3 4 | 28.1000, 28.0000, 28.3000, 28.2000, 28.1000 | 28.1400 ± 0.1140 | " \
+           "**ga 28.2000 ± 0.1581 (5)** | -0.21 % (Welch t-test p = " in table
+    assert "| area_two 100 m non-tour | 0 | 28.4500 | **28.4500** | ga 28.4500 ± 0.0707 (2) | 0.00 % |" in table
+    assert table.endswith("in 2 of 3 configurations; with all 5 seeds kept, in 0 of 1.\n")
+    with pytest.raises(UserError, match="no kept run of area_two with options go_explore=3"):
+        rl_variants.versus(summary, rows, "area_two", {"go_explore": 3})
+    with pytest.raises(UserError, match="no baseline kept for area_one <0,0,130>"):
+        rl_variants.versus(summary, rows, "area_one", {"go_explore": 2})
+
+
+def test_versus_of_an_unknown_option_is_one_line_and_exit_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        rl_variants.main(["versus", "--world", "area_two", "--set", "gox=1"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip().startswith("rl_variants: 'gox' is not an RL option")
+
+
 def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
     from robot_ipp.planners.local_search import hill_climb
 
