@@ -387,7 +387,8 @@ def test_polish_from_elites_is_the_readmes_finding():
         return sum(runs[(*k, label)]["mi"] >= best_baseline_mean(summary, k[0], k[1]) for k in pairs)
 
     counts = (len(pairs), sum(g > 1e-9 for g in gaps), sum(abs(g) <= 1e-9 for g in gaps), sum(g < -1e-9 for g in gaps))
-    assert counts == (11, 3, 5, 3) and runner_up == 4 and (wins(elites), wins(alone)) == (5, 4)
+    assert counts == (14, 3, 6, 5) and runner_up == 4 and (wins(elites), wins(alone)) == (8, 7)
+    assert min(gaps) / runs[pairs[gaps.index(min(gaps))] + (alone,)]["mi"] > -0.0009  # "lower by less than 0.09 %"
 
 
 def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():

@@ -264,9 +264,9 @@ class RLOptions:
     trials each gained about what one climb of them all did (of 12 area_two walks, 4000 trials:
     ``benchmarks/climbs.py``). "elites" needs ``imitate_elites`` > 1 and ``polish`` or
     ``polish_share``. Not the default: after the same training as the best walk's climb (``imitate_elites``
-    3, ``go_explore`` 2 from the elites, ``polish_share`` 0.4), higher in 3 of 11 area_two pairs (up
+    3, ``go_explore`` 2 from the elites, ``polish_share`` 0.4), higher in 3 of 14 area_two pairs (up
     to +0.94 % at the 100 m tour, a win from GA that six other climbs of the same starts do not
-    repeat: ``benchmarks/climbs.py --spread``), equal in 5, lower in 3 by < 0.07 %."""
+    repeat: ``benchmarks/climbs.py --spread``), equal in 6, lower in 5 by < 0.09 %."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
