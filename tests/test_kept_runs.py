@@ -410,3 +410,21 @@ def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():
         assert ga["n"] == 5 and (mean < ga["mean"]) == ((end, budget) in {(0, 130.0), (60, 120.0)})
         welch = stats.ttest_ind_from_stats(mi.mean(), mi.std(ddof=1), 5, ga["mean"], ga["std"], 5, equal_var=False)
         assert round(float(welch.pvalue), 2) == p
+
+
+CANDIDATE = {**RETURNS, "polish_share": 0.4, "polish_from": "elites"}
+"""the nearest candidate for the RL defaults (README, "The candidate on every configuration"); on
+area_one with ``go_explore_min_steps=25`` too, which keeps its returns off there"""
+
+
+def test_the_readmes_candidate_tables_are_versus_of_the_kept_runs():
+    """README ("The candidate on every configuration"): each world's table and count is
+    ``rl_variants.py versus`` of the kept runs, to the last digit."""
+    readme = (BENCH.parent / "README.md").read_text()
+    section = readme[readme.index("**The candidate on every configuration"):]
+    section = section[:section.index("**How much of an answer is the climb's luck")]
+    summary = rl_variants.kept_summary(BENCH / "runs")
+    rows = rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc")
+    for world, options in (("area_one", {**CANDIDATE, "go_explore_min_steps": 25}), ("area_two", CANDIDATE)):
+        table = rl_variants.versus_table(rl_variants.versus(summary, rows, world, options))
+        assert table in section, world
