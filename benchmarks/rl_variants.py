@@ -48,8 +48,9 @@ def parse_set(items: list[str]) -> dict:
     return out
 
 
-def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[int], options: dict) -> list[dict]:
-    """The cells of one variant: the paper's effort for ``world``, the defaults plus ``options``."""
+def check_variant(world: str, options: dict) -> None:
+    """A UserError unless ``world`` is one of the paper's and each key of ``options`` an RL option
+    ``--set`` can change."""
     full = paper.PROFILES["full"]
     if world not in full.rl_episodes:
         raise UserError(f"unknown world '{world}'; the paper's configurations are on {', '.join(full.rl_episodes)}")
@@ -59,7 +60,12 @@ def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[in
     for key in options:
         if key not in names or key in RUN_ONLY_OPTIONS | {"episodes"}:
             raise UserError(f"'{key}' is not an RL option --set can change; see RLOptions in robot_ipp/planners/rl.py")
-    opts = {"episodes": full.rl_episodes[world], **options}
+
+
+def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[int], options: dict) -> list[dict]:
+    """The cells of one variant: the paper's effort for ``world``, the defaults plus ``options``."""
+    check_variant(world, options)
+    opts = {"episodes": paper.PROFILES["full"].rl_episodes[world], **options}
     defaults = options_fingerprint("rl", **opts)
     return [{"world": world, "start": 0, "end": int(end), "budget": float(budget), "planner": "rl", "seed": int(seed),
              "options": opts, "defaults": defaults}
@@ -263,14 +269,13 @@ def versus(summary: dict, rows: list[dict], world: str, options: dict) -> list[d
                         "see `rl_variants.py summary` for the options kept")
     out = []
     for e in summarise(mine):
-        config = tuple(e[k] for k in CONFIG)
-        others = {p: c for p, c in summary.get(config, {}).items() if p != "rl"}
-        if not others:
+        cells = {**summary.get(tuple(e[k] for k in CONFIG), {}), "rl": e}  # the variant in the defaults' place
+        best = paper.best_baseline(cells)
+        if best is None:
             raise UserError(f"no baseline kept for {world} <{e['start']},{e['end']},{e['budget']:g}>; "
                             "plan them with `robot-ipp bench paper --planners greedy rg ga --out DIR`")
-        best = max(others, key=lambda p: others[p]["mean"])
-        ref = others[best]
-        at_or_above = e["mean"] >= ref["mean"] - 1e-9 * abs(ref["mean"])
+        ref = cells[best]
+        at_or_above = "rl" in paper.best_planners(cells)
         out.append({**e, "best": best, "best_mean": ref["mean"], "best_std": ref["std"], "best_n": ref["n"],
                     "gap_pct": 100 * (e["mean"] - ref["mean"]) / ref["mean"],
                     "at_or_above": at_or_above,
@@ -306,7 +311,7 @@ def versus_table(entries: list[dict]) -> str:
 
 def cmd_versus(args) -> None:
     options = parse_set(args.set)
-    make_cells(args.world, [0], [1.0], [0], options)  # checks the world and the option names
+    check_variant(args.world, options)
     rows = kept_runs(Path(args.runs or args.out))
     print(versus_table(versus(kept_summary(Path(args.out)), rows, args.world, options)), end="")
 

@@ -311,7 +311,8 @@ RETURNS = {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites"}
 
 def best_baseline_mean(summary: dict, end: int, budget: float) -> float:
     """The best mean MI of a baseline (every planner but RL) at area_two <0, end, budget>."""
-    return max(v["mean"] for p, v in summary[("area_two", 0, end, budget)].items() if p != "rl")
+    cells = summary[("area_two", 0, end, budget)]
+    return cells[paper.best_baseline(cells)]["mean"]
 
 
 def test_polish_within_the_effort_is_the_readmes_finding():

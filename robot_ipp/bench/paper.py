@@ -208,9 +208,17 @@ def loss_test(rl: list[float], other: list[float]) -> str:
         return f"one-sample t-test p = {stats.ttest_1samp(rl, other[0]).pvalue:.2g}"
 
 
-def _best(cells: dict[str, dict], tol: float = 1e-9) -> set[str]:
+def best_planners(cells: dict[str, dict], tol: float = 1e-9) -> set[str]:
+    """The planners of one configuration's ``cells`` (planner -> at least its ``mean``) whose mean
+    is the highest, ties within ``tol`` (relative) included: the table's bold, "best (or tied)"."""
     top = max(c["mean"] for c in cells.values())
     return {p for p, c in cells.items() if c["mean"] >= top - tol * abs(top)}
+
+
+def best_baseline(cells: dict[str, dict]) -> str | None:
+    """The planner other than RL with the highest mean in one configuration's ``cells``; None if none."""
+    others = [p for p in cells if p != "rl"]
+    return max(others, key=lambda p: cells[p]["mean"]) if others else None
 
 
 def markdown_table(summary: dict, title: str) -> str:
@@ -220,7 +228,7 @@ def markdown_table(summary: dict, title: str) -> str:
     rl_best = rl_opt = brute_done = brute_runs = 0
     losses = []
     for (world, s, t, b), cells in summary.items():
-        best = _best(cells)
+        best = best_planners(cells)
         row = []
         for p in planners:
             c = cells.get(p)
@@ -231,13 +239,12 @@ def markdown_table(summary: dict, title: str) -> str:
             row.append(f"**{txt}**" if p in best else txt)
         lines.append(f"| {world} | {s} → {t} | {b:g} | " + " | ".join(row) + " |")
         if "rl" in cells:
-            others = {p: c for p, c in cells.items() if p != "rl"}
+            winner = best_baseline(cells)
             if "rl" in best:
                 rl_best += 1
-            elif others:
-                winner = max(others, key=lambda p: others[p]["mean"])
-                w, r = others[winner]["mean"], cells["rl"]["mean"]
-                test = loss_test(cells["rl"]["values"], others[winner]["values"])
+            elif winner is not None:
+                w, r = cells[winner]["mean"], cells["rl"]["mean"]
+                test = loss_test(cells["rl"]["values"], cells[winner]["values"])
                 losses.append(f"- {world} {s} → {t}, B = {b:g} m: RL {r:.4f} vs {winner} {w:.4f} "
                               f"({100 * (r - w) / w:+.2f} %" + (f"; {test})" if test else ")"))
             if "brute" in cells and cells["brute"]["complete"]:
