@@ -309,3 +309,8 @@ def test_hill_climb_never_falls_stays_valid_and_stays_below_the_optimum(model, o
     assert climb.mi <= optima[(end, budget)].mi + 1e-9
     assert hill_climb(problem, start, np.random.default_rng(2), 400) == climb  # seeded
     assert hill_climb(problem, start, np.random.default_rng(2), 0) == (list(start), model.f(start), [])
+    last, seen = climb.steps[-1][0], []  # a stop before the last step's trial: the climb of that many trials
+    stopped = hill_climb(problem, start, np.random.default_rng(2), 400, lambda t, f: seen.append((t, f)) or t == last)
+    assert stopped == hill_climb(problem, start, np.random.default_rng(2), last) != climb
+    assert [t for t, _ in seen] == list(range(last + 1))  # asked before each trial, told the best so far
+    assert [f for _, f in seen] == [hill_climb(problem, start, np.random.default_rng(2), t).mi for t in range(last + 1)]

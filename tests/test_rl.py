@@ -749,7 +749,8 @@ def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
     ck, calls = tmp_path / "run.pt", []
     half = run_planner("rl", problem, np.random.default_rng(4), make_options(
         "rl", episodes=100, polish_share=0.4, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 3))
-    assert half.episodes == 30 and half.extra["interrupted"]
+    assert half.episodes == 30 and half.extra["interrupted"] and len(calls) == 3  # stopped in training: no climb
+    assert "polish" not in half.extra and half.effort == 30
     resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck)))
     assert (resumed.path, resumed.mi, resumed.episodes) == (shared.path, shared.mi, 60)
 
@@ -760,6 +761,39 @@ def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
                        ({"polish_share": 0.99}, "leaves no trial or no training episode")):
         with pytest.raises(UserError, match=match):
             run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+
+
+def test_a_climb_reports_progress_and_stops_between_trials_and_resumes_as_it_began(model, tmp_path):
+    """The climb of polish_share=0.4 (100 episodes: 60 trained, 40 trials) carries the progress bar
+    on from the 60 episodes to the whole effort of 100; a stop asked for during the climb ends it
+    at the next trial with the trained answer and no claimed climb, and the run resumed from its
+    checkpoint climbs as the uninterrupted run did. climb_each's stop: the climbs begun, the last
+    cut short, each what hill_climb gives for the trials it ran."""
+    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.planners.rl import climb_each
+
+    problem = Problem(model, 0, 26, 30.0)
+    reports = []
+    whole = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=100, polish_share=0.4),
+                        lambda done, total, stats: reports.append((done, total)))
+    assert reports[0] == (10, 60) and reports[-1] == (100, 100) and (60, 100) in reports
+    assert all(a[0] <= b[0] for a, b in zip(reports, reports[1:])) and whole.extra["polish"]["trials"] == 40
+    trained = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60))
+    assert whole.extra["polish"]["mi_before"] == trained.mi < whole.mi  # it climbed, so a cut climb would show
+
+    ck, calls = tmp_path / "climb.pt", []  # training asks once a round (6 rounds), the climb before each trial
+    cut = run_planner("rl", problem, np.random.default_rng(4), make_options(
+        "rl", episodes=100, polish_share=0.4, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 11))
+    assert cut.extra["interrupted"] and len(calls) == 11 and "polish" not in cut.extra
+    assert (cut.path, cut.mi, cut.episodes, cut.effort) == (trained.path, trained.mi, 60, 60)
+    resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck)))
+    assert (resumed.path, resumed.mi, resumed.extra["polish"]) == (whole.path, whole.mi, whole.extra["polish"])
+
+    starts, asked = [model.world.shortest_path(0, 26)] * 3, []
+    part = climb_each(problem, starts, np.random.default_rng(9), 10, lambda ran, best: asked.append(ran) or ran == 5)
+    by_hand = np.random.default_rng(9)
+    assert part == [hill_climb(problem, starts[0], by_hand, 4), hill_climb(problem, starts[1], by_hand, 1)]
+    assert asked == [0, 1, 2, 3, 4, 5]
 
 
 def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(model, tmp_path):

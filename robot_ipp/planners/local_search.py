@@ -10,6 +10,7 @@ neighbour that a single detour reaches; this finds such neighbours for the cost 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -26,13 +27,18 @@ class Climb(NamedTuple):
     steps: list[tuple[int, float]]
 
 
-def hill_climb(problem: Problem, walk: list[int], rng: np.random.Generator, trials: int) -> Climb:
-    """``trials`` mutation trials from ``walk`` (a valid answer of ``problem``), keeping strict gains."""
+def hill_climb(problem: Problem, walk: list[int], rng: np.random.Generator, trials: int,
+               stop: Callable[[int, float], bool] | None = None) -> Climb:
+    """``trials`` mutation trials from ``walk`` (a valid answer of ``problem``), keeping strict gains.
+    ``stop(trial, f_D of the walk so far)``, when given, is asked before each trial; True ends the
+    climb there, as a climb of that many trials would have ended."""
     space = WalkSpace(problem)
     best, f_best = tuple(walk), problem.model.f(list(walk))
     steps: list[tuple[int, float]] = []
     scored: dict[tuple[int, ...], float] = {best: f_best}
     for trial in range(trials if len(best) >= 2 else 0):
+        if stop is not None and stop(trial, f_best):
+            break
         cand = space.mutate(best, problem.budget, rng)
         if cand in scored:
             continue

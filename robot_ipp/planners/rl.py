@@ -1127,11 +1127,32 @@ def polish_starts(st: TrainState, opts: RLOptions) -> list[list[int]]:
     return [best] + [list(w) for _, w in st.elites.walks if list(w) != best][: st.elites.size - 1]
 
 
-def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generator, trials: int) -> list[Climb]:
+def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generator, trials: int,
+               ask: Callable[[int, float], bool] | None = None) -> list[Climb]:
     """One hill climb from each walk of ``starts`` in turn, ``trials`` shared equally (the first takes
-    the remainder), all drawing from ``rng``."""
+    the remainder), all drawing from ``rng``. ``ask(trials run so far in all, the best f_D so far)``,
+    when given, is asked before each trial; True ends the climbs there (the list then holds the
+    climbs begun, the last one cut short)."""
     share, extra = divmod(trials, len(starts))
-    return [hill_climb(problem, w, rng, share + (extra if i == 0 else 0)) for i, w in enumerate(starts)]
+    out: list[Climb] = []
+    halted, ran, best = False, 0, -np.inf
+
+    def step(trial: int, f: float) -> bool:
+        nonlocal halted
+        halted = halted or ask(ran + trial, max(best, f))
+        return halted
+
+    for i, w in enumerate(starts):
+        if halted:
+            break
+        n = share + (extra if i == 0 else 0)
+        out.append(hill_climb(problem, w, rng, n, None if ask is None else step))
+        ran, best = ran + n, max(best, out[-1].mi)
+    return out
+
+
+CLIMB_REPORT_EVERY = 100
+"""climbing trials between two progress reports of ``plan_rl``'s climb"""
 
 
 def climb_generator(rng: np.random.Generator) -> np.random.Generator:
@@ -1213,18 +1234,31 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     if st.best_path is None:
         raise UserError(f"no valid path found in {st.episodes} episodes ({opts.exploration} exploration); "
                         f"train for more --episodes")
-    path, mi, extra = st.best_path, st.best_mi, {}
-    if polish_rng is not None:
-        starts = polish_starts(st, opts)
-        climbs = climb_each(problem, starts, polish_rng, opts.polish)
-        won = max(range(len(climbs)), key=lambda i: climbs[i].mi)  # the first of equals: the incumbent's
-        path, mi = climbs[won].path, climbs[won].mi
-        extra["polish"] = {"trials": opts.polish, "mi_before": st.best_mi, "steps": climbs[won].steps,
-                           "starts": [[model.f(w), c.mi] for w, c in zip(starts, climbs)], "won": won,
-                           "start_walks": starts}
+    path, mi, extra, trials = st.best_path, st.best_mi, {}, 0
+    if polish_rng is not None and not interrupted:  # a stopped run climbs once it is resumed and trained to its end
+        starts, trained, stopped = polish_starts(st, opts), st.episodes, False
+
+        def ask(ran: int, best: float) -> bool:  # between trials: the bar goes on to the whole effort; Ctrl-C stops
+            nonlocal stopped
+            if progress is not None and ran % CLIMB_REPORT_EVERY == 0:
+                progress(trained + ran, trained + opts.polish, {"best_mi": max(best, st.best_mi), "climbed": ran})
+            stopped = opts.stop is not None and bool(opts.stop())
+            return stopped
+
+        climbs = climb_each(problem, starts, polish_rng, opts.polish, ask)
+        if stopped:  # the trained answer stands; the checkpoint keeps the climb's generator as it began
+            interrupted = True
+        else:
+            won = max(range(len(climbs)), key=lambda i: climbs[i].mi)  # the first of equals: the incumbent's
+            path, mi, trials = climbs[won].path, climbs[won].mi, opts.polish
+            extra["polish"] = {"trials": opts.polish, "mi_before": st.best_mi, "steps": climbs[won].steps,
+                               "starts": [[model.f(w), c.mi] for w, c in zip(starts, climbs)], "won": won,
+                               "start_walks": starts}
+            if progress is not None:
+                progress(trained + trials, trained + trials, {"best_mi": mi, "climbed": trials})
         wall = st.elapsed_s + time.perf_counter() - t0
     return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
                        "exploration": opts.exploration, "go_explore": go_explore,
                        "torch_cpu": torch.backends.cpu.get_cpu_capability(), **extra},
-                      st.episodes + opts.polish)  # walks generated: episodes, then climbing trials
+                      st.episodes + trials)  # walks generated: episodes, then climbing trials
