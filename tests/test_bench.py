@@ -81,9 +81,15 @@ def test_rows_of_other_planner_defaults_are_recomputed(tmp_path, monkeypatch):
     cells2 = [c for c in make_cells(PROFILES["quick"], ("area_one",)) if c["planner"] in ("rl", "ga")][:4]
     changed = {cell_id(a) for a, b in zip(cells, cells2) if a["defaults"] != b["defaults"]}
     assert changed == {cell_id(c) for c in cells if c["planner"] == "rl"} and changed
+    before = {cell_id(c): (tmp_path / "cells" / f"{cell_id(c)}.json").read_text() for c in cells}
     seen = []
     sweep(tmp_path, cells2, workers=1, on_done=lambda r, computed: seen.append((cell_id(r), computed)), run=fake_run)
     assert {i for i, computed in seen if computed} == changed
+    # each recomputed row's earlier one is set aside whole, named by its fingerprint, and not read back
+    aside = {f.name: f.read_text() for f in (tmp_path / "cells" / "superseded").iterdir()}
+    assert aside == {f"{cell_id(c)}.{c['defaults']}.json": before[cell_id(c)] for c in cells if cell_id(c) in changed}
+    assert all(json.loads((tmp_path / "cells" / f"{cell_id(c)}.json").read_text())["defaults"] == c["defaults"]
+               for c in cells2)
 
 
 def test_an_option_at_its_neutral_value_leaves_the_fingerprint_as_it_was(monkeypatch):

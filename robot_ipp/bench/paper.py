@@ -136,6 +136,22 @@ def read_cell(path: Path, cell: dict) -> dict | None:
     return row
 
 
+def set_aside(path: Path) -> None:
+    """Before a cell's new row is written to ``path``: a finished row already there (one of other
+    options, e.g. of earlier defaults, which ``read_cell`` did not read back) moves to
+    ``superseded/<name>.<its fingerprint>.json`` beside it, so no result is lost by running a
+    sweep into a folder of kept runs (``superseded/`` is not read back; unreadable files are
+    overwritten)."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    if isinstance(old, dict) and "mi" in old:
+        dest = path.parent / "superseded" / f"{path.stem}.{old.get('defaults', 'unknown')}.json"
+        dest.parent.mkdir(exist_ok=True)
+        path.replace(dest)
+
+
 def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "process", ray_address: str | None = None,
           on_done: Callable[[dict, bool], None] | None = None, run: Callable[[dict], dict] = run_cell,
           ident: Callable[[dict], str] = cell_id) -> list[dict]:
@@ -160,6 +176,7 @@ def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "proces
     # longest first keeps the pool busy to the end (RL and RG on area_two dominate)
     todo.sort(key=lambda c: (c["planner"] not in ("rl", "rg", "brute"), c["world"] != "area_two", -c["budget"]))
     for cell, row in run_cells(run, todo, workers, backend, ray_address):
+        set_aside(cdir / f"{ident(cell)}.json")
         write_json_atomic(cdir / f"{ident(cell)}.json", row)
         rows.append(row)
         if on_done:
