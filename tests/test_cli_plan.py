@@ -132,6 +132,7 @@ def test_ctrl_c_checkpoints_and_exits_130(tmp_path):
     import signal
     import subprocess
     import sys
+    import threading
     import time
 
     from tests.conftest import REPO
@@ -141,15 +142,17 @@ def test_ctrl_c_checkpoints_and_exits_130(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "robot_ipp.cli", "plan", "--world", "area_one", "--start", "0", "--end", "0",
                              "--budget", "30", "--episodes", "100000", "--checkpoint", str(ck), "--out", str(out)],
                             cwd=REPO, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        time.sleep(0.5)
-        if proc.poll() is not None:
-            break
-        if time.time() > deadline - 55:  # give it ~5 s of training
-            proc.send_signal(signal.SIGINT)
-            break
-    _, err = proc.communicate(timeout=120)
+    seen: list[str] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.time() + 120  # SIGINT once training shows on the bar (imports take a while on a loaded machine)
+    while time.time() < deadline and proc.poll() is None and "/100000" not in "".join(seen):
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+    reader.join(timeout=10)
+    err = "".join(seen)
     assert proc.returncode == 130, err
     assert "interrupted after" in err and "--resume" in err and "Traceback" not in err
     from robot_ipp.planners.rl import load_checkpoint
