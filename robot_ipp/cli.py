@@ -602,7 +602,14 @@ def cmd_bench_policy(args) -> None:
         reference = None  # no bench paper results yet: zero-shot only
         print("robot-ipp: no bench paper results to compare with (give --reference DIR): zero-shot MI only",
               file=sys.stderr)
-    ref = rl_reference(reference, profile)  # a bad folder fails here, before any bar
+    try:
+        ref = rl_reference(reference, profile)  # a bad folder fails here, before any bar
+    except UserError:
+        if args.reference is not None:
+            raise
+        print(f"robot-ipp: {reference} holds no RL run of the current RL options to compare with: zero-shot MI only",
+              file=sys.stderr)
+        ref = {}
     total = sum(map(len, make_cells(profile, worlds, args.seed, out)))
     _run_bench(args, "bench policy", out, total, lambda on_done: run_policy_bench(
         out, profile, worlds, args.seed, ref, workers, args.backend, args.ray_address, on_done))

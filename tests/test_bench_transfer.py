@@ -117,3 +117,17 @@ def test_bench_transfer_and_policy_bad_input(tmp_path, capsys, argv, message):
     assert main(argv + ["--out", str(tmp_path / "x"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_bench_policy_with_a_reference_of_other_rl_options_is_one_line_and_exit_2(tmp_path, capsys):
+    """A --reference whose RL runs are all of other options (earlier RL defaults: another fingerprint)
+    would leave nothing to fine-tune towards: one line and exit 2, not a silent zero-shot-only run."""
+    ref = tmp_path / "ref"
+    (ref / "cells").mkdir(parents=True)
+    for c in paper.make_cells(paper.PROFILES["quick"], ("area_one",), planners=("rl",)):
+        row = {**c, "defaults": "0" * 12, "mi": 20.0, "cost": 0.0, "wall_s": 0.0, "path": [0], "complete": True}
+        (ref / "cells" / f"{paper.cell_id(c)}.json").write_text(json.dumps(row))
+    assert main(["bench", "policy", "--quick", "--out", str(tmp_path / "pol"), "--reference", str(ref), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds no RL run of these configurations with the current RL options" in err[0]
+    assert not (tmp_path / "pol").exists() or not any((tmp_path / "pol").rglob("*.json"))

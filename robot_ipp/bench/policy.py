@@ -136,7 +136,11 @@ def rl_reference(ref_dir: Path | None, profile: PolicyProfile) -> dict[tuple, fl
         raise UserError(f"--reference {ref_dir} holds no bench paper results (no cells/ folder); run "
                         f"`robot-ipp bench paper --out {ref_dir}` first, or leave --reference out")
     cells = paper.make_cells(profile.configs, paper.WORLDS, planners=("rl",))
-    return {k: v["rl"]["mean"] for k, v in paper.summarise(paper.read_back(ref_dir, cells)).items()}
+    rows = paper.read_back(ref_dir, cells)
+    if not rows:  # e.g. every saved RL run is of earlier RL defaults: not silently zero-shot only
+        raise UserError(f"--reference {ref_dir} holds no RL run of these configurations with the current RL options; "
+                        f"run `robot-ipp bench paper --out {ref_dir} --planners rl` first, or leave --reference out")
+    return {k: v["rl"]["mean"] for k, v in paper.summarise(rows).items()}
 
 
 def markdown(rows: list[dict], trains: list[dict], profile: PolicyProfile, meta: dict) -> str:
