@@ -119,10 +119,11 @@ def test_bench_transfer_and_policy_bad_input(tmp_path, capsys, argv, message):
     assert len(err) == 1 and message in err[0]
 
 
-def test_bench_policy_with_a_reference_of_other_rl_options_is_one_line_and_exit_2(tmp_path, capsys):
+def test_bench_policy_with_a_reference_of_other_rl_options_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
     """A --reference whose RL runs are all of other options (earlier RL defaults: another fingerprint)
-    would leave nothing to fine-tune towards: one line and exit 2, not a silent zero-shot-only run."""
-    ref = tmp_path / "ref"
+    would leave nothing to fine-tune towards: one line and exit 2, not a silent zero-shot-only run.
+    The same folder as the implicit default (recordings/bench_paper_quick) is said so, then zero-shot."""
+    ref = tmp_path / "recordings" / "bench_paper_quick"
     (ref / "cells").mkdir(parents=True)
     for c in paper.make_cells(paper.PROFILES["quick"], ("area_one",), planners=("rl",)):
         row = {**c, "defaults": "0" * 12, "mi": 20.0, "cost": 0.0, "wall_s": 0.0, "path": [0], "complete": True}
@@ -131,3 +132,19 @@ def test_bench_policy_with_a_reference_of_other_rl_options_is_one_line_and_exit_
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds no RL run of these configurations with the current RL options" in err[0]
     assert not (tmp_path / "pol").exists() or not any((tmp_path / "pol").rglob("*.json"))
+
+    class Started(Exception):
+        pass
+
+    refs = []
+
+    def sweep_started(out_dir, profile, worlds, seed, ref, *rest, **kw):
+        refs.append(ref)
+        raise Started
+
+    monkeypatch.setattr(policy_bench, "run_policy_bench", sweep_started)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(Started):
+        main(["bench", "policy", "--quick", "--out", str(tmp_path / "pol"), "--quiet"])
+    assert refs == [{}] and "holds no RL run of the current RL options to compare with: zero-shot MI only" in \
+        capsys.readouterr().err
