@@ -7,8 +7,9 @@
 ``RLOptions.polish_from="elites"`` shares ``polish``'s trials among the best walks of up to three
 basins, so each climb gets a third of them. That is only worth it if a climb of T/k trials keeps
 most of the gain of one of T. This takes the kept walks of area_two's 10000-episode runs with
-``imitate_elites=3 go_explore=2 go_explore_from=elites`` (seeds 0-1, ``benchmarks/runs/rerun_amd_epyc``,
-12 walks on 10 configurations) and, for each climb count k and each climbing seed, runs k climbs
+``imitate_elites=3 go_explore=2 go_explore_from=elites`` and no climb (seeds 0-1,
+``benchmarks/runs/rerun_amd_epyc``, 12 walks on 10 configurations; their options name the climb's
+v1 values, ``polish_share=0 polish_from=best``) and, for each climb count k and each climbing seed, runs k climbs
 of T/k trials from the same walk (``rl.climb_each``, the planner's own code, one generator drawn
 in turn) and reports the mean and median gain of the best climb over the walk's MI [nats], and
 the wall time. Every walk is climbed from its own kept answer, so the comparison holds the start
@@ -17,8 +18,8 @@ fixed: it measures the climbs, not the training.
 ``--spread`` asks how much of a run's answer is the climb's luck. A run with
 ``polish_from="elites"`` keeps the walks its climb started from (``"polish"``), and the climb's
 generator is spawned from the run's seed before training (``rl.climb_generator``), so the climb
-can be replayed offline from the cell alone. For each such run of area_two
-(``SPREAD_PATTERN``), this replays the run's own climb (and says whether it gives the kept answer:
+can be replayed offline from the cell alone. For each such run of area_two (``SPREAD_PATTERN``: the
+RL defaults' runs, kept in ``benchmarks/runs/cells``), this replays the run's own climb (and says whether it gives the kept answer:
 exactly, on the machine that ran it), then climbs the same starts with the same trials with each
 ``--seeds`` generator instead: the training is held fixed and only the climb's draws change.
 """
@@ -35,9 +36,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent
 WALKS = ROOT / "runs" / "rerun_amd_epyc" / "cells"
-PATTERN = "area_two-*-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-s[01].json"
-SPREAD_PATTERN = ("area_two-*-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-polish_fromelites-"
-                  "polish_share0.4-s*.json")
+PATTERN = "area_two-*-episodes10000-polish_frombest-polish_share0-s[01].json"
+SPREAD_WALKS = ROOT / "runs" / "cells"
+SPREAD_PATTERN = "area_two-*-rl-episodes10000-s*.json"
 
 
 def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:
@@ -45,7 +46,7 @@ def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:
     if not rows:
         from robot_ipp.errors import UserError
 
-        raise UserError(f"no kept walks match {pattern} in {folder}; give --cells the folder of rerun_amd_epyc's cells")
+        raise UserError(f"no kept walks match {pattern} in {folder}; give --cells the folder of the kept runs' cells")
     return rows
 
 
@@ -99,7 +100,8 @@ def main(argv=None) -> None:
     ap.add_argument("--trials", type=int, default=4000, help="trials in all, shared by the climbs")
     ap.add_argument("--climbs", type=int, nargs="+", default=[1, 4], help="climb counts to compare")
     ap.add_argument("--seeds", type=int, nargs="+", default=[100, 101], help="climbing seeds (each a generator)")
-    ap.add_argument("--cells", default=str(WALKS), help="the folder of the kept runs")
+    ap.add_argument("--cells", default=None, help=f"the folder of the kept runs (default {WALKS.relative_to(ROOT.parent)}; "
+                    f"with --spread {SPREAD_WALKS.relative_to(ROOT.parent)})")
     ap.add_argument("--spread", action="store_true",
                     help="replay each polish_from=elites run's climb, then climb its starts with each --seeds instead "
                          "(each run's own trials: --trials and --climbs do not apply)")
@@ -111,7 +113,7 @@ def main(argv=None) -> None:
         from robot_ipp.reward import RewardModel
         from robot_ipp.world import load_world
 
-        rows = kept_walks(Path(args.cells), SPREAD_PATTERN if args.spread else PATTERN)
+        rows = kept_walks(Path(args.cells or (SPREAD_WALKS if args.spread else WALKS)), SPREAD_PATTERN if args.spread else PATTERN)
         model = RewardModel.for_world(load_world("area_two"), "paper")
         if args.spread:
             spread(model, rows, args.seeds)

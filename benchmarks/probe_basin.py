@@ -1,18 +1,21 @@
 """Diagnosis, not a planner feature: why does RL never reach GA's best basin on one configuration?
 
-    python benchmarks/probe_basin.py run --arm control --seed 0 --log benchmarks/runs/probe_basin/control-s0.jsonl.gz
-    python benchmarks/probe_basin.py run --arm seeded  --seed 0 --log benchmarks/runs/probe_basin/seeded-s0.jsonl.gz
+    python benchmarks/probe_basin.py run --arm control --seed 0 --log control-s0.jsonl.gz \
+        --set go_explore=0 go_explore_from=archive go_explore_min_steps=0 imitate_elites=1 polish_from=best polish_share=0
+    python benchmarks/probe_basin.py run --arm seeded --seed 0 --log seeded-s0.jsonl.gz --set ...   # the same v1 --set
     python benchmarks/probe_basin.py report benchmarks/runs/probe_basin/*.jsonl.gz           # JSON per log
     python benchmarks/probe_basin.py report --table benchmarks/runs/probe_basin/*.jsonl.gz   # the README's table
 
-The configuration is area_two <0, 60, 120> (the paper's effort, 10 000 episodes, RL's defaults).
+The configuration is area_two <0, 60, 120> (the paper's effort, 10 000 episodes). The kept logs
+were planned with the v1 defaults (``RLOptions.V1``; their names and result rows give the options as
+changes to today's defaults, as kept cells do), some with options on top.
 GA's two best kept walks there (seeds 1 and 2, ``benchmarks/runs/cells``: 30.1067, 30.1958) go
 east from vertex 14 zig-zagging across the corridor's three rows all the way through 52-54 and
 leave the west end (29, 30) out; every kept RL walk there (29.69-29.92, 42 vertices) spends
 part of the budget on a detour west to 29 and 30 and none zig-zags through all of 52-54.
 Two arms of one seed answer two questions:
 
-- ``control``: the defaults as they are. Every valid episode's walk and every greedy rollout is
+- ``control``: the options as given (``--set``, on today's defaults). Every valid episode's walk and every greedy rollout is
   logged, so the report says how close exploration ever comes to GA's basin (the Jaccard
   distance of vertex sets, as ``Elites`` measures basins) and how well it scores there.
 - ``seeded``: the same, but GA's best walk is the run's incumbent from the first episode, so
@@ -42,7 +45,9 @@ ROOT = Path(__file__).resolve().parent
 CELLS = ROOT / "runs" / "cells"
 WORLD, START, END, BUDGET = "area_two", 0, 60, 120.0
 GA_CELLS = [CELLS / f"{WORLD}-{START}-{END}-B{BUDGET:g}-ga-generations100-s{s}.json" for s in (1, 2)]
-RL_CELL = CELLS / f"{WORLD}-{START}-{END}-B{BUDGET:g}-rl-episodes10000-s1.json"
+RL_CELL = CELLS / (f"{WORLD}-{START}-{END}-B{BUDGET:g}-rl-episodes10000-go_explore0-go_explore_fromarchive-"
+                  "go_explore_min_steps0-imitate_elites1-polish_frombest-polish_share0-s1.json")
+"""a kept RL walk there of the v1 defaults (29.9214, 42 vertices), the reference for "RL's usual basin"."""
 STRIP = {52, 53, 54, 55, 56}
 """row three east of x = 28 m: GA's zig-zag walks cross it; no kept RL walk crosses all of 52-54."""
 NEAR = 0.2
@@ -220,7 +225,9 @@ def blocks(episodes: list[dict], greedy: list[dict], size: int = 1000) -> list[d
 
 
 def table(reports: list[dict]) -> str:
-    """The README's table of the probe: one row per log."""
+    """The README's table of the probe: one row per log; options labelled as ``rl_variants.py`` does."""
+    from rl_variants import options_label  # this script's folder is on sys.path when it runs
+
     lines = [f"| arm | options | seed | answer | valid walks | within {NEAR:g} of GA's basin | best of those | greedy "
              "rollouts' median distance, 2nd half | greedy in the basin from | answer first found at |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -229,7 +236,7 @@ def table(reports: list[dict]) -> str:
         best = out.get("episode", {}).get("best_f_within", {}).get(str(NEAR))  # None: no valid episode
         found = out["final_first_found"]
         inside = next((b["from"] for b in out["blocks"] if (b["greedy_median_dist_ga"] or 1.0) < NEAR), None)
-        opts = " ".join(f"{k}={v}" for k, v in sorted(out["options"].items())) or "defaults"
+        opts = options_label(out["options"])
         lines.append(f"| {out['arm']} | {opts} | {out['seed']} | {out['final']:.4f} | {out['episodes_logged']} | "
                      f"{near} ({100 * near / out['episodes_logged']:.1f} %) | {'—' if best is None else f'{best:.4f}'} | "
                      f"{out.get('greedy_second_half', {}).get('median_dist_ga', float('nan')):.3f} | "

@@ -1,13 +1,14 @@
 """RL planner benchmarks: speed (episodes per second) and optimality against brute force.
 
-    python benchmarks/rl.py speed                 # area_one 5000 episodes, area_two 10000 (B = 140)
+    python benchmarks/rl.py speed                 # area_one effort 5000 (3000 episodes + 2000 trials), area_two 10000 (B = 140)
     python benchmarks/rl.py optimality            # area_one, tour 0->0 and 0->26, B = 30, 35, 40, 5 seeds
     python benchmarks/rl.py optimality --budgets 30 35 --seeds 3 --out /tmp/opt
 
 optimality runs (and reads back) the cells of ``robot-ipp bench paper`` in ``--out``.
 
-Targets (2-core CPU): area_one 5000 episodes < 3 min, area_two 10000 episodes < 15 min; the RL
-answer equals the brute-force optimum in every seed.
+Targets (2-core CPU): area_one an effort of 5000 (the paper's episodes; the defaults train 60 % of
+it and climb the rest) < 3 min, area_two 10000 < 15 min; the RL answer equals the brute-force
+optimum in every seed.
 """
 
 from __future__ import annotations
@@ -29,14 +30,17 @@ from robot_ipp.world import load_world
 
 def speed(args):
     print(f"machine: {platform.machine()}, {torch.get_num_threads()} torch threads, torch {torch.__version__}")
-    print(f"{'world':9} {'config':>14} {'episodes':>9} {'wall [s]':>9} {'ep/s':>7} {'updates':>8} {'env steps':>10} {'best MI':>9}")
-    for name, start, end, budget, episodes in (("area_one", 0, 0, 50.0, 5000), ("area_two", 0, 0, 140.0, 10000)):
+    print(f"{'world':9} {'config':>14} {'effort':>7} {'trained':>8} {'climbed':>8} {'wall [s]':>9} {'climb [s]':>9} "
+          f"{'effort/s':>9} {'updates':>8} {'env steps':>10} {'best MI':>9}")
+    for name, start, end, budget, effort in (("area_one", 0, 0, 50.0, 5000), ("area_two", 0, 0, 140.0, 10000)):
         if args.world and name != args.world:
             continue
         model = RewardModel.for_world(load_world(name), "paper")
-        res = run_planner("rl", Problem(model, start, end, budget), np.random.default_rng(0), make_options("rl", episodes=episodes))
-        print(f"{name:9} {f'<{start},{end},{budget:g}>':>14} {episodes:9d} {res.wall_s:9.1f} {episodes / res.wall_s:7.1f} "
-              f"{res.extra['updates']:8d} {res.extra['env_steps']:10d} {res.mi:9.4f}", flush=True)
+        res = run_planner("rl", Problem(model, start, end, budget), np.random.default_rng(0), make_options("rl", episodes=effort))
+        print(f"{name:9} {f'<{start},{end},{budget:g}>':>14} {res.effort:7d} {res.episodes:8d} {res.effort - res.episodes:8d} "
+              f"{res.wall_s:9.1f} {res.extra.get('climb_s', 0.0):9.1f} {res.effort / res.wall_s:9.1f} "
+              f"{res.extra['updates']:8d} {res.extra['env_steps']:10d} "
+              f"{res.mi:9.4f}", flush=True)
 
 
 def optimality(args):

@@ -1,16 +1,19 @@
 """RL planner variants on the paper's configurations: runs kept in the repository, and their summary.
 
-    python benchmarks/rl_variants.py run --world area_two --end 0 --budgets 120 130 --seeds 0 1 2 --set go_explore=2
+    python benchmarks/rl_variants.py run --world area_two --end 0 --budgets 120 130 --seeds 0 1 2 --set go_explore=0
     python benchmarks/rl_variants.py summary                     # every kept run, grouped by configuration and options
     python benchmarks/rl_variants.py summary --world area_two --json
     python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
     python benchmarks/rl_variants.py compare --rerun benchmarks/runs/rerun_amd_epyc   # kept runs planned again
-    python benchmarks/rl_variants.py versus --world area_two --runs benchmarks/runs/rerun_amd_epyc --set go_explore=2
+    python benchmarks/rl_variants.py versus --world area_two --runs benchmarks/runs/rerun_amd_epyc --set imitate_elites=1 \
+        go_explore=0 go_explore_from=archive go_explore_min_steps=0 polish_share=0 polish_from=best   # the v1 defaults
                                                                  # one variant against the best baseline, per configuration
 
 A run is a cell of ``robot-ipp bench paper`` (the same ``run_cell``: ``run_planner("rl", problem,
 np.random.default_rng(seed), make_options("rl", episodes=N, **options))`` with the paper's N for
-the world, one torch thread per worker) whose options add the ``--set`` values to the defaults.
+the world, one torch thread per worker) whose options add the ``--set`` values to the defaults (a
+value given at its default is left out, so the cell is the defaults' own; the kept runs of the v1
+defaults name all six of ``RLOptions.V1``).
 Each finished run is written at once to ``--out``/cells (default ``benchmarks/runs``, which is
 committed, so the figures quoted in the README for RL options can be checked: the walk of every
 run is kept and ``tests/test_kept_runs.py`` recomputes its MI); a run already there is read back,
@@ -62,10 +65,19 @@ def check_variant(world: str, options: dict) -> None:
             raise UserError(f"'{key}' is not an RL option --set can change; see RLOptions in robot_ipp/planners/rl.py")
 
 
+def beyond_defaults(options: dict) -> dict:
+    """``options`` without those given at their default: a cell names only what differs from the
+    defaults, so ``--set imitate_elites=3`` is the defaults' own cell."""
+    from robot_ipp.planners.rl import RLOptions
+
+    now = RLOptions()
+    return {k: v for k, v in options.items() if not (hasattr(now, k) and v == getattr(now, k))}
+
+
 def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[int], options: dict) -> list[dict]:
     """The cells of one variant: the paper's effort for ``world``, the defaults plus ``options``."""
     check_variant(world, options)
-    opts = {"episodes": paper.PROFILES["full"].rl_episodes[world], **options}
+    opts = {"episodes": paper.PROFILES["full"].rl_episodes[world], **beyond_defaults(options)}
     defaults = options_fingerprint("rl", **opts)
     return [{"world": world, "start": 0, "end": int(end), "budget": float(budget), "planner": "rl", "seed": int(seed),
              "options": opts, "defaults": defaults}
@@ -108,8 +120,24 @@ def variant_options(options: dict) -> dict:
 
 
 def options_label(options: dict) -> str:
-    """The RL options beyond the defaults (episodes aside) as ``key=value`` words, or "(defaults)"."""
-    return " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(variant_options(options).items())) or "(defaults)"
+    """The RL options beyond the defaults (episodes aside) as ``key=value`` words, or "(defaults)".
+    Where fewer words say them as changes to the v1 defaults (``RLOptions.V1``, the defaults the
+    earlier runs were planned with), they are: "(v1 defaults)", "v1 + imitate_elites=3"."""
+    from robot_ipp.planners.rl import RLOptions
+
+    given = variant_options(options)
+    current = RLOptions()
+    value = {k: given.get(k, getattr(current, k)) for k in RLOptions.V1}  # the six the v1 defaults name
+    others = {k: v for k, v in given.items() if k not in RLOptions.V1}
+    beyond = {**others, **{k: v for k, v in value.items() if v != getattr(current, k)}}
+    beyond_v1 = {**others, **{k: v for k, v in value.items() if v != RLOptions.V1[k]}}
+
+    def words(d: dict) -> str:
+        return " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(d.items()))
+
+    if len(beyond_v1) < len(beyond):
+        return f"v1 + {words(beyond_v1)}" if beyond_v1 else "(v1 defaults)"
+    return words(beyond) or "(defaults)"
 
 
 def label_width(entries: list[dict], least: int) -> int:
@@ -174,13 +202,14 @@ def polished(row: dict, trials: int, model) -> dict:
 
 
 def cmd_polish(args) -> None:
+    from robot_ipp.planners import make_options
     from robot_ipp.reward import RewardModel
     from robot_ipp.world import load_world, write_json_atomic
 
-    out, models, only = Path(args.out), {}, parse_set(args.set) if args.set is not None else None
+    out, models, only = Path(args.out), {}, beyond_defaults(parse_set(args.set)) if args.set is not None else None
     for row in kept_runs(out):
-        if row["options"].get("polish", 0) or row["options"].get("polish_share", 0) or \
-                (args.seeds and row["seed"] not in args.seeds):  # a run that polished already is not derived from
+        ran = make_options("rl", **row["options"])  # its options with the defaults: a run that climbed already
+        if ran.polish or ran.polish_share or (args.seeds and row["seed"] not in args.seeds):  # is not derived from
             continue
         if (args.world and row["world"] != args.world) or \
                 (only is not None and variant_options(row["options"]) != only):

@@ -237,8 +237,10 @@ def cmd_plan(args) -> None:
                             resume=args.resume, init_from=getattr(args, "init_from", None),
                             init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
                             population=args.population, depth=args.depth, split_step=args.split_step,
-                            polish=args.polish, polish_share=args.polish_share, polish_from=args.polish_from,
-                            imitate_elites=args.imitate_elites, stop=stop)
+                            polish=args.polish, polish_from=args.polish_from, imitate_elites=args.imitate_elites,
+                            go_explore=args.go_explore, stop=stop,
+                            # --polish alone climbs on top of the episodes, instead of the default share of them
+                            polish_share=0.0 if args.polish is not None and args.polish_share is None else args.polish_share)
         bar, progress = _progress_bar(args.quiet, args.planner)
         t0 = time.perf_counter()
         try:
@@ -257,7 +259,7 @@ def cmd_plan(args) -> None:
         "seed": args.seed, "kernel": {"preset": args.kernel or world.kernel.get("default", "fitted"), **kernel.to_json()},
         "world_dir": str(world.root), "n_samples": len(problem.model.samples(res.path)),
     }
-    for key in ("complete", "walks", "exploration", "evaluations", "walks_scored", "polish"):
+    for key in ("complete", "walks", "exploration", "evaluations", "walks_scored", "polish", "climb_s"):
         if key in res.extra:
             plan[key] = res.extra[key]
     if out is not None:
@@ -504,7 +506,7 @@ def cmd_run(args) -> None:
     say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
     plan_args = argparse.Namespace(**{**vars(args), "out": str(plan_path), "json": False, "time_limit": None,
                                       "checkpoint": None, "resume": None, "polish": None, "polish_share": None,
-                                      "polish_from": None, "imitate_elites": None})
+                                      "polish_from": None, "imitate_elites": None, "go_explore": None})
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         cmd_plan(plan_args)
@@ -717,7 +719,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--end", type=int, required=True, help="v_t")
     q.add_argument("--budget", type=float, required=True, help="B [m]")
     q.add_argument("--planner", default="rl", help="one of: " + ", ".join(REGISTRY))
-    q.add_argument("--episodes", type=int, default=None, help="RL training episodes (default 5000)")
+    q.add_argument("--episodes", type=int, default=None, help="RL effort N (default 5000): 0.6 N training episodes, then 0.4 N climbing trials "
+                   "(--polish-share)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--out", default=None, help="write the plan JSON here (and its learning curve beside it)")
     q.add_argument("--json", action="store_true")
@@ -732,15 +735,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="RL with --init-from: also start from its replay buffer (the transitions valid here)")
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
     q.add_argument("--polish", type=int, default=None,
-                   help="rl: hill-climb the answer for this many GA-mutation trials once training has ended (default 0)")
+                   help="rl: hill-climb the answer for this many GA-mutation trials on top of --episodes, once "
+                   "training has ended (instead of the default share of them, see --polish-share)")
     q.add_argument("--polish-share", type=float, default=None,
-                   help="rl: the same climb with its trials taken from --episodes: train (1 - S) x N episodes, then "
-                   "S x N trials (default 0)")
+                   help="rl: the climb's trials taken from --episodes: train (1 - S) x N episodes, then S x N trials "
+                   "(default 0.4; 0: no climb)")
     q.add_argument("--polish-from", choices=("best", "elites"), default=None,
-                   help="rl: climb from the best walk (default), or share the trials among the best walks of the "
-                   "basins --imitate-elites keeps")
+                   help="rl: share the climb's trials among the best walks of the basins --imitate-elites keeps "
+                   "(default), or climb from the best walk alone")
     q.add_argument("--imitate-elites", type=int, default=None,
-                   help="rl: self-imitate the best walks of this many basins, not only the best walk (default 1)")
+                   help="rl: self-imitate the best walks of this many basins (default 3; 1: the best walk only)")
+    q.add_argument("--go-explore", type=int, default=None,
+                   help="rl: episodes per round that first return to a runner-up basin's partial walk, on walks of "
+                   "25 steps or more (default 2; 0: none)")
     baseline_opts(q)
     kernel_opt(q)
     q.set_defaults(func=cmd_plan)
@@ -793,7 +800,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--end", type=int, default=0)
     q.add_argument("--budget", type=float, default=40.0)
     q.add_argument("--planner", default="rl", help="one of: " + ", ".join(REGISTRY))
-    q.add_argument("--episodes", type=int, default=None, help="RL training episodes (default 5000)")
+    q.add_argument("--episodes", type=int, default=None, help="RL effort N (default 5000): 0.6 N training episodes, then 0.4 N climbing trials "
+                   "(--polish-share)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--device", default=None)
     q.add_argument("--init-from", default=None,

@@ -63,8 +63,9 @@ def test_an_rl_cell_records_when_its_answer_was_found():
             "options": {"episodes": 150}}
     row = run_cell(cell)
     eps, mis = zip(*row["best_at"])
-    assert list(eps) == sorted(set(eps)) and list(mis) == sorted(set(mis)) and eps[-1] <= 150
-    assert mis[-1] == pytest.approx(row["mi"], rel=1e-12)
+    assert list(eps) == sorted(set(eps)) and list(mis) == sorted(set(mis)) and eps[-1] <= 90  # 150 - the climb's 60
+    assert mis[-1] == pytest.approx(row["polish"]["mi_before"], rel=1e-12) and row["polish"]["trials"] == 60
+    assert row["mi"] == row["polish"]["starts"][row["polish"]["won"]][1] >= mis[-1]  # the answer: the best climb's
     assert "numpy " in row["versions"] and row["cpu"] and row["torch_cpu"] in ("DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", "SVE256")
     assert "best_at" not in run_cell({**cell, "planner": "greedy", "options": {}})
 

@@ -38,6 +38,12 @@ def test_full_profile_cells_are_the_papers_three_experiments(tmp_path):
             assert t["_init_from"] == base["_checkpoint"] and (base["end"] == 0) == (t["role"] == "budget")
     ids = [transfer.transfer_id(c) for c in bases + targets]
     assert len(set(ids)) == len(ids)
+    # the runs are of v1's search (no climb to cut the learning curves), and their fingerprints say so
+    from robot_ipp.planners import options_fingerprint
+    from robot_ipp.planners.rl import RLOptions
+
+    assert transfer.search_options() == RLOptions.V1
+    assert all(c["defaults"] == options_fingerprint("rl", **c["options"], **RLOptions.V1) for c in bases + targets)
 
 
 def _curve(values):

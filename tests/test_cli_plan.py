@@ -21,13 +21,15 @@ def test_plan_rl_json_contract_and_files(capsys, tmp_path, area_one):
     assert rc == 0, err
     plan = json.loads(text)
     assert PLAN_KEYS <= set(plan)
-    assert plan["planner"] == "rl" and plan["episodes"] == 100 and plan["seed"] == 1
+    assert plan["planner"] == "rl" and plan["seed"] == 1
+    assert (plan["episodes"], plan["polish"]["trials"], plan["effort"]) == (60, 40, 100)  # the default climb: 0.4 of the effort
+    assert 0 < plan["climb_s"] < plan["wall_s"]  # the climb's share of the run's time
     assert plan["path"][0] == 0 and plan["path"][-1] == 0 and plan["cost"] <= 20 + 1e-9
     assert area_one.check_path(plan["path"]) == pytest.approx(plan["cost"])
     assert plan["mi"] == pytest.approx(RewardModel.for_world(area_one, "paper").f_direct(plan["path"]), rel=1e-9)
     assert json.loads(out.read_text()) == plan
     curve = (tmp_path / "run" / "plan.curve.csv").read_text().splitlines()
-    assert curve[0] == "epoch,episodes,avg_reward,valid_frac,best_mi,epsilon,wall_s" and len(curve) == 3
+    assert curve[0] == "epoch,episodes,avg_reward,valid_frac,best_mi,epsilon,wall_s" and len(curve) == 2  # 1 epoch of 50
     png = tmp_path / "curves.png"
     rc, _, err = run(capsys, "curves", str(tmp_path / "run"), "--out", str(png))
     assert rc == 0, err
@@ -53,11 +55,12 @@ def test_plan_checkpoint_and_resume(capsys, tmp_path):
 
 
 def test_plan_rl_polish_records_the_climb(capsys, area_one):
-    """--polish N: the plan carries the trials, the MI before the climb (the same run without it)
-    and the accepted steps; its MI is the walk's and never below the unpolished run's."""
+    """--polish N (alone: on top of the episodes): the plan carries the trials, the MI before the climb
+    (the same run without it: --polish-share 0) and the accepted steps; its MI is the walk's and
+    never below the unpolished run's."""
     common = ["plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "30", "--episodes", "60",
               "--seed", "4", "--quiet", "--json"]
-    rc, text, err = run(capsys, *common)
+    rc, text, err = run(capsys, *common, "--polish-share", "0")
     assert rc == 0, err
     plain = json.loads(text)
     rc, text, err = run(capsys, *common, "--polish", "300")
@@ -77,16 +80,19 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     assert 1 <= len(basins["starts"]) <= 3 and basins["starts"][basins["won"]][1] == json.loads(text)["mi"]
 
 
-def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):
-    """--imitate-elites N is the RL option: the checkpoint records it and keeps the basins' walks."""
+def test_plan_rl_imitate_elites_and_go_explore_reach_the_planner(capsys, tmp_path):
+    """--imitate-elites N and --go-explore N are the RL options: the checkpoint records them (the
+    defaults 3 and 2 otherwise) and keeps the basins' walks."""
     from robot_ipp.planners.rl import load_checkpoint
 
-    ck = tmp_path / "el.pt"
-    rc, text, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "25",
-                        "--episodes", "60", "--quiet", "--json", "--imitate-elites", "3", "--checkpoint", str(ck))
-    assert rc == 0, err
-    blob = load_checkpoint(ck)
-    assert blob["options"]["imitate_elites"] == 3 and blob["elites"][0][1] == json.loads(text)["path"]
+    for extra, (elites, returns) in (((), (3, 2)), (("--imitate-elites", "2", "--go-explore", "0"), (2, 0))):
+        ck = tmp_path / f"el{elites}.pt"
+        rc, text, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "25",
+                            "--episodes", "60", "--quiet", "--json", "--polish-share", "0", *extra, "--checkpoint", str(ck))
+        assert rc == 0, err
+        blob = load_checkpoint(ck)
+        assert (blob["options"]["imitate_elites"], blob["options"]["go_explore"]) == (elites, returns)
+        assert 2 <= len(blob["elites"]) <= elites and blob["elites"][0][1] == json.loads(text)["path"]
 
 
 @pytest.mark.parametrize(
@@ -101,8 +107,9 @@ def test_plan_rl_imitate_elites_reaches_the_planner(capsys, tmp_path):
         (["--start", "0", "--end", "0", "--budget", "20", "--polish", "-5"], "polish must be an integer >= 0"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish-share", "1"], "polish_share must be in [0, 1)"),
         (["--start", "0", "--end", "0", "--budget", "20", "--imitate-elites", "0"], "imitate_elites must be an integer >= 1"),
-        (["--start", "0", "--end", "0", "--budget", "20", "--polish", "9", "--polish-from", "elites"],
-         "give imitate_elites >= 2 and polish or polish_share"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish", "9", "--polish-share", "0.3"],
+         "not both: polish_share is 0.3; set it to 0"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--go-explore", "-1"], "go_explore must be an integer >= 0"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish-from", "all"], "--polish-from: invalid choice: 'all'"),
     ],
 )
@@ -146,7 +153,7 @@ def test_ctrl_c_checkpoints_and_exits_130(tmp_path):
     reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
     reader.start()
     deadline = time.time() + 120  # SIGINT once training shows on the bar (imports take a while on a loaded machine)
-    while time.time() < deadline and proc.poll() is None and "/100000" not in "".join(seen):
+    while time.time() < deadline and proc.poll() is None and "/60000" not in "".join(seen):  # 0.6 N trained first
         time.sleep(0.2)
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)

@@ -36,7 +36,7 @@ def test_spread_replays_a_kept_runs_own_climb_exactly(area_two):
     """A polish_from=elites run's climb, replayed from the starts its cell keeps with the generator spawned
     from its seed (``rl.climb_generator``, as ``plan_rl`` spawns it), gives the run's kept answer to the
     last digit: the offline climbs of ``--spread`` are the planner's own, with only the draws changed."""
-    rows = climbs.kept_walks(climbs.WALKS, climbs.SPREAD_PATTERN)
+    rows = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)
     row = max(rows, key=lambda r: r["budget"] == 110 and r["end"] == 0 and r["seed"] == 0)
     if cpu_model() != row["cpu"]:
         pytest.skip(f"the kept climb ran on {row['cpu']}: numpy's kernels, and so a near-tie's order, differ by processor")
@@ -49,10 +49,9 @@ def test_spread_prints_each_runs_replay_and_the_other_climbs(tmp_path, capsys):
     """``--spread`` on one kept run whose trials are cut to 120: the replay no longer gives the kept
     answer (which 4000 trials reached) and says so; the other climbs' range is printed, never below the
     best start (a climb keeps only gains), and here one of them rises above it and the other does not."""
-    row = climbs.kept_walks(climbs.WALKS, climbs.SPREAD_PATTERN)[0]
+    row = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)[0]
     row["polish"]["trials"] = 120
-    (tmp_path / "area_two-0-0-B100-rl-episodes10000-go_explore2-go_explore_fromelites-imitate_elites3-polish_fromelites-"
-     "polish_share0.4-s0.json").write_text(json.dumps(row))
+    (tmp_path / "area_two-0-0-B100-rl-episodes10000-s0.json").write_text(json.dumps(row))
     climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2"])
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 2 and out[0].startswith(f"<0,0,100> seed {row['seed']}: answer {row['mi']:.4f}, replay gives ")

@@ -15,6 +15,7 @@ from robot_ipp.bench import paper
 from robot_ipp.errors import UserError
 from robot_ipp.planners import Problem, check_answer
 from robot_ipp.reward import RewardModel
+from tests.conftest import v1
 
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 spec = importlib.util.spec_from_file_location("rl_variants", BENCH / "rl_variants.py")
@@ -29,6 +30,24 @@ RERUN = sorted((BENCH / "runs").glob("rerun_*/cells/*.json"))
 
 def test_runs_are_kept():
     assert len(KEPT_RL) >= 4
+
+
+def test_each_kept_rl_run_names_the_options_it_ran_with():
+    """Every kept RL run's fingerprint is the one its options give with today's defaults: the
+    runs of earlier defaults name the values they ran with (relabelled when the defaults changed,
+    their fingerprints unchanged), so none is read back as a run of other options. A run whose
+    label moved to a value that plans the same says so (``relabelled``)."""
+    from robot_ipp.planners import options_fingerprint
+
+    rows = [json.loads(p.read_text()) for p in KEPT_RL + RERUN]
+    rows = [r for r in rows if r["planner"] == "rl"]
+    assert len(rows) > 400
+    for r in rows:
+        assert r["defaults"] == options_fingerprint("rl", **r["options"]), paper.cell_id(r)
+        assert rl_variants.beyond_defaults(r["options"]) == r["options"]  # none named at today's default
+    relabelled = [r for r in rows if "relabelled" in r]
+    assert relabelled and all(r["world"] == "area_two" and r["relabelled"]["go_explore_min_steps"] == [0, 25]
+                              for r in relabelled)
 
 
 @pytest.fixture(scope="module")
@@ -90,9 +109,12 @@ def test_set_values_and_cells():
         rl_variants.make_cells("area_two", [0], [130.0], [0], {"checkpoint_every": 5})  # run-only: not how it plans
     with pytest.raises(UserError, match="unknown world 'area_nine'"):
         rl_variants.make_cells("area_nine", [0], [130.0], [0], {})
-    cells = rl_variants.make_cells("area_two", [0, 60], [120.0], [0, 1], {"go_explore": 2})
+    cells = rl_variants.make_cells("area_two", [0, 60], [120.0], [0, 1], {"go_explore": 3})
     assert [(c["end"], c["seed"]) for c in cells] == [(0, 0), (0, 1), (60, 0), (60, 1)]
-    assert all(c["options"] == {"episodes": 10000, "go_explore": 2} for c in cells)
+    assert all(c["options"] == {"episodes": 10000, "go_explore": 3} for c in cells)
+    # an option given at its default is left out: the cell is the defaults' own, as the kept ones are
+    same = rl_variants.make_cells("area_two", [0], [120.0], [0], {"go_explore": 2, "go_explore_min_steps": 25.0, "q_noise": 0.3})
+    assert same[0]["options"] == {"episodes": 10000, "q_noise": 0.3}
     # the defaults are the bench paper's own cells, so those runs are shared
     mine = rl_variants.make_cells("area_one", [26], [40.0], [3], {})[0]
     theirs = [c for c in paper.make_cells(paper.PROFILES["full"], ("area_one",), planners=("rl",))
@@ -102,25 +124,27 @@ def test_set_values_and_cells():
 
 def test_summary_groups_by_configuration_and_options(capsys):
     base = {"world": "area_two", "start": 0, "end": 0, "budget": 130.0, "wall_s": 1.0}
-    rows = [{**base, "seed": s, "mi": m, "options": {"episodes": 10000, "go_explore": 2}} for s, m in ((1, 28.0), (0, 28.4))]
+    rows = [{**base, "seed": s, "mi": m, "options": {"episodes": 10000, "go_explore": 3}} for s, m in ((1, 28.0), (0, 28.4))]
     rows.append({**base, "seed": 0, "mi": 27.9, "options": {"episodes": 10000}})
+    rows.append({**base, "seed": 0, "mi": 27.5, "options": {"episodes": 10000, **v1()}})
     got = rl_variants.summarise(rows)
     assert [(e["options"], e["seeds"], e["mi"]) for e in got] == [
-        ({"episodes": 10000}, [0], [27.9]), ({"episodes": 10000, "go_explore": 2}, [0, 1], [28.4, 28.0])]
+        ({"episodes": 10000}, [0], [27.9]), ({"episodes": 10000, "go_explore": 3}, [0, 1], [28.4, 28.0]),
+        ({"episodes": 10000, **v1()}, [0], [27.5])]
     assert got[1]["mean"] == pytest.approx(28.2) and got[1]["std"] == pytest.approx(np.std([28.4, 28.0], ddof=1))
     assert math.isnan(got[0]["std"])
     rl_variants.print_summary(got)
     out = capsys.readouterr().out
-    assert "(defaults)" in out and "go_explore=2" in out and "s1:28.0000" in out
+    assert "(defaults)" in out and "go_explore=3" in out and "s1:28.0000" in out and "(v1 defaults)" in out
 
 
 def test_summary_columns_line_up_past_a_long_options_label(capsys):
     base = {"world": "area_two", "start": 0, "end": 0, "budget": 130.0, "wall_s": 1.0, "seed": 0}
-    long = {"episodes": 10000, "coverage_input": True, "imitate_elites": 3, "go_explore": 2}
+    long = {"episodes": 10000, "coverage_input": True, "imitate_elites": 4, "go_explore": 3}
     rows = [{**base, "mi": 28.1, "options": long}, {**base, "mi": 27.9, "options": {"episodes": 10000}}]
     rl_variants.print_summary(rl_variants.summarise(rows))
     lines = capsys.readouterr().out.splitlines()
-    assert "coverage_input=true go_explore=2 imitate_elites=3" in lines[2]
+    assert "coverage_input=true go_explore=3 imitate_elites=4" in lines[2]
     # the seed count sits in the same column on every row, the header's "n" above it
     n_col = lines[0].index(" n ") + 1
     assert all(line[n_col - 1:n_col + 2] == "  1" for line in lines[1:])
@@ -147,14 +171,14 @@ def test_versus_compares_a_variant_with_the_best_baseline_per_configuration():
                                            "rg": stats_of([28.1])},
                ("area_two", 0, 0, 110.0): {"ga": stats_of([26.0, 26.2])},
                ("area_two", 0, 60, 100.0): {"ga": stats_of([28.4, 28.5]), "greedy": stats_of([26.0])}}
-    opts = {"episodes": 10000, "go_explore": 2}
+    opts = {"episodes": 10000, "go_explore": 3}
     base = {"world": "area_two", "start": 0, "wall_s": 1.0, "options": opts}
     rows = [{**base, "end": 0, "budget": 130.0, "seed": s, "mi": m} for s, m in enumerate([28.1, 28.0, 28.3, 28.2, 28.1])]
     rows += [{**base, "end": 60, "budget": 100.0, "seed": 0, "mi": 28.45},
              {**base, "end": 0, "budget": 110.0, "seed": 0, "mi": 26.3}, {**base, "end": 0, "budget": 110.0, "seed": 1, "mi": 26.5},
              {**base, "end": 0, "budget": 130.0, "seed": 0, "mi": 99.0, "options": {"episodes": 10000}},  # another variant
              {**base, "world": "area_one", "end": 0, "budget": 130.0, "seed": 0, "mi": 99.0}]  # another world
-    got = rl_variants.versus(summary, rows, "area_two", {"go_explore": 2})
+    got = rl_variants.versus(summary, rows, "area_two", {"go_explore": 3})
     assert [(e["budget"], e["best"], e["seeds"], e["at_or_above"]) for e in got] == [
         (110.0, "ga", [0, 1], True), (130.0, "ga", [0, 1, 2, 3, 4], False), (100.0, "ga", [0], True)]
     assert got[1]["gap_pct"] == pytest.approx(100 * (28.14 - 28.2) / 28.2)
@@ -166,10 +190,10 @@ def test_versus_compares_a_variant_with_the_best_baseline_per_configuration():
            "**ga 28.2000 ± 0.1581 (5)** | -0.21 % (Welch t-test p = " in table
     assert "| area_two 100 m non-tour | 0 | 28.4500 | **28.4500** | ga 28.4500 ± 0.0707 (2) | 0.00 % |" in table
     assert table.endswith("in 2 of 3 configurations; with all 5 seeds kept, in 0 of 1.\n")
-    with pytest.raises(UserError, match="no kept run of area_two with options go_explore=3"):
-        rl_variants.versus(summary, rows, "area_two", {"go_explore": 3})
+    with pytest.raises(UserError, match="no kept run of area_two with options go_explore=4"):
+        rl_variants.versus(summary, rows, "area_two", {"go_explore": 4})
     with pytest.raises(UserError, match="no baseline kept for area_one <0,0,130>"):
-        rl_variants.versus(summary, rows, "area_one", {"go_explore": 2})
+        rl_variants.versus(summary, rows, "area_one", {"go_explore": 3})
 
 
 def test_versus_of_an_unknown_option_is_one_line_and_exit_2(capsys):
@@ -182,22 +206,21 @@ def test_versus_of_an_unknown_option_is_one_line_and_exit_2(capsys):
 def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
     from robot_ipp.planners.local_search import hill_climb
 
-    path = next(p for p in KEPT_RL if "polish" not in p.stem)
+    path = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000, **v1()})
     row = json.loads(path.read_text())
     new = rl_variants.polished(row, 50, models[row["world"]])
     problem = Problem(models[row["world"]], row["start"], row["end"], row["budget"])
     climb = hill_climb(problem, row["path"], np.random.default_rng(row["seed"]).spawn(1)[0], 50)
     assert (new["path"], new["mi"]) == (climb.path, climb.mi) and new["mi"] >= row["mi"] * (1 - 1e-12)  # kept MI: another machine's rounding
     assert new["options"] == {**row["options"], "polish": 50} and new["derived_from"] == path.stem
-    head, _, seed = path.stem.rpartition("-s")
-    assert paper.cell_id(new) == f"{head}-polish50-s{seed}"  # options in name order: episodes < polish
+    assert paper.cell_id(new) == path.stem.replace("-polish_frombest", "-polish50-polish_frombest")  # in name order
     check_answer(problem, new["path"])
 
 
 def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
     import shutil
 
-    src = next(p for p in KEPT_RL if "polish" not in p.stem)
+    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000, **v1()})
     (tmp_path / "cells").mkdir()
     shutil.copy(src, tmp_path / "cells" / src.name)
     baseline = BENCH / "runs" / "cells" / "area_one-0-26-B30-rg-s0.json"  # not an RL run: left alone
@@ -214,14 +237,16 @@ def test_polish_command_writes_each_derived_cell_once(models, tmp_path, capsys):
 
 def test_polish_command_derives_only_the_runs_asked_for(tmp_path, capsys):
     """--world and --set pick the kept runs to derive: --set with options, the runs of exactly
-    those options; --set alone, the defaults' runs. A run that polished within its effort
-    (polish_share) is never derived from."""
+    those options; --set alone, the defaults' runs, which climb within their effort: a run that
+    polished within its effort (polish_share, the default) is never derived from."""
     import shutil
 
-    plain = next(p for p in KEPT_RL if p.stem.startswith("area_one-0-26-B30-rl-episodes5000-s"))
-    elites = next(p for p in KEPT_RL if p.stem.startswith("area_one-0-26-B30-rl-episodes5000-imitate_elites3-s"))
-    two = next(p for p in KEPT_RL if p.stem.startswith("area_two-") and "polish" not in p.stem)
-    shared = next(p for p in RERUN if "polish_share" in p.stem)
+    def kept(world: str, options: dict) -> Path:
+        return next(p for p in KEPT_RL if p.stem.startswith(f"{world}-0-") and
+                    rl_variants.variant_options(json.loads(p.read_text())["options"]) == options)
+
+    plain, elites, two = kept("area_one", v1()), kept("area_one", v1(imitate_elites=3)), kept("area_two", v1())
+    shared = kept("area_one", {})  # the defaults
     (tmp_path / "cells").mkdir()
     for src in (plain, elites, two, shared):
         shutil.copy(src, tmp_path / "cells" / src.name)
@@ -234,9 +259,13 @@ def test_polish_command_derives_only_the_runs_asked_for(tmp_path, capsys):
             p.unlink()
         return made
 
-    assert derived("--world", "area_one", "--set", "imitate_elites=3") == \
-        [elites.name.replace("imitate_elites3-s", "imitate_elites3-polish5-s")]
-    assert derived("--world", "area_one", "--set") == [plain.name.replace("episodes5000-s", "episodes5000-polish5-s")]
+    def words(options: dict) -> list[str]:
+        return [f"{k}={json.dumps(v)}" for k, v in options.items()]
+
+    assert derived("--world", "area_one", "--set", *words(v1(imitate_elites=3))) == \
+        [elites.name.replace("-polish_frombest", "-polish5-polish_frombest")]
+    assert derived("--world", "area_one", "--set", *words(v1())) == [plain.name.replace("-polish_frombest", "-polish5-polish_frombest")]
+    assert derived("--world", "area_one", "--set") == []  # the defaults' runs climbed already
     assert len(derived("--world", "area_one")) == 2 and len(derived()) == 3
 
 
@@ -306,7 +335,19 @@ def test_table_of_an_empty_folder_is_one_line_and_exit_2(capsys, tmp_path):
 
 
 RETURNS = {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites"}
-"""The RL options of the kept runs with returns to the runner-up basins (README, "Why RL misses GA's basin")."""
+"""The RL options of the kept runs with returns to the runner-up basins (README, "Why RL misses GA's basin"),
+given then as changes to the v1 defaults."""
+RETURNS_TWO = {**RETURNS, "go_explore_min_steps": 25}
+"""the same on area_two, as its kept runs name them: planned with go_explore_min_steps 0, relabelled
+25 (today's default), which plans the same there (every budget is worth more than 25 steps)"""
+
+
+def amd_epyc_runs() -> list[dict]:
+    """The RL runs planned on the AMD EPYC machine: ``rerun_amd_epyc``'s, and the defaults' kept
+    beside the baselines (the comparison table's RL rows)."""
+    defaults = [r for r in rl_variants.kept_runs(BENCH / "runs") if rl_variants.options_label(r["options"]) == "(defaults)"]
+    assert len(defaults) == 100 and {r["cpu"] for r in defaults} == {"AMD EPYC"}
+    return rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") + defaults
 
 
 def best_baseline_mean(summary: dict, end: int, budget: float) -> float:
@@ -320,13 +361,13 @@ def test_polish_within_the_effort_is_the_readmes_finding():
     on all ten area_two configurations, polish_share=0.4 (6000 episodes + 4000 trials) against the
     same options' 10000-episode run, the defaults' run and the best baseline's mean."""
     runs = {(r["end"], r["budget"], rl_variants.options_label(r["options"])): r["mi"]
-            for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") if r["world"] == "area_two" and r["seed"] == 0}
+            for r in amd_epyc_runs() if r["world"] == "area_two" and r["seed"] == 0}
     summary = rl_variants.kept_summary(BENCH / "runs")
-    shared_label, full_label = (rl_variants.options_label(o) for o in ({**RETURNS, "polish_share": 0.4}, RETURNS))
-    with gzip.open(BENCH / "runs" / "probe_basin" / "control-go_explore2-go_explore_fromelites-imitate_elites3-s0.jsonl.gz",
+    shared_label, full_label = (rl_variants.options_label(v1(**o)) for o in ({**RETURNS_TWO, "polish_share": 0.4}, RETURNS_TWO))
+    with gzip.open(BENCH / "runs" / "probe_basin" / "control-polish_frombest-polish_share0-s0.jsonl.gz",
                    "rt") as f:  # the 120 m non-tour's 10000-episode run is the probe's (the same run, logged)
         probed = json.loads(f.read().splitlines()[-1])
-    assert probed["kind"] == "result" and probed["options"] == RETURNS and probed["episodes"] == 10000
+    assert probed["kind"] == "result" and probed["options"] == v1(**RETURNS_TWO) and probed["episodes"] == 10000
     runs[(60, 120.0, full_label)] = probed["f"]
     above_full = wins = above_defaults = defaults_kept = 0
     for end in (0, 60):
@@ -334,9 +375,9 @@ def test_polish_within_the_effort_is_the_readmes_finding():
             shared = runs[(end, budget, shared_label)]
             above_full += shared > runs[(end, budget, full_label)]
             wins += shared >= best_baseline_mean(summary, end, budget)
-            if (end, budget, "(defaults)") in runs:
+            if (end, budget, "(v1 defaults)") in runs:
                 defaults_kept += 1
-                above_defaults += shared > runs[(end, budget, "(defaults)")]
+                above_defaults += shared > runs[(end, budget, "(v1 defaults)")]
     assert (above_full, wins, above_defaults, defaults_kept) == (5, 5, 7, 8)
 
 
@@ -345,9 +386,9 @@ def test_area_one_with_polish_within_the_effort_is_the_readmes_finding():
     0-4: how many seeds end at the best walk known (RG's walk, or brute force's optimum at the 40 m
     non-tour), against the defaults' and E = 3's runs on the same machine."""
     best = {(0, 50.0): 29.2666, (26, 45.0): 28.6334, (26, 40.0): 26.5638, (26, 50.0): 30.4745}
-    label = rl_variants.options_label({**RETURNS, "go_explore_min_steps": 25, "polish_share": 0.4})
+    label = rl_variants.options_label(v1(**RETURNS, go_explore_min_steps=25, polish_share=0.4))
     runs: dict = {}
-    for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc"):
+    for r in amd_epyc_runs():
         if r["world"] == "area_one" and (r["end"], r["budget"]) in best:
             runs.setdefault((r["end"], r["budget"], rl_variants.options_label(r["options"])), {})[r["seed"]] = r["mi"]
 
@@ -357,13 +398,13 @@ def test_area_one_with_polish_within_the_effort_is_the_readmes_finding():
         return sum(round(mi, 4) == best[(end, budget)] for mi in got.values())
 
     assert [at_best(e, b, label) for e, b in best] == [5, 5, 4, 4]
-    assert [at_best(e, b, "(defaults)") for e, b in best] == [4, 5, 2, 3]
-    assert [at_best(e, b, "imitate_elites=3") for e, b in best] == [3, 5, 5, 4]
+    assert [at_best(e, b, "(v1 defaults)") for e, b in best] == [4, 5, 2, 3]
+    assert [at_best(e, b, "v1 + imitate_elites=3") for e, b in best] == [3, 5, 5, 4]
     summary = rl_variants.kept_summary(BENCH / "runs")
     assert best[(0, 50.0)] == round(summary[("area_one", 0, 0, 50.0)]["rg"]["mean"], 4)
     assert best[(26, 45.0)] == round(summary[("area_one", 0, 26, 45.0)]["rg"]["mean"], 4)
     assert best[(26, 40.0)] == round(summary[("area_one", 0, 26, 40.0)]["brute"]["mean"], 4)
-    means = [round(float(np.mean(list(runs[(26, 50.0, o)].values()))), 4) for o in (label, "(defaults)")]
+    means = [round(float(np.mean(list(runs[(26, 50.0, o)].values()))), 4) for o in (label, "(v1 defaults)")]
     assert means == [30.4696, 30.4432] and means[0] > summary[("area_one", 0, 26, 50.0)]["ga"]["mean"]
 
 
@@ -372,10 +413,11 @@ def test_polish_from_elites_is_the_readmes_finding():
     the best walk alone after the same training (same options but polish_from, same seed: the
     climb's generator is spawned before training), in every kept pair on area_two: higher, equal,
     lower; how often a runner-up basin's climb won; and at or above the best baseline's mean."""
-    returns = {**RETURNS, "polish_share": 0.4}
-    alone, elites = (rl_variants.options_label(o) for o in (returns, {**returns, "polish_from": "elites"}))
+    returns = {**RETURNS_TWO, "polish_share": 0.4}
+    alone, elites = (rl_variants.options_label(v1(**o)) for o in (returns, {**returns, "polish_from": "elites"}))
+    assert elites == "(defaults)"
     runs = {(r["end"], r["budget"], r["seed"], rl_variants.options_label(r["options"])): r
-            for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") if r["world"] == "area_two"}
+            for r in amd_epyc_runs() if r["world"] == "area_two"}
     summary = rl_variants.kept_summary(BENCH / "runs")
     pairs = sorted(k[:3] for k in runs if k[3] == elites and (*k[:3], alone) in runs)
     gaps = [runs[(*k, elites)]["mi"] - runs[(*k, alone)]["mi"] for k in pairs]
@@ -396,10 +438,10 @@ def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():
     """README ("Five seeds on area_two's four losses"): polish_from="elites" with the returns, seeds 0-4
     of the four area_two configurations the table's RL loses to GA: each mean, which are below GA's
     5-seed mean, and the Welch t-test's p against GA's seeds."""
-    label = rl_variants.options_label({**RETURNS, "polish_share": 0.4, "polish_from": "elites"})
+    label = rl_variants.options_label(v1(**RETURNS_TWO, polish_share=0.4, polish_from="elites"))
     summary = rl_variants.kept_summary(BENCH / "runs")
     by_seed: dict = {}
-    for r in rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc"):
+    for r in amd_epyc_runs():
         if r["world"] == "area_two" and rl_variants.options_label(r["options"]) == label:
             by_seed.setdefault((r["end"], r["budget"]), {})[r["seed"]] = r["mi"]
     readme = {(0, 120.0): (27.3704, 0.29), (0, 130.0): (28.3170, 0.74), (60, 100.0): (28.4784, 0.15),
@@ -414,18 +456,21 @@ def test_polish_from_elites_five_seeds_on_area_twos_losses_are_the_readmes():
 
 
 CANDIDATE = {**RETURNS, "polish_share": 0.4, "polish_from": "elites"}
-"""the nearest candidate for the RL defaults (README, "The candidate on every configuration"); on
-area_one with ``go_explore_min_steps=25`` too, which keeps its returns off there"""
+"""the candidate for the RL defaults (README, "The candidate on every configuration"), with
+``go_explore_min_steps=25``, which keeps its returns off on area_one: since 2026-12-18 the defaults"""
 
 
 def test_the_readmes_candidate_tables_are_versus_of_the_kept_runs():
     """README ("The candidate on every configuration"): each world's table and count is
-    ``rl_variants.py versus`` of the kept runs, to the last digit."""
+    ``rl_variants.py versus`` of the kept runs, to the last digit. The candidate is now the defaults,
+    so these are the comparison table's RL rows too."""
     readme = (BENCH.parent / "README.md").read_text()
     section = readme[readme.index("**The candidate on every configuration"):]
     section = section[:section.index("**How much of an answer is the climb's luck")]
     summary = rl_variants.kept_summary(BENCH / "runs")
-    rows = rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc")
-    for world, options in (("area_one", {**CANDIDATE, "go_explore_min_steps": 25}), ("area_two", CANDIDATE)):
+    rows = amd_epyc_runs()
+    for world in ("area_one", "area_two"):
+        options = v1(**CANDIDATE, go_explore_min_steps=25)
+        assert options == {}  # the defaults
         table = rl_variants.versus_table(rl_variants.versus(summary, rows, world, options))
         assert table in section, world

@@ -10,6 +10,7 @@ import pytest
 from robot_ipp.bench import paper
 from robot_ipp.planners import Problem, check_answer, make_options, rl, run_planner
 from robot_ipp.reward import RewardModel
+from tests.conftest import v1
 
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 spec = importlib.util.spec_from_file_location("probe_basin", BENCH / "probe_basin.py")
@@ -30,10 +31,10 @@ def test_control_arm_is_the_plain_run_and_logs_true_values(model, tmp_path):
     planner's functions are restored afterwards."""
     before = (rl.new_state, rl.greedy_rollout, rl.TrainState.offer)
     log = tmp_path / "control.jsonl"
-    res = probe_basin.probe("control", 3, log, EPISODES, model)
+    res = probe_basin.probe("control", 3, log, EPISODES, model, options=v1())  # the options the kept logs ran with
     assert (rl.new_state, rl.greedy_rollout, rl.TrainState.offer) == before
     problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
-    plain = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=EPISODES))
+    plain = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=EPISODES, **v1()))
     assert res.path == plain.path and res.mi == plain.mi
     rows = probe_basin.read_log(log)
     assert rows[-1]["kind"] == "result" and rows[-1]["path"] == res.path
@@ -48,7 +49,7 @@ def test_control_arm_is_the_plain_run_and_logs_true_values(model, tmp_path):
 def test_seeded_arm_starts_from_gas_walk(model, tmp_path):
     ga_mi, ga_path = max(probe_basin.kept_walk(p) for p in probe_basin.GA_CELLS)
     log = tmp_path / "seeded.jsonl"
-    res = probe_basin.probe("seeded", 0, log, EPISODES, model)
+    res = probe_basin.probe("seeded", 0, log, EPISODES, model, options=v1())
     assert res.mi >= ga_mi
     out = probe_basin.report(log)
     assert out["arm"] == "seeded" and out["greedy_rollouts"] == EPISODES // 10
@@ -64,9 +65,11 @@ def test_probe_logs_are_kept():
     arms = {p.name.split("-")[0] for p in KEPT}
     assert arms == {"control", "seeded"}
     names = {p.name for p in KEPT}  # the two control runs whose cells are kept, compared below
-    assert {"control-s0.jsonl.gz", "control-imitate_elites3-s0.jsonl.gz"} <= names
+    tags = ["".join(f"-{k}{v:g}" if isinstance(v, float) else f"-{k}{v}" for k, v in sorted(opts.items()))
+            for opts in (v1(), v1(imitate_elites=3))]  # the v1 defaults, and imitate_elites=3 on them
+    assert {f"control{t}-s0.jsonl.gz" for t in tags} <= names
     cells = BENCH / "runs" / "rerun_amd_epyc" / "cells"
-    for opts in ("", "-imitate_elites3"):
+    for opts in tags:
         assert (cells / f"area_two-0-60-B120-rl-episodes10000{opts}-s0.json").exists()
 
 
@@ -76,7 +79,7 @@ def test_each_kept_log_holds_true_walks(log, model):
     (by the direct formula); a control run is the kept RL run of its seed on the machine it ran on."""
     rows = probe_basin.read_log(log)
     result = rows[-1]
-    tag = "".join(f"-{k}{v}" for k, v in sorted(result.get("options", {}).items()))
+    tag = "".join(f"-{k}{v:g}" if isinstance(v, float) else f"-{k}{v}" for k, v in sorted(result.get("options", {}).items()))
     assert result["kind"] == "result" and log.name == f"{result['arm']}{tag}-s{result['seed']}.jsonl.gz"
     problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
     check_answer(problem, result["path"])
@@ -102,8 +105,8 @@ def test_the_readmes_findings_follow_from_the_kept_logs():
     for log in KEPT:
         out = probe_basin.report(log)
         near = sum(b["near"] for b in out["blocks"])
-        if out["options"]:
-            continue  # imitate_elites=3: see the next test
+        if out["options"] != v1():
+            continue  # imitate_elites=3 and the returns: see the next tests
         if out["arm"] == "control":
             assert near < 0.01 * out["episodes_logged"]
             assert out["episode"]["best_f_within"]["0.2"] < out["final"] < ga_mi
@@ -117,11 +120,10 @@ def test_diverse_self_imitation_drops_gas_basin_before_refining_it():
     """The README's finding on ``imitate_elites=3``: a walk near GA's basin is among the imitated
     basins at times, but never better than 29, and the run ends below GA's best."""
     ga_mi = max(probe_basin.kept_walk(p)[0] for p in probe_basin.GA_CELLS)
-    logs = [p for p in KEPT if p.name.startswith("control-imitate_elites3-s")]
-    assert logs
+    logs = [p for p in KEPT if probe_basin.report(p)["options"] == v1(imitate_elites=3)]
+    assert len(logs) == 2
     for log in logs:
         out = probe_basin.report(log)
-        assert out["options"] == {"imitate_elites": 3}
         assert out["elites"]["with_one_near_ga"] > 0 and out["elites"]["best_near"] < 29.0
         assert out["final"] < ga_mi
 
@@ -133,16 +135,17 @@ def test_returns_to_runner_up_basins_reach_gas_basin_in_one_of_two_seeds(model):
     within 200 trials); seed 1 ends in RL's usual basin."""
     from robot_ipp.planners.local_search import hill_climb
 
-    logs = {p.name: p for p in KEPT if "go_explore_fromelites" in p.name}
+    returns = v1(imitate_elites=3, go_explore=2, go_explore_from="elites", go_explore_min_steps=25)  # as relabelled
+    logs = {p.name: p for p in KEPT if probe_basin.read_log(p)[-1]["options"] == returns}
     assert len(logs) == 2
     ga_cells = [probe_basin.CELLS / f"area_two-0-60-B120-ga-generations100-s{s}.json" for s in range(5)]
     ga_mean = float(np.mean([probe_basin.kept_walk(p)[0] for p in ga_cells]))
     assert round(ga_mean, 4) == 29.9983  # the README table's GA mean there (5 seeds)
     problem = Problem(model, probe_basin.START, probe_basin.END, probe_basin.BUDGET)
     for seed, inside in ((0, True), (1, False)):
-        log = logs[f"control-go_explore2-go_explore_fromelites-imitate_elites3-s{seed}.jsonl.gz"]
+        log = logs[f"control-polish_frombest-polish_share0-s{seed}.jsonl.gz"]
         out = probe_basin.report(log)
-        assert out["options"] == {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites"}
+        assert out["options"] == returns
         assert (out["final_dist_ga"] < probe_basin.NEAR) is inside
         assert out["final"] < ga_mean
         if inside:

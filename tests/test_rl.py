@@ -18,6 +18,12 @@ from robot_ipp.planners.rl import (
 from robot_ipp.reward import RewardModel
 
 
+def v1_options(**kw):
+    """The RL options of the v1 defaults (``RLOptions.V1``: one best walk imitated, no Go-Explore, no
+    climb) with ``kw``: the tests of one mechanism below isolate it from the six search defaults."""
+    return make_options("rl", **{**RLOptions.V1, **kw})
+
+
 @pytest.fixture(scope="module")
 def model(area_one):
     return RewardModel.for_world(area_one, "paper")
@@ -167,10 +173,15 @@ def test_same_seed_same_path_and_curve(model):
     assert [r["avg_reward"] for r in a.extra["curve"]] == [r["avg_reward"] for r in b.extra["curve"]]
 
 
-@pytest.mark.parametrize("extra", [{}, {"go_explore": 3}, {"imitate_elites": 3}, {"coverage_input": True}])
+@pytest.mark.parametrize("extra", [{}, RLOptions.V1, {**RLOptions.V1, "go_explore": 3}, {**RLOptions.V1, "imitate_elites": 3},
+                                   {**RLOptions.V1, "coverage_input": True}],
+                         ids=["defaults", "v1", "v1-go_explore3", "v1-imitate_elites3", "v1-coverage_input"])
 def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
-    """extra: Go-Explore's archive, and the basins' best walks, are part of the saved state too."""
+    """extra: Go-Explore's archive, and the basins' best walks, are part of the saved state too. The
+    defaults' 200 episodes train 120 and climb 80 trials: stopped at 100, the resumed run trains the
+    other 20 and climbs as the uninterrupted run did."""
     problem = Problem(model, 0, 0, 20.0)
+    opts = make_options("rl", **extra)
     straight = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=200, **extra))
     ck = tmp_path / "run.pt"
     calls = []
@@ -187,12 +198,13 @@ def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
     # no --episodes: the interrupted run's N (200) is kept; the RNG state comes from the checkpoint
     ck2 = tmp_path / "resumed.pt"
     resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck), checkpoint=str(ck2)))
-    assert resumed.episodes == 200
-    assert resumed.path == straight.path and resumed.mi == straight.mi
+    assert resumed.episodes == straight.episodes == 200 - round(200 * opts.polish_share)
+    assert resumed.path == straight.path and resumed.mi == straight.mi and resumed.effort == straight.effort == 200
+    assert resumed.extra.get("polish") == straight.extra.get("polish") and ("polish" in straight.extra) == (extra == {})
     assert [r["avg_reward"] for r in resumed.extra["curve"]] == [r["avg_reward"] for r in straight.extra["curve"]]
     assert resumed.extra["updates"] == straight.extra["updates"]
-    assert len(blob["archive"]) > 0 if "go_explore" in extra else blob["archive"] == []
-    assert len(blob["elites"]) > 1 if "imitate_elites" in extra else blob["elites"] is None
+    assert len(blob["archive"]) > 0 if extra.get("go_explore") else blob["archive"] == []  # the defaults: none (from elites)
+    assert len(blob["elites"]) > 1 if opts.imitate_elites > 1 else blob["elites"] is None
     for a, b in zip(load_checkpoint(ck2)["qnet"].values(), straight_params(problem, tmp_path, extra), strict=True):
         assert torch.equal(a, b)
 
@@ -322,7 +334,7 @@ def test_each_round_draws_its_noise_at_its_own_episode(model, monkeypatch):
     real = rl.episode_noise
     monkeypatch.setattr(rl, "episode_noise", spy)
     run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0),
-                make_options("rl", episodes=25, envs=10, q_noise=0.5, q_noise_decay=True, learning_starts=10**6))
+                v1_options(episodes=25, envs=10, q_noise=0.5, q_noise_decay=True, learning_starts=10**6))
     assert asked == [(10, 0), (10, 10), (5, 20)]
 
 
@@ -333,7 +345,7 @@ def test_value_noise_reaches_the_greedy_steps(model):
               greedy_every=10**6, imitate_every=0)
     returns = {}
     for q_noise in (0.0, 1.0):
-        res = run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", q_noise=q_noise, **kw))
+        res = run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), v1_options(q_noise=q_noise, **kw))
         returns[q_noise] = [e["avg_reward"] for e in res.extra["curve"]]
     assert len(returns[0.0]) == 10 and len(set(returns[0.0])) == 1
     assert len(set(returns[1.0])) > 3
@@ -397,8 +409,8 @@ def test_go_explore_episodes_replay_an_archived_walk_first(model, monkeypatch, t
     monkeypatch.setattr(IPPEnv, "step", spy_step)
     ck = tmp_path / "ge.pt"
     problem = Problem(model, 0, 26, 25.0)
-    run_planner("rl", problem, np.random.default_rng(0), make_options(
-        "rl", episodes=100, envs=10, go_explore=4, greedy_every=10**6, imitate_every=0, checkpoint=str(ck)))
+    run_planner("rl", problem, np.random.default_rng(0), v1_options(
+        episodes=100, envs=10, go_explore=4, greedy_every=10**6, imitate_every=0, checkpoint=str(ck)))
     runs = [e for e in episodes.values() if len(e) == 10]  # the 10 training envs (the probe never resets)
     assert len(runs) == 10 and len(drawn) == 10
     assert drawn[0] == [None] * 10  # the archive is empty before the first round
@@ -435,7 +447,7 @@ def test_go_explore_from_best_returns_to_prefixes_of_the_incumbent(model, monkey
 
     monkeypatch.setattr(rl, "archive_returns", spy)
     res = run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(0),
-                      make_options("rl", episodes=100, envs=10, go_explore=2, go_explore_from="best"))
+                      v1_options(episodes=100, envs=10, go_explore=2, go_explore_from="best"))
     assert offered[0] == []  # no valid walk before the first round
     w, f = model.world, []
     for walks in offered[1:]:
@@ -474,7 +486,7 @@ def test_go_explore_from_elites_returns_to_prefixes_of_the_runner_up_basins(mode
     monkeypatch.setattr(rl, "elite_prefixes", spy_prefixes)
     monkeypatch.setattr(rl, "archive_returns", spy_returns)
     run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(0),
-                make_options("rl", episodes=200, envs=10, imitate_elites=3, go_explore=2, go_explore_from="elites"))
+                v1_options(episodes=200, envs=10, imitate_elites=3, go_explore=2, go_explore_from="elites"))
     assert len(snapshots) == len(offered) == 20
     for (walks, best), prefixes, drawn in zip(snapshots, offered, goals):
         others = [p for p in walks if p != best]
@@ -508,8 +520,8 @@ def test_go_explore_learn_return_false_keeps_the_replayed_steps_out_of_the_repla
     monkeypatch.setattr(rl, "archive_returns", spy_returns)
     monkeypatch.setattr(replay.PrioritizedReplay, "add", spy_add)
     monkeypatch.setattr(IPPEnv, "step", spy_step)
-    run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0), make_options(
-        "rl", episodes=100, envs=10, go_explore=4, go_explore_learn_return=learn, greedy_every=10**6, imitate_every=0))
+    run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0), v1_options(
+        episodes=100, envs=10, go_explore=4, go_explore_learn_return=learn, greedy_every=10**6, imitate_every=0))
     replayed = sum(len(g) - 1 for goals in rounds for g in goals if g is not None)
     assert replayed > 9 * 4  # every round after the first returns 4 episodes past v_s
     assert stored[0] == steps[0] - (0 if learn else replayed)
@@ -532,7 +544,7 @@ def test_go_explore_returns_only_between_go_explore_start_and_end(model, monkeyp
 
     monkeypatch.setattr(rl, "archive_returns", spy)
     run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
-                make_options("rl", episodes=100, envs=10, go_explore=2, **window))
+                v1_options(episodes=100, envs=10, go_explore=2, **window))
     assert offered == returns
 
 
@@ -547,12 +559,23 @@ def test_go_explore_returns_only_between_go_explore_start_and_end(model, monkeyp
     ({"go_explore": 2, "go_explore_start": 0.6, "go_explore_end": 0.5}, "go_explore_start must be in"),
     ({"go_explore": 2, "go_explore_start": float("nan")}, "go_explore_start must be in"),
     ({"go_explore": 2, "go_explore_from": "cells"}, "go_explore_from must be 'archive', 'best' or 'elites'"),
-    ({"go_explore": 2, "go_explore_from": "elites"}, "needs imitate_elites >= 2, got 1"),
     ({"go_explore": 2, "go_explore_min_steps": -1.0}, "go_explore_min_steps must be >= 0"),
     ({"go_explore": 2, "go_explore_min_steps": float("nan")}, "go_explore_min_steps must be >= 0")])
 def test_go_explore_options_are_checked(model, bad, message):
+    """(go_explore_from="elites" with imitate_elites=1 is no error: see the next test.)"""
     with pytest.raises(UserError, match=message):
-        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+        run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), v1_options(episodes=10, **bad))
+
+
+def test_returns_to_the_runner_up_basins_with_one_basin_kept_plan_as_without_go_explore(model):
+    """imitate_elites=1 keeps no runner-up basin, so go_explore_from="elites" has nothing to return to:
+    the run is exactly the run without Go-Explore (no extra draws); with 3 basins it is not."""
+    def plan(**kw):
+        res = run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(2), v1_options(episodes=100, **kw))
+        return res.path, res.mi, [c["avg_reward"] for c in res.extra["curve"]]
+
+    assert plan(go_explore=2, go_explore_from="elites") == plan()
+    assert plan(go_explore=2, go_explore_from="elites", imitate_elites=3) != plan(imitate_elites=3)
 
 
 def test_go_explore_min_steps_keeps_go_explore_to_long_walks(model, area_two):
@@ -569,7 +592,7 @@ def test_go_explore_min_steps_keeps_go_explore_to_long_walks(model, area_two):
 
     def plan(**kw):
         res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
-                          make_options("rl", episodes=100, envs=10, **kw))
+                          v1_options(episodes=100, envs=10, **kw))
         return res.path, res.mi, [c["avg_reward"] for c in res.extra["curve"]], res.extra["go_explore"]
 
     off, on = plan(), plan(go_explore=4)
@@ -702,7 +725,7 @@ def test_self_imitation_replays_the_best_walk(model, tmp_path):
     def copies(imitate_every):
         ck = tmp_path / f"im{imitate_every}.pt"
         res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1),
-                          make_options("rl", episodes=200, imitate_every=imitate_every, checkpoint=str(ck)))
+                          v1_options(episodes=200, imitate_every=imitate_every, checkpoint=str(ck)))
         return last_transition_copies(load_checkpoint(ck), res.path)
 
     assert copies(0) <= 1
@@ -716,8 +739,8 @@ def test_polish_climbs_from_the_runs_answer_and_leaves_training_as_it_was(model)
     from robot_ipp.planners.local_search import hill_climb
 
     problem = Problem(model, 0, 26, 30.0)
-    plain = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60))
-    polished = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60, polish=300))
+    plain = run_planner("rl", problem, np.random.default_rng(4), v1_options(episodes=60))
+    polished = run_planner("rl", problem, np.random.default_rng(4), v1_options(episodes=60, polish=300))
     assert polished.extra["curve"] == [{**c, "wall_s": p["wall_s"]} for c, p in zip(plain.extra["curve"], polished.extra["curve"])]
     assert polished.extra["polish"]["mi_before"] == plain.mi and polished.mi >= plain.mi
     again = hill_climb(problem, plain.path, np.random.default_rng(4).spawn(1)[0], 300)
@@ -725,7 +748,7 @@ def test_polish_climbs_from_the_runs_answer_and_leaves_training_as_it_was(model)
     assert polished.mi > plain.mi  # 60 episodes leave room: the climb did something (so the checks have teeth)
     assert polished.cost == model.world.check_path(polished.path)
     with pytest.raises(UserError, match="polish must be an integer >= 0"):
-        run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, polish=-1))
+        run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, polish=-1))
 
 
 def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
@@ -735,20 +758,20 @@ def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
     from robot_ipp.bench.paper import run_cell
 
     problem = Problem(model, 0, 26, 30.0)
-    shared = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=100, polish_share=0.4))
-    plain = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60, polish=40))
+    shared = run_planner("rl", problem, np.random.default_rng(4), v1_options(episodes=100, polish_share=0.4))
+    plain = run_planner("rl", problem, np.random.default_rng(4), v1_options(episodes=60, polish=40))
     assert (shared.path, shared.mi, shared.episodes) == (plain.path, plain.mi, 60)
     assert [c["avg_reward"] for c in shared.extra["curve"]] == [c["avg_reward"] for c in plain.extra["curve"]]
     assert shared.extra["polish"]["trials"] == 40 and shared.extra["polish"]["mi_before"] < shared.mi  # it climbed
     cell = {"world": "area_one", "start": 0, "end": 26, "budget": 30.0, "planner": "rl", "seed": 4}
-    assert run_cell({**cell, "options": {"episodes": 20, "polish_share": 0.5}})["effort"] == 20
-    row = run_cell({**cell, "options": {"episodes": 20, "polish": 10}})
+    assert run_cell({**cell, "options": {**RLOptions.V1, "episodes": 20, "polish_share": 0.5}})["effort"] == 20
+    row = run_cell({**cell, "options": {**RLOptions.V1, "episodes": 20, "polish": 10}})
     assert row["effort"] == 30 and row["polish"]["trials"] == 10 and row["polish"]["won"] == 0  # the cell keeps the climb
     assert row["polish"]["starts"] == [[pytest.approx(row["polish"]["mi_before"], rel=1e-12), row["mi"]]]  # one climb
 
     ck, calls = tmp_path / "run.pt", []
-    half = run_planner("rl", problem, np.random.default_rng(4), make_options(
-        "rl", episodes=100, polish_share=0.4, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 3))
+    half = run_planner("rl", problem, np.random.default_rng(4), v1_options(
+        episodes=100, polish_share=0.4, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 3))
     assert half.episodes == 30 and half.extra["interrupted"] and len(calls) == 3  # stopped in training: no climb
     assert "polish" not in half.extra and half.effort == 30
     resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck)))
@@ -756,11 +779,14 @@ def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
 
     for bad, match in (({"polish_share": 1.0}, r"polish_share must be in \[0, 1\)"),
                        ({"polish_share": -0.1}, r"polish_share must be in \[0, 1\)"),
-                       ({"polish_share": 0.3, "polish": 10}, "not both"),
-                       ({"polish_share": 0.01}, "leaves no trial or no training episode"),
-                       ({"polish_share": 0.99}, "leaves no trial or no training episode")):
+                       ({"polish_share": 0.3, "polish": 10}, "not both.*set it to 0")):
         with pytest.raises(UserError, match=match):
-            run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+            run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, **bad))
+    # a share that rounds to no trial only trains; one that would take every episode leaves one to train
+    few = run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, polish_share=0.01))
+    assert (few.episodes, few.effort) == (10, 10) and "polish" not in few.extra
+    most = run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, polish_share=0.99))
+    assert (most.episodes, most.effort, most.extra["polish"]["trials"]) == (1, 10, 9)
 
 
 def test_a_climb_reports_progress_and_stops_between_trials_and_resumes_as_it_began(model, tmp_path):
@@ -774,16 +800,16 @@ def test_a_climb_reports_progress_and_stops_between_trials_and_resumes_as_it_beg
 
     problem = Problem(model, 0, 26, 30.0)
     reports = []
-    whole = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=100, polish_share=0.4),
+    whole = run_planner("rl", problem, np.random.default_rng(4), v1_options(episodes=100, polish_share=0.4),
                         lambda done, total, stats: reports.append((done, total)))
     assert reports[0] == (10, 60) and reports[-1] == (100, 100) and (60, 100) in reports
     assert all(a[0] <= b[0] for a, b in zip(reports, reports[1:])) and whole.extra["polish"]["trials"] == 40
-    trained = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", episodes=60))
+    trained = run_planner("rl", problem, np.random.default_rng(4), v1_options(episodes=60))
     assert whole.extra["polish"]["mi_before"] == trained.mi < whole.mi  # it climbed, so a cut climb would show
 
     ck, calls = tmp_path / "climb.pt", []  # training asks once a round (6 rounds), the climb before each trial
-    cut = run_planner("rl", problem, np.random.default_rng(4), make_options(
-        "rl", episodes=100, polish_share=0.4, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 11))
+    cut = run_planner("rl", problem, np.random.default_rng(4), v1_options(
+        episodes=100, polish_share=0.4, checkpoint=str(ck), stop=lambda: calls.append(1) or len(calls) == 11))
     assert cut.extra["interrupted"] and len(calls) == 11 and "polish" not in cut.extra
     assert (cut.path, cut.mi, cut.episodes, cut.effort) == (trained.path, trained.mi, 60, 60)
     resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck)))
@@ -807,9 +833,9 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
 
     problem, ck = Problem(model, 0, 26, 30.0), tmp_path / "el.pt"
     common = {"episodes": 60, "imitate_elites": 3, "polish": 301}
-    best = run_planner("rl", problem, np.random.default_rng(4), make_options("rl", **common))
+    best = run_planner("rl", problem, np.random.default_rng(4), v1_options(**common))
     res = run_planner("rl", problem, np.random.default_rng(4),
-                      make_options("rl", **common, polish_from="elites", checkpoint=str(ck)))
+                      v1_options(**common, polish_from="elites", checkpoint=str(ck)))
     assert [c["avg_reward"] for c in res.extra["curve"]] == [c["avg_reward"] for c in best.extra["curve"]]
     elites = [p for _, p in load_checkpoint(ck)["elites"]]
     assert len(elites) >= 2 and elites[0] == load_checkpoint(ck)["best"]["path"]  # basins, the best first
@@ -821,10 +847,13 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
     assert res.extra["polish"]["starts"][0][0] == pytest.approx(best.extra["polish"]["mi_before"], rel=1e-12)
     assert res.extra["polish"]["start_walks"] == elites
     assert res.mi >= res.extra["polish"]["mi_before"] and res.effort == 361
-    for bad in ({"polish_from": "elites"}, {"polish_from": "elites", "polish": 5},
-                {"polish_from": "elites", "imitate_elites": 3}):
-        with pytest.raises(UserError, match="give imitate_elites >= 2 and polish or polish_share"):
-            run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+    # with one basin kept "elites" is the best walk alone: the climb of "best"; with no climb, nothing climbs
+    alone = {"episodes": 60, "imitate_elites": 1, "polish": 301}
+    one = run_planner("rl", problem, np.random.default_rng(4), v1_options(**alone, polish_from="elites"))
+    only_best = run_planner("rl", problem, np.random.default_rng(4), v1_options(**alone))
+    assert (one.path, one.mi, one.extra["polish"]) == (only_best.path, only_best.mi, only_best.extra["polish"])
+    unclimbed = run_planner("rl", problem, np.random.default_rng(4), v1_options(episodes=60, imitate_elites=3, polish_from="elites"))
+    assert "polish" not in unclimbed.extra and unclimbed.mi == best.extra["polish"]["mi_before"]
     # the split alone (numpy draws only, so the same on any machine): 10 trials as 4 + 3 + 3, in turn,
     # from the shortest walk, which every climb here rises from (so the comparison has teeth)
     starts = [model.world.shortest_path(0, 26)] * 3
@@ -832,7 +861,7 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
     assert split == [hill_climb(problem, w, by_hand, n) for w, n in zip(starts, (4, 3, 3))]
     assert all(c.steps for c in split) and len({tuple(c.path) for c in split}) == 3
     with pytest.raises(UserError, match="polish_from must be 'best' or 'elites'"):
-        run_planner("rl", problem, np.random.default_rng(0), make_options("rl", episodes=10, polish_from="all"))
+        run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, polish_from="all"))
 
 
 def test_elites_keep_the_best_walk_of_each_basin():
@@ -884,11 +913,11 @@ def test_elites_invariants_under_random_offers():
 
 def test_imitate_elites_replays_a_runner_up_basins_walk(model, tmp_path):
     """With imitate_elites=3 the replay also holds the last transition of a kept walk other than the
-    best one many times; with 1 (the default) only the best walk is re-inserted."""
+    best one many times; with 1 (v1's) only the best walk is re-inserted."""
     def run(elites):
         ck = tmp_path / f"el{elites}.pt"
         res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1),
-                          make_options("rl", episodes=200, imitate_elites=elites, checkpoint=str(ck)))
+                          v1_options(episodes=200, imitate_elites=elites, checkpoint=str(ck)))
         return res, load_checkpoint(ck)
 
     res, blob = run(3)
@@ -903,7 +932,7 @@ def test_elite_until_zero_plans_as_the_best_walk_alone(model):
     """elite_until=0 stops runner-up imitation from the first round: the same seed then learns and
     plans exactly as imitate_elites=1 (the basins are still kept but imitate nothing); at 1 it differs."""
     def run(**kw):
-        res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1), make_options("rl", episodes=200, **kw))
+        res = run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1), v1_options(episodes=200, **kw))
         return res.path, res.mi, [{k: v for k, v in c.items() if k != "wall_s"} for c in res.extra["curve"]]
 
     plain = run(imitate_elites=1)
@@ -920,3 +949,27 @@ def test_elite_until_zero_plans_as_the_best_walk_alone(model):
 def test_elite_options_are_checked(model, bad, message):
     with pytest.raises(UserError, match=message):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, **bad))
+
+
+def test_the_search_defaults_and_the_v1_defaults():
+    """The six search defaults (README, "The paper's comparison"), and the v1 defaults they replaced:
+    each v1 value is its option's NEUTRAL one, so a kept run of the v1 defaults that names them
+    keeps the fingerprint it was saved with; go_explore_min_steps is the int 25 that kept runs name
+    (a fingerprint is the options' JSON, where 25 and 25.0 differ)."""
+    from robot_ipp.planners import options_fingerprint
+
+    d = RLOptions()
+    assert {k: getattr(d, k) for k in RLOptions.V1} == {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
+                                                        "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites"}
+    assert type(d.go_explore_min_steps) is int
+    assert all(RLOptions.NEUTRAL[k] == v for k, v in RLOptions.V1.items())
+    assert options_fingerprint("rl", episodes=5000, **RLOptions.V1) == "009ff8271070"  # the kept v1 runs' (area_one)
+    assert options_fingerprint("rl", episodes=5000) != "009ff8271070"
+
+
+def test_the_defaults_plan_any_number_of_episodes(model):
+    """The climb's share of a run of 1 or 2 episodes rounds to nothing or leaves one to train: every
+    --episodes >= 1 plans (a valid walk), as it did before the climb was a default."""
+    for n, trained in ((1, 1), (2, 1), (3, 2)):
+        res = run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(0), make_options("rl", episodes=n))
+        assert (res.episodes, res.effort) == (trained, n)

@@ -55,20 +55,23 @@ PROFILES = {
 
 def make_cells(profile: PolicyProfile, worlds: tuple[str, ...], seed: int, out_dir: Path) -> tuple[list[dict], list[dict]]:
     """(policy-training cells, one per world; configuration cells, one per configuration)."""
+    from robot_ipp.planners.rl import RLOptions
+
     trains, configs = [], []
     for w in worlds:
         lo, hi = profile.budget_range[w]
         train = {"world": w, "start": -1, "end": -1, "budget": hi, "planner": "policy-train", "seed": seed,
                  "options": {"episodes": profile.train_episodes[w], "budgets": [lo, hi]},
-                 # train_policy runs learn() without plan_rl's self-imitation: that option is not in its fingerprint
-                 "defaults": options_fingerprint("rl", episodes=profile.train_episodes[w], imitate_every=0)}
+                 # train_policy runs learn() without plan_rl's self-imitation, Go-Explore or climb: not in its fingerprint
+                 "defaults": options_fingerprint("rl", episodes=profile.train_episodes[w], imitate_every=0,
+                                                 **RLOptions.V1)}
         train["_out"] = str(out_dir / "policies" / f"{policy_id(train)}.pt")
         trains.append(train)
         cap = profile.configs.rl_episodes[w]
         for end in profile.configs.ends[w]:
             for b in profile.configs.budgets[w]:
                 configs.append({"world": w, "start": 0, "end": end, "budget": float(b), "planner": "policy", "seed": seed,
-                                "options": {"cap": cap}, "defaults": options_fingerprint("rl", episodes=cap),
+                                "options": {"cap": cap}, "defaults": options_fingerprint("rl", episodes=cap, **FINE_TUNE),
                                 "policy": policy_id(train), "_policy": train["_out"],
                                 "target": None})
     return trains, configs
@@ -92,6 +95,12 @@ def _model(world: str):
     if world not in _MODELS:
         _MODELS[world] = RewardModel.for_world(load_world(world), "paper")
     return _MODELS[world]
+
+
+FINE_TUNE = {"polish_share": 0.0}
+"""fine-tuning's options beyond the RL defaults: no climb, so the episodes it took to match the
+target are training episodes (a climb's trials are not; a run stopped in the climb keeps its
+trained walk)."""
 
 
 def run_policy_cell(cell: dict) -> dict:
@@ -122,7 +131,7 @@ def run_policy_cell(cell: dict) -> dict:
 
     t0 = time.perf_counter()
     res = run_planner("rl", problem, np.random.default_rng(cell["seed"]),
-                      make_options("rl", episodes=cell["options"]["cap"], init_from=cell["_policy"],
+                      make_options("rl", episodes=cell["options"]["cap"], init_from=cell["_policy"], **FINE_TUNE,
                                    stop=lambda: "at" in hit), progress)
     return {**row, "mi": res.mi, "path": res.path, "episodes": hit.get("at"), "matched": "at" in hit,
             "wall_s": time.perf_counter() - t0, "complete": True}

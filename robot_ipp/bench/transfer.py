@@ -82,10 +82,20 @@ def spread_vertices(world, anchor: int, exclude: set[int], k: int, feasible) -> 
     return out
 
 
+def search_options() -> dict:
+    """The RL search options the experiment runs with: v1's (``RLOptions.V1``: one best walk imitated,
+    no Go-Explore, no climb). The figures compare learning curves, which a climb within the effort
+    would end at 60 % of the episodes; they were measured with these (README)."""
+    from robot_ipp.planners.rl import RLOptions
+
+    return dict(RLOptions.V1)
+
+
 def _base_cell(world: str, cfg: tuple[int, int, float], kind: str, episodes: int, seed: int, out_dir: Path) -> dict:
     s, t, b = cfg
     cell = {"world": world, "start": s, "end": t, "budget": b, "planner": "rl", "seed": seed,
-            "options": {"episodes": episodes}, "defaults": options_fingerprint("rl", episodes=episodes), "role": f"base-{kind}"}
+            "options": {"episodes": episodes}, "defaults": options_fingerprint("rl", episodes=episodes, **search_options()),
+            "role": f"base-{kind}"}
     cell["_checkpoint"] = str(out_dir / "bases" / f"{transfer_id(cell)}.pt")
     return cell
 
@@ -95,7 +105,7 @@ def _target_pair(base: dict, experiment: str, s: int, t: int, b: float, episodes
     out = []
     for init in ("random", "fine-tune"):
         cell = {"world": base["world"], "start": s, "end": t, "budget": b, "planner": "rl", "seed": base["seed"],
-                "options": {"episodes": episodes}, "defaults": options_fingerprint("rl", episodes=episodes),
+                "options": {"episodes": episodes}, "defaults": options_fingerprint("rl", episodes=episodes, **search_options()),
                 "role": experiment, "init": init,
                 "base": transfer_id(base) if init == "fine-tune" else None}
         if init == "fine-tune":
@@ -149,7 +159,8 @@ def run_transfer_cell(cell: dict) -> dict:
     extra = {"checkpoint": cell["_checkpoint"]} if "_checkpoint" in cell else {}
     if cell.get("_init_from"):
         extra["init_from"] = cell["_init_from"]
-    res = run_planner("rl", problem, np.random.default_rng(cell["seed"]), make_options("rl", **cell["options"], **extra))
+    res = run_planner("rl", problem, np.random.default_rng(cell["seed"]),
+                      make_options("rl", **cell["options"], **search_options(), **extra))
     return {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path, "complete": True,
             "effort": res.episodes, "curve": res.extra["curve"]}
 

@@ -128,10 +128,12 @@ def zero_shot(qnet, envs: list[IPPEnv], device) -> list[tuple[float, list[int]]]
 def train_policy(model: RewardModel, space: ConfigSpace, opts: rl.RLOptions, rng: np.random.Generator, out: str,
                  progress: Progress | None = None, eval_every: int = 500, n_eval: int = 20) -> PolicyResult:
     """Train a conditioned Q-network on configurations drawn from ``space``; checkpoint to ``out``
-    (periodic and final, atomic). ``opts`` are the RL planner's knobs (episodes default 20000)."""
+    (periodic and final, atomic). ``opts`` are the RL planner's knobs (episodes default 20000); the
+    search options of one configuration's run (self-imitation of basins, Go-Explore, the climb)
+    take their v1 values (``RLOptions.V1``): a policy's training uses none of them."""
     world = model.world
     space.check(world)
-    opts = replace(opts, episodes=opts.episodes or DEFAULT_POLICY_EPISODES, conditioned=True,
+    opts = replace(opts, **rl.RLOptions.V1, episodes=opts.episodes or DEFAULT_POLICY_EPISODES, conditioned=True,
                    eps_start=rl.EPS_START if opts.eps_start is None else opts.eps_start,
                    budget_scale=float(space.budget_hi), checkpoint=out)
     if opts.init_from or opts.resume:

@@ -26,16 +26,19 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   here with the other torch code).
 - Fine-tuning (``init_from``): a trained network's parameters, its walk as the first incumbent,
   epsilon from 0.3.
-- Local search on the answer (``polish``, off by default): hill climbing with the GA's mutation
-  from the best walk (or, ``polish_from="elites"``, from each kept basin's), once training has
-  ended; ``polish_share`` takes its trials from the episodes.
+- The search defaults (since 2026-12-18; before, the "v1 defaults", ``RLOptions.V1``): diverse
+  self-imitation of the best walks of three basins (``imitate_elites``, ``elite_distance``);
+  Go-Explore returns to prefixes of the runner-up basins' walks on budgets worth 25 steps or
+  more (``go_explore``, ``go_explore_from="elites"``, ``go_explore_min_steps``); and local search
+  on the answer within the effort (``polish_share`` of the episodes, ``polish_from="elites"``:
+  hill climbing with the GA's mutation from each kept basin's best walk once training has ended;
+  ``polish`` climbs on top of the episodes instead).
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
-  Go-Explore returns to archived cells (``go_explore``, ``go_explore_start``, ``go_explore_end``,
-  ``archive_cells``, ``go_explore_from`` (the archive, the incumbent's prefixes or the runner-up
-  basins'), ``go_explore_learn_return``, ``go_explore_min_steps``);
-  diverse self-imitation (``imitate_elites``, ``elite_distance``): measured in part, off for now;
-  a coverage map read by the head (``coverage_input``): measured in part, off.
+  Go-Explore's other forms (returns to archived cells, ``go_explore_from="archive"``, or to the
+  incumbent's prefixes, ``"best"``; ``go_explore_start``, ``go_explore_end``, ``archive_cells``,
+  ``go_explore_learn_return``), the end of runner-up imitation (``elite_until``), and a coverage
+  map read by the head (``coverage_input``): measured in part, off.
 """
 
 from __future__ import annotations
@@ -67,7 +70,13 @@ FINE_TUNE_EPS_START = 0.3
 
 @dataclass(frozen=True)
 class RLOptions:
-    """Knobs of the RL planner (defaults: the paper's settings where it gives them)."""
+    """Knobs of the RL planner (defaults: the paper's settings where it gives them, and where a
+    benchmark showed better: README, RL planner).
+
+    The six search defaults (``imitate_elites`` 3, ``go_explore`` 2 from the runner-up basins on
+    walks of 25 steps or more, a climb from each basin in 40 % of the effort) replaced the "v1
+    defaults" (``V1``) on 2026-12-18: with them RL is at or above the best baseline's mean in 17
+    of the paper's 20 configurations (five seeds each), 14 of 20 with v1's (README, Benchmarks)."""
 
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
@@ -78,6 +87,12 @@ class RLOptions:
                                "coverage_input": False}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
+
+    V1: ClassVar[dict] = {"imitate_elites": 1, "go_explore": 0, "go_explore_from": "archive",
+                          "go_explore_min_steps": 0, "polish_share": 0.0, "polish_from": "best"}
+    """the "v1 defaults": the values of the six options whose defaults changed on 2026-12-18 (each
+    also its ``NEUTRAL`` value, so a run of them keeps its fingerprint). A kept run of them names
+    them in its options; ``--set`` them all to plan as v1 did."""
 
     episodes: int | None = None
     """training episodes N (None: 5000, or the interrupted run's N when resuming). The epsilon
@@ -168,14 +183,16 @@ class RLOptions:
     without; mean 28.1119 vs 28.0246, GA 28.3362), but on area_one's five seed-sensitive
     configurations 17 of 25 runs ended at the best walk known, against 20 of 25 without (README,
     RL planner)."""
-    go_explore: int = 0
+    go_explore: int = 2
     """return, then explore (Go-Explore, Ecoffet et al. 2021): of each round's ``envs`` episodes, this
     many first replay the partial walk of a cell drawn uniformly from an archive, then act
     epsilon-greedily from there. A cell is (v_k, the tenth of B spent so far: see ``archive_cells``)
     and holds the highest-MI partial walk any episode has reached it with, so the search keeps
     extending good starts that end away from the greedy walk too. Their transitions go into the
-    replay like any others. 0: off. Used by single-configuration runs only: a policy's training
-    (``planners/policy.py``) keeps no archive and ignores it. Not the default: at 2, area_two
+    replay like any others. 0: off (v1). Used by single-configuration runs only: a policy's training
+    (``planners/policy.py``) keeps no archive and ignores it. The default, 2, returns to the
+    runner-up basins (``go_explore_from``) on long walks only (``go_explore_min_steps``). Measured
+    from the archive (v1's other options): at 2, area_two
     <0, 0, 130> ended on the better (east) wing in 9 of 10 seeds (mean 28.2993, 28.1383 without,
     GA 28.2977), but area_one <0, 26, 40> reached the brute-force optimum in 4 of 10 seeds, against
     8 of 10 without (and of seeds 0-4, the 50 m tour reached the best walk known in 4, 2 without,
@@ -196,17 +213,19 @@ class RLOptions:
     """the fraction of the run after which episodes no longer return (the archive is still kept):
     the rest of the run searches around the best walk with epsilon alone. At 0.5 (go_explore 2)
     area_one <0, 26, 40> reached the optimum in 1 of 5 seeds (README)."""
-    go_explore_from: str = "archive"
-    """what a returning episode replays: "archive", the walk of a cell drawn uniformly; "best", a
+    go_explore_from: str = "elites"
+    """what a returning episode replays: "archive" (v1), the walk of a cell drawn uniformly; "best", a
     prefix of the best walk so far (v_s and at least one step, not the whole walk) of a length
     drawn uniformly, so the episode is a detour from the incumbent (in the spirit of the GA's
-    mutation) whose transitions the network learns from; no archive is kept then. Not the default: with go_explore 2 from
+    mutation) whose transitions the network learns from; no archive is kept then. Measured with go_explore 2 from
     30 % of the run, seed 0 of area_two <0, 0, 130> ended on the west wing (27.9854) and
     <0, 60, 120> at 29.9084, inside the defaults' 29.89-29.92 (README, RL planner).
     "elites": a prefix, drawn the same way, of one of the runner-up basins' walks (``imitate_elites``
-    > 1; none while there is no runner-up), so that exploration searches around those basins too:
+    > 1; none while there is no runner-up, so with ``imitate_elites`` 1 no episode returns and the
+    run is the run without Go-Explore), so that exploration searches around those basins too:
     imitation alone keeps their Q-values, but episodes act on the incumbent's and seldom follow
-    them (``benchmarks/probe_basin.py``). Not the default: with go_explore 2 and imitate_elites 3
+    them (``benchmarks/probe_basin.py``). The default. Without the climb (``polish_share`` 0), with
+    go_explore 2 and imitate_elites 3
     (AMD EPYC machine, seed 0 unless said) area_two <0, 60, 120> ended in GA's better basin in 1 of
     2 seeds, though less refined (29.8862; 30.1878 after polish 4000), <0, 0, 140> at 29.3781
     (above RG's 29.0955), <0, 60, 140> at 32.1127 (above GA's 31.8250), <0, 0, 130> on the east
@@ -221,10 +240,11 @@ class RLOptions:
     (go_explore 2) area_one <0, 26, 40> reached the brute-force optimum in 5 of 10 seeds, as with
     True (4 of 10), against 8 of 10 without Go-Explore: no sign that the cost of returning there
     comes from what the replayed steps teach the network (README, RL planner)."""
-    go_explore_min_steps: float = 0.0
+    go_explore_min_steps: float = 25
     """Go-Explore only on long walks: episodes return only when the budget is worth at least this
     many steps, B / (the graph's mean edge length) (``walk_steps``); on shorter problems the run
-    plans as without Go-Explore. 0: always. The shipped worlds' problems are far apart: area_one's
+    plans as without Go-Explore. 0: always (v1). The default, 25 (an int: kept runs name it so, and
+    their fingerprint is their options' JSON). The shipped worlds' problems are far apart: area_one's
     12-20 steps (B = 30-50 m, 2.5 m edges), area_two's 33-46 (B = 100-140 m, 3.03 m on average),
     and Go-Explore cost area_one's brute-force optimum in some seeds while it gained on area_two
     (see ``go_explore``), so a threshold between 20 and 33 keeps it to area_two; it is set from
@@ -238,32 +258,33 @@ class RLOptions:
     (``planners/local_search.py``: each trial is the GA's mutation, a random sub-walk replaced by
     a random feasible detour, kept only if f_D rises), once training has ended. Its random draws
     come from a generator spawned from the run's at the start, so training is exactly the run
-    without it and the answer never falls below that run's. 0: off (the paper's planner). Not the
-    default yet: of area_one's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
+    without it and the answer never falls below that run's. 0: off (the paper's planner); the
+    default climbs within the effort instead (``polish_share``). Of v1's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
     29.1426 -> RG's 29.2666, from 1000 trials on; the other walks below the best known are other
     loops, still there at 4000); of the defaults' area_two walks kept (seed 0 of the four
     configurations RL loses there) only the 130 m tour's rose, by 0.07 %; after ``go_explore`` 2 it
     gained up to 0.67 % (seed 0, four configurations) (README, RL planner)."""
-    polish_share: float = 0.0
+    polish_share: float = 0.4
     """``polish`` within the run's effort: this share of ``episodes`` is spent on local-search trials
     instead of training, so a run of E episodes trains for E - round(share * E) and then
     hill-climbs for round(share * E) trials (``polish``): E walks generated in all, the paper's
     equal effort with GA's population x generations, where ``polish`` comes on top of the E
     episodes. The schedule (exploration, Go-Explore's and imitation's fractions) spans the
-    training episodes. 0: off. Not with ``polish``. With ``imitate_elites`` 3, ``go_explore`` 2 and
+    training episodes; when round(share * E) is 0 (E of 1 or 2 at 0.4) the run only trains. 0: off
+    (v1). Not with ``polish``. The default, 0.4. With ``imitate_elites`` 3, ``go_explore`` 2 and
     ``go_explore_from="elites"``, 0.4 ended seed 0 at or above the best baseline's mean in 5 of
     area_two's 10 configurations (the same options without it: 4), above the defaults' seed 0 in 7
     of 8 (yet on those 8 the defaults' seed 0 wins 4, it 3), and below the 10000-episode run in 5
     of 10 (README, "Why RL misses GA's basin")."""
-    polish_from: str = "best"
-    """where ``polish`` climbs from: "best", the best walk of the run (all the trials); "elites",
+    polish_from: str = "elites"
+    """where ``polish`` climbs from: "best" (v1), the best walk of the run (all the trials); "elites" (the default),
     the best walk of each basin ``imitate_elites`` keeps (best first), each with an equal share of
     the trials (the first takes the remainder), the answer the best of their climbs. A runner-up
     basin may climb above the incumbent's: RL's losses to GA on area_two are other basins more than
     less refined walks (README, "Why RL misses GA's basin"), and four climbs of a quarter of the
     trials each gained about what one climb of them all did (of 12 area_two walks, 4000 trials:
-    ``benchmarks/climbs.py``). "elites" needs ``imitate_elites`` > 1 and ``polish`` or
-    ``polish_share``. Not the default: after the same training as the best walk's climb (``imitate_elites``
+    ``benchmarks/climbs.py``). With ``imitate_elites`` 1 "elites" is the best walk alone, so it
+    climbs as "best" does; without ``polish`` or ``polish_share`` nothing climbs. After the same training as the best walk's climb (``imitate_elites``
     3, ``go_explore`` 2 from the elites, ``polish_share`` 0.4), higher in 3 of 14 area_two pairs (up
     to +0.94 % at the 100 m tour, a win from GA that six other climbs of the same starts do not
     repeat: ``benchmarks/climbs.py --spread``), equal in 6, lower in 5 by < 0.09 %."""
@@ -279,13 +300,13 @@ class RLOptions:
     found early, by exploration, and a FIFO replay would forget it (area_two: 50 000 transitions are
     about 1200 episodes); replayed, it keeps the greedy policy near it, and epsilon-exploration then
     searches around the best walk instead of around a worse one. No extra episodes or gradient steps."""
-    imitate_elites: int = 1
+    imitate_elites: int = 3
     """diverse self-imitation: keep the best walks of up to this many basins (``Elites``: walks whose
     vertex sets differ by a Jaccard distance of at least ``elite_distance``) and, at each imitation,
     store the best walk and, in turn, one of the other basins' best walks. The Q-values along each
     kept basin's walk then stay those of a good walk, so an exploratory step into that basin is
     followed greedily along its walk, and exploration goes on refining the runner-up basins instead
-    of only the incumbent's. 1: the best walk only. Not the default yet: at 3, area_one's 50 runs
+    of only the incumbent's. 1: the best walk only (v1). The default, 3. With v1's other options: at 3, area_one's 50 runs
     (seeds 0-4) end at the best walk known in 49 (45 without; the 50 m tour 5 of 5, 2 without) but
     the 40 m non-tour at the brute-force optimum in 7 of 10 seeds (8 without), and on area_two only
     a few configurations are measured (the 130 m tour: mean 28.2563 against 28.0246 without and
@@ -1062,24 +1083,16 @@ def check_options(opts: RLOptions) -> None:
     if not 0.0 <= opts.polish_share < 1.0:
         raise UserError(f"polish_share must be in [0, 1) (a share of the run's episodes), got {opts.polish_share}")
     if opts.polish_share and opts.polish:
-        raise UserError("give polish (trials on top of the episodes) or polish_share (trials taken from them), not both")
-    if opts.polish_share and not 1 <= round(opts.polish_share * opts.episodes) < opts.episodes:
-        raise UserError(f"polish_share {opts.polish_share} of {opts.episodes} episodes leaves no trial or no training "
-                        f"episode; give a share between 1/{opts.episodes} and 1 - 1/{opts.episodes}")
+        raise UserError(f"give polish (trials on top of the episodes) or polish_share (trials taken from them), not "
+                        f"both: polish_share is {opts.polish_share}; set it to 0 to climb on top of the episodes")
     if not opts.go_explore_min_steps >= 0.0:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
     if opts.polish_from not in ("best", "elites"):
         raise UserError(f"polish_from must be 'best' or 'elites', got {opts.polish_from!r}")
-    if opts.polish_from == "elites" and (opts.imitate_elites < 2 or not (opts.polish or opts.polish_share)):
-        raise UserError("polish_from='elites' climbs from the basins imitate_elites keeps: give imitate_elites >= 2 "
-                        "and polish or polish_share")
     if opts.go_explore_from not in ("archive", "best", "elites"):
         raise UserError(f"go_explore_from must be 'archive', 'best' or 'elites', got {opts.go_explore_from!r}")
-    if opts.go_explore_from == "elites" and opts.imitate_elites < 2:
-        raise UserError("go_explore_from='elites' returns to runner-up basins: it needs imitate_elites >= 2, "
-                        f"got {opts.imitate_elites}")
     if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
         raise UserError(f"go_explore_start must be in [0, go_explore_end = {opts.go_explore_end}] (a fraction of the run), "
                         f"got {opts.go_explore_start}")
@@ -1112,10 +1125,11 @@ def resumed_options(opts: RLOptions, blob: dict) -> RLOptions:
 
 def within_effort(opts: RLOptions) -> RLOptions:
     """``polish_share`` as the run it stands for: fewer training episodes and that many ``polish``
-    trials (what a checkpoint records, so a resumed run goes on as it began)."""
+    trials (what a checkpoint records, so a resumed run goes on as it began); none when the share
+    of the episodes rounds to 0, and never all of them."""
     if not opts.polish_share:
         return opts
-    trials = round(opts.polish_share * opts.episodes)
+    trials = min(round(opts.polish_share * opts.episodes), opts.episodes - 1)  # at least one training episode
     return replace(opts, episodes=opts.episodes - trials, polish=trials, polish_share=0.0)
 
 
@@ -1245,6 +1259,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             stopped = opts.stop is not None and bool(opts.stop())
             return stopped
 
+        t_climb = time.perf_counter()
         climbs = climb_each(problem, starts, polish_rng, opts.polish, ask)
         if stopped:  # the trained answer stands; the checkpoint keeps the climb's generator as it began
             interrupted = True
@@ -1254,6 +1269,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             extra["polish"] = {"trials": opts.polish, "mi_before": st.best_mi, "steps": climbs[won].steps,
                                "starts": [[model.f(w), c.mi] for w, c in zip(starts, climbs)], "won": won,
                                "start_walks": starts}
+            extra["climb_s"] = time.perf_counter() - t_climb  # of wall_s (not in "polish": runs differ in it)
             if progress is not None:
                 progress(trained + trials, trained + trials, {"best_mi": mi, "climbed": trials})
         wall = st.elapsed_s + time.perf_counter() - t0
