@@ -116,7 +116,8 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
         finally:
             rl.new_state, rl.greedy_rollout, rl.TrainState.offer = new_state, rollout, offer
         write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed,
-               "options": options or {}, "episodes": n, "seeded_with": ga_mi if arm == "seeded" else None})
+               "options": options or {}, "episodes": n, "trained": res.episodes,
+               "seeded_with": ga_mi if arm == "seeded" else None})
     os.replace(part, log)
     return res
 
@@ -124,8 +125,8 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
 def cmd_run(args) -> None:
     from rl_variants import make_cells, parse_set  # this script's folder is on sys.path when it runs
 
-    options = parse_set(args.set)
-    make_cells(WORLD, [END], [BUDGET], [args.seed], options)  # one clear line for an option RL has not
+    options = make_cells(WORLD, [END], [BUDGET], [args.seed], parse_set(args.set))[0]["options"]  # one line for a bad
+    options.pop("episodes")  # option; as a cell names them (none at its default)
     res = probe(args.arm, args.seed, Path(args.log), args.episodes, options=options)
     print(f"{args.arm} seed {args.seed}: {res.mi:.4f} in {res.wall_s:.0f} s", flush=True)
 

@@ -76,8 +76,14 @@ def beyond_defaults(options: dict) -> dict:
 
 def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[int], options: dict) -> list[dict]:
     """The cells of one variant: the paper's effort for ``world``, the defaults plus ``options``."""
+    from robot_ipp.planners import make_options
+    from robot_ipp.planners.rl import check_options
+
     check_variant(world, options)
+    if "polish" in options and "polish_share" not in options:  # as the CLI: --set polish alone climbs on top
+        options = {**options, "polish_share": 0.0}
     opts = {"episodes": paper.PROFILES["full"].rl_episodes[world], **beyond_defaults(options)}
+    check_options(make_options("rl", **opts))  # bad values: one line before any run starts
     defaults = options_fingerprint("rl", **opts)
     return [{"world": world, "start": 0, "end": int(end), "budget": float(budget), "planner": "rl", "seed": int(seed),
              "options": opts, "defaults": defaults}
@@ -177,9 +183,10 @@ def cmd_run(args) -> None:
 
 
 def polished_cell(row: dict, trials: int) -> dict:
-    """The cell of the kept run ``row`` with ``polish=trials`` added to its options."""
+    """The cell of the kept run ``row`` with ``polish=trials`` added to its options, from the best walk
+    alone (``polished`` climbs the kept answer)."""
     return make_cells(row["world"], [row["end"]], [row["budget"]], [row["seed"]],
-                      {**variant_options(row["options"]), "polish": trials})[0]
+                      {**variant_options(row["options"]), "polish": trials, "polish_from": "best"})[0]
 
 
 def polished(row: dict, trials: int, model) -> dict:

@@ -720,7 +720,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--budget", type=float, required=True, help="B [m]")
     q.add_argument("--planner", default="rl", help="one of: " + ", ".join(REGISTRY))
     q.add_argument("--episodes", type=int, default=None, help="RL effort N (default 5000): 0.6 N training episodes, then 0.4 N climbing trials "
-                   "(--polish-share)")
+                   "(--polish-share); with --resume, the training episodes (the climb's trials are the checkpoint's)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--out", default=None, help="write the plan JSON here (and its learning curve beside it)")
     q.add_argument("--json", action="store_true")

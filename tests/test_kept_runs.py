@@ -115,6 +115,13 @@ def test_set_values_and_cells():
     # an option given at its default is left out: the cell is the defaults' own, as the kept ones are
     same = rl_variants.make_cells("area_two", [0], [120.0], [0], {"go_explore": 2, "go_explore_min_steps": 25.0, "q_noise": 0.3})
     assert same[0]["options"] == {"episodes": 10000, "q_noise": 0.3}
+    # --set polish alone climbs on top of the episodes (as the CLI's --polish), and bad values are one line
+    assert rl_variants.make_cells("area_one", [0], [30.0], [0], {"polish": 100})[0]["options"] == \
+        {"episodes": 5000, "polish": 100, "polish_share": 0.0}
+    with pytest.raises(UserError, match="not both"):
+        rl_variants.make_cells("area_one", [0], [30.0], [0], {"polish": 100, "polish_share": 0.3})
+    with pytest.raises(UserError, match="imitate_elites must be an integer >= 1"):
+        rl_variants.make_cells("area_one", [0], [30.0], [0], {"imitate_elites": 0})
     # the defaults are the bench paper's own cells, so those runs are shared
     mine = rl_variants.make_cells("area_one", [26], [40.0], [3], {})[0]
     theirs = [c for c in paper.make_cells(paper.PROFILES["full"], ("area_one",), planners=("rl",))
@@ -212,7 +219,9 @@ def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
     problem = Problem(models[row["world"]], row["start"], row["end"], row["budget"])
     climb = hill_climb(problem, row["path"], np.random.default_rng(row["seed"]).spawn(1)[0], 50)
     assert (new["path"], new["mi"]) == (climb.path, climb.mi) and new["mi"] >= row["mi"] * (1 - 1e-12)  # kept MI: another machine's rounding
-    assert new["options"] == {**row["options"], "polish": 50} and new["derived_from"] == path.stem
+    assert new["options"] == {**row["options"], "polish": 50} and new["derived_from"] == path.stem  # from the best walk
+    assert rl_variants.polished_cell({**row, "options": {"episodes": 5000, "polish_share": 0.0}}, 50)["options"] == \
+        {"episodes": 5000, "polish_share": 0.0, "polish": 50, "polish_from": "best"}  # not the default's basins
     assert paper.cell_id(new) == path.stem.replace("-polish_frombest", "-polish50-polish_frombest")  # in name order
     check_answer(problem, new["path"])
 

@@ -37,7 +37,7 @@ def test_control_arm_is_the_plain_run_and_logs_true_values(model, tmp_path):
     plain = run_planner("rl", problem, np.random.default_rng(3), make_options("rl", episodes=EPISODES, **v1()))
     assert res.path == plain.path and res.mi == plain.mi
     rows = probe_basin.read_log(log)
-    assert rows[-1]["kind"] == "result" and rows[-1]["path"] == res.path
+    assert rows[-1]["kind"] == "result" and rows[-1]["path"] == res.path and rows[-1]["trained"] == EPISODES  # v1: no climb
     walks = [r for r in rows[:-1] if r["valid"]]
     assert sum(r["kind"] == "greedy" for r in rows) == EPISODES // 10  # one rollout per greedy_every
     assert walks and max(r["f"] for r in walks) == pytest.approx(res.mi, rel=1e-12)

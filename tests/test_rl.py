@@ -173,9 +173,9 @@ def test_same_seed_same_path_and_curve(model):
     assert [r["avg_reward"] for r in a.extra["curve"]] == [r["avg_reward"] for r in b.extra["curve"]]
 
 
-@pytest.mark.parametrize("extra", [{}, RLOptions.V1, {**RLOptions.V1, "go_explore": 3}, {**RLOptions.V1, "imitate_elites": 3},
-                                   {**RLOptions.V1, "coverage_input": True}],
-                         ids=["defaults", "v1", "v1-go_explore3", "v1-imitate_elites3", "v1-coverage_input"])
+@pytest.mark.parametrize("extra", [{}, {"go_explore_min_steps": 0}, RLOptions.V1, {**RLOptions.V1, "go_explore": 3},
+                                   {**RLOptions.V1, "imitate_elites": 3}, {**RLOptions.V1, "coverage_input": True}],
+                         ids=["defaults", "defaults-returning", "v1", "v1-go_explore3", "v1-imitate_elites3", "v1-coverage_input"])
 def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
     """extra: Go-Explore's archive, and the basins' best walks, are part of the saved state too. The
     defaults' 200 episodes train 120 and climb 80 trials: stopped at 100, the resumed run trains the
@@ -200,7 +200,8 @@ def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
     resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck), checkpoint=str(ck2)))
     assert resumed.episodes == straight.episodes == 200 - round(200 * opts.polish_share)
     assert resumed.path == straight.path and resumed.mi == straight.mi and resumed.effort == straight.effort == 200
-    assert resumed.extra.get("polish") == straight.extra.get("polish") and ("polish" in straight.extra) == (extra == {})
+    assert resumed.extra.get("polish") == straight.extra.get("polish") and ("polish" in straight.extra) == (opts.polish_share > 0)
+    assert straight.extra["go_explore"] == (opts.go_explore > 0 and opts.go_explore_min_steps <= 8)  # 20 m: 8 steps
     assert [r["avg_reward"] for r in resumed.extra["curve"]] == [r["avg_reward"] for r in straight.extra["curve"]]
     assert resumed.extra["updates"] == straight.extra["updates"]
     assert len(blob["archive"]) > 0 if extra.get("go_explore") else blob["archive"] == []  # the defaults: none (from elites)
@@ -575,6 +576,12 @@ def test_returns_to_the_runner_up_basins_with_one_basin_kept_plan_as_without_go_
         return res.path, res.mi, [c["avg_reward"] for c in res.extra["curve"]]
 
     assert plan(go_explore=2, go_explore_from="elites") == plan()
+    from robot_ipp.planners.rl import go_explore_applies
+
+    problem = Problem(model, 0, 26, 30.0)
+    assert not go_explore_applies(problem, RLOptions(**{**RLOptions.V1, "go_explore": 2, "go_explore_from": "elites"}))
+    assert go_explore_applies(problem, RLOptions(**{**RLOptions.V1, "go_explore": 2, "go_explore_from": "elites",
+                                                    "imitate_elites": 3}))
     assert plan(go_explore=2, go_explore_from="elites", imitate_elites=3) != plan(imitate_elites=3)
 
 
@@ -962,6 +969,8 @@ def test_the_search_defaults_and_the_v1_defaults():
     assert {k: getattr(d, k) for k in RLOptions.V1} == {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
                                                         "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites"}
     assert type(d.go_explore_min_steps) is int
+    assert options_fingerprint("rl", go_explore_min_steps=25.0) == options_fingerprint("rl")  # a whole number: the int
+    assert RLOptions(go_explore_min_steps=10.01).go_explore_min_steps == 10.01
     assert all(RLOptions.NEUTRAL[k] == v for k, v in RLOptions.V1.items())
     assert options_fingerprint("rl", episodes=5000, **RLOptions.V1) == "009ff8271070"  # the kept v1 runs' (area_one)
     assert options_fingerprint("rl", episodes=5000) != "009ff8271070"

@@ -100,7 +100,8 @@ def _model(world: str):
 FINE_TUNE = {"polish_share": 0.0}
 """fine-tuning's options beyond the RL defaults: no climb, so the episodes it took to match the
 target are training episodes (a climb's trials are not; a run stopped in the climb keeps its
-trained walk)."""
+trained walk). The rest are today's defaults (three basins imitated, returns to the runner-ups on
+long walks), as the reference is today's RL; the README's figures are of earlier planners."""
 
 
 def run_policy_cell(cell: dict) -> dict:

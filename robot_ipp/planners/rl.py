@@ -345,6 +345,12 @@ class RLOptions:
     stop: Callable[[], bool] | None = field(default=None, compare=False, repr=False)
     """polled between rounds; True checkpoints and returns early (Ctrl-C)."""
 
+    def __post_init__(self) -> None:
+        # a whole number of steps is held as an int, so 25.0 has the default's fingerprint (25: the
+        # fingerprint is the options' JSON, where 25 and 25.0 differ)
+        if isinstance(self.go_explore_min_steps, float) and self.go_explore_min_steps.is_integer():
+            object.__setattr__(self, "go_explore_min_steps", int(self.go_explore_min_steps))
+
 
 # ------------------------------------------------------------------------------ network
 
@@ -802,7 +808,10 @@ def walk_steps(problem: Problem) -> float:
 
 
 def go_explore_applies(problem: Problem, opts: RLOptions) -> bool:
-    """Whether a run on ``problem`` returns to archived walks (``go_explore``, ``go_explore_min_steps``)."""
+    """Whether a run on ``problem`` returns to archived walks (``go_explore``, ``go_explore_min_steps``;
+    from the runner-up basins only when ``imitate_elites`` keeps some)."""
+    if opts.go_explore_from == "elites" and opts.imitate_elites < 2:
+        return False
     return opts.go_explore > 0 and walk_steps(problem) >= opts.go_explore_min_steps
 
 
