@@ -24,8 +24,9 @@ spec.loader.exec_module(rl_variants)
 
 KEPT = sorted((BENCH / "runs" / "cells").glob("*.json"))
 KEPT_RL = [p for p in KEPT if json.loads(p.read_text())["planner"] == "rl"]
-RERUN = sorted((BENCH / "runs").glob("rerun_*/cells/*.json"))
-"""the same cells planned again on another machine (README, Reproducibility across machines)"""
+RERUN = sorted((BENCH / "runs").glob("*/cells/*.json"))
+"""the same cells planned again on another machine (``rerun_*``: README, Reproducibility across
+machines), and seeds beyond the paper's five (``more_seeds``: README, The paper's comparison)"""
 
 
 def test_runs_are_kept():
@@ -67,7 +68,7 @@ def test_each_kept_run_is_a_valid_walk_of_its_recorded_mi(path, models):
         assert row["options"]["episodes"] == full.rl_episodes[row["world"]]  # walks: episodes + polish's trials
         assert row["effort"] == row["options"]["episodes"] + row["options"].get("polish", 0)
     else:  # a baseline's kept run is exactly its bench paper cell
-        same = [c for c in paper.make_cells(full, (row["world"],), planners=(row["planner"],))
+        same = [c for c in paper.make_cells(full, (row["world"],), seeds=max(full.seeds, row["seed"] + 1), planners=(row["planner"],))
                 if (c["end"], c["budget"], c["seed"]) == (row["end"], row["budget"], row["seed"])]
         assert len(same) == 1 and same[0] == {k: row[k] for k in same[0]}
     model = models[row["world"]]
