@@ -484,3 +484,35 @@ def test_the_readmes_candidate_tables_are_versus_of_the_kept_runs():
         assert options == {}  # the defaults
         table = rl_variants.versus_table(rl_variants.versus(summary, rows, world, options))
         assert table in section, world
+
+
+LOSSES = (("area_one", 26, 40.0), ("area_two", 0, 130.0), ("area_two", 60, 120.0))
+"""the three configurations the defaults lose in the comparison table (README)"""
+
+
+def more_seeds_lines() -> list[str]:
+    """For each of ``LOSSES``: the defaults' RL and GA over every kept seed (the table's 0-4 and
+    ``more_seeds``' 5-9), as the README's lines ("Seeds beyond the paper's five")."""
+    rows = [r for r in rl_variants.kept_runs(BENCH / "runs") + rl_variants.kept_runs(BENCH / "runs" / "more_seeds")
+            if rl_variants.options_label(r["options"]) == "(defaults)"]
+    ga = [json.loads(p.read_text()) for p in sorted((BENCH / "runs").glob("*cells/*-ga-*.json"))] + \
+        [json.loads(p.read_text()) for p in sorted((BENCH / "runs" / "more_seeds" / "cells").glob("*-ga-*.json"))]
+    lines = []
+    for world, end, budget in LOSSES:
+        def of(runs):
+            got = {r["seed"]: r["mi"] for r in runs if (r["world"], r["end"], r["budget"]) == (world, end, budget)}
+            return np.array([got[s] for s in sorted(got)])
+        rl, g = of(rows), of(ga)
+        welch = stats.ttest_ind(rl, g, equal_var=False)
+        kind = "tour" if end == 0 else "non-tour"
+        lines.append(f"{world} {budget:g} m {kind}: RL {rl.mean():.4f} ± {rl.std(ddof=1):.4f} ({len(rl)} seeds), "
+                     f"GA {g.mean():.4f} ± {g.std(ddof=1):.4f} ({len(g)} seeds), {100 * (rl.mean() - g.mean()) / g.mean():+.2f} %, "
+                     f"Welch p = {welch.pvalue:.2f}")
+    return lines
+
+
+def test_seeds_beyond_the_papers_five_are_the_readmes():
+    """README (The paper's comparison, "Seeds beyond the paper's five"): each line, from the kept runs."""
+    readme = (BENCH.parent / "README.md").read_text()
+    for line in more_seeds_lines():
+        assert line in readme, line
