@@ -497,12 +497,13 @@ def more_seeds_lines() -> list[str]:
             if rl_variants.options_label(r["options"]) == "(defaults)"]
     ga = [json.loads(p.read_text()) for p in sorted((BENCH / "runs").glob("*cells/*-ga-*.json"))] + \
         [json.loads(p.read_text()) for p in sorted((BENCH / "runs" / "more_seeds" / "cells").glob("*-ga-*.json"))]
+    def of(runs, config):
+        got = {r["seed"]: r["mi"] for r in runs if (r["world"], r["end"], r["budget"]) == config}
+        return np.array([got[s] for s in sorted(got)])
+
     lines = []
     for world, end, budget in LOSSES:
-        def of(runs):
-            got = {r["seed"]: r["mi"] for r in runs if (r["world"], r["end"], r["budget"]) == (world, end, budget)}
-            return np.array([got[s] for s in sorted(got)])
-        rl, g = of(rows), of(ga)
+        rl, g = of(rows, (world, end, budget)), of(ga, (world, end, budget))
         welch = stats.ttest_ind(rl, g, equal_var=False)
         kind = "tour" if end == 0 else "non-tour"
         lines.append(f"{world} {budget:g} m {kind}: RL {rl.mean():.4f} ± {rl.std(ddof=1):.4f} ({len(rl)} seeds), "
