@@ -31,7 +31,7 @@ import numpy as np
 
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError, one_line_exit
-from robot_ipp.planners import RUN_ONLY_OPTIONS, options_fingerprint
+from robot_ipp.planners import RUN_ONLY_OPTIONS, beyond_defaults, options_fingerprint
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "runs"
 CONFIG = ("world", "start", "end", "budget")
@@ -65,15 +65,6 @@ def check_variant(world: str, options: dict) -> None:
             raise UserError(f"'{key}' is not an RL option --set can change; see RLOptions in robot_ipp/planners/rl.py")
 
 
-def beyond_defaults(options: dict) -> dict:
-    """``options`` without those given at their default: a cell names only what differs from the
-    defaults, so ``--set imitate_elites=3`` is the defaults' own cell."""
-    from robot_ipp.planners.rl import RLOptions
-
-    now = RLOptions()
-    return {k: v for k, v in options.items() if not (hasattr(now, k) and v == getattr(now, k))}
-
-
 def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[int], options: dict) -> list[dict]:
     """The cells of one variant: the paper's effort for ``world``, the defaults plus ``options``."""
     from robot_ipp.planners import make_options
@@ -82,7 +73,7 @@ def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[in
     check_variant(world, options)
     if "polish" in options and "polish_share" not in options:  # as the CLI: --set polish alone climbs on top
         options = {**options, "polish_share": 0.0}
-    opts = {"episodes": paper.PROFILES["full"].rl_episodes[world], **beyond_defaults(options)}
+    opts = {"episodes": paper.PROFILES["full"].rl_episodes[world], **beyond_defaults("rl", options)}
     check_options(make_options("rl", **opts))  # bad values: one line before any run starts
     defaults = options_fingerprint("rl", **opts)
     return [{"world": world, "start": 0, "end": int(end), "budget": float(budget), "planner": "rl", "seed": int(seed),
@@ -213,7 +204,7 @@ def cmd_polish(args) -> None:
     from robot_ipp.reward import RewardModel
     from robot_ipp.world import load_world, write_json_atomic
 
-    out, models, only = Path(args.out), {}, beyond_defaults(parse_set(args.set)) if args.set is not None else None
+    out, models, only = Path(args.out), {}, beyond_defaults("rl", parse_set(args.set)) if args.set is not None else None
     for row in kept_runs(out):
         ran = make_options("rl", **row["options"])  # its options with the defaults: a run that climbed already
         if ran.polish or ran.polish_share or (args.seeds and row["seed"] not in args.seeds):  # is not derived from

@@ -26,10 +26,10 @@ def v1(**over) -> dict:
     """The RL options of a run of the v1 defaults (``RLOptions.V1``, the defaults before
     2026-12-18) with ``over`` (given then as changes to them), in today's terms: each option that
     differs from today's defaults, as a kept run's cell names them."""
+    from robot_ipp.planners import beyond_defaults
     from robot_ipp.planners.rl import RLOptions
 
-    now = RLOptions()
-    return {k: v for k, v in {**RLOptions.V1, **over}.items() if k not in RLOptions.V1 or v != getattr(now, k)}
+    return beyond_defaults("rl", {**RLOptions.V1, **over})
 
 
 def start_foreground_job(argv: list[str], **kw) -> subprocess.Popen:

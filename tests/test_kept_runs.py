@@ -13,7 +13,7 @@ from scipy import stats
 
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError
-from robot_ipp.planners import Problem, check_answer
+from robot_ipp.planners import Problem, beyond_defaults, check_answer
 from robot_ipp.reward import RewardModel
 from tests.conftest import v1
 
@@ -45,7 +45,7 @@ def test_each_kept_rl_run_names_the_options_it_ran_with():
     assert len(rows) > 400
     for r in rows:
         assert r["defaults"] == options_fingerprint("rl", **r["options"]), paper.cell_id(r)
-        assert rl_variants.beyond_defaults(r["options"]) == r["options"]  # none named at today's default
+        assert beyond_defaults("rl", r["options"]) == r["options"]  # none named at today's default
     relabelled = [r for r in rows if "relabelled" in r]
     assert relabelled and all(r["world"] == "area_two" and r["relabelled"]["go_explore_min_steps"] == [0, 25]
                               for r in relabelled)
@@ -495,8 +495,8 @@ def more_seeds_lines() -> list[str]:
     ``more_seeds``' 5-9), as the README's lines ("Seeds beyond the paper's five")."""
     rows = [r for r in rl_variants.kept_runs(BENCH / "runs") + rl_variants.kept_runs(BENCH / "runs" / "more_seeds")
             if rl_variants.options_label(r["options"]) == "(defaults)"]
-    ga = [json.loads(p.read_text()) for p in sorted((BENCH / "runs").glob("*cells/*-ga-*.json"))] + \
-        [json.loads(p.read_text()) for p in sorted((BENCH / "runs" / "more_seeds" / "cells").glob("*-ga-*.json"))]
+    ga = [json.loads(p.read_text()) for folder in (BENCH / "runs", BENCH / "runs" / "more_seeds")
+          for p in sorted((folder / "cells").glob("*-ga-*.json"))]
     def of(runs, config):
         got = {r["seed"]: r["mi"] for r in runs if (r["world"], r["end"], r["budget"]) == config}
         return np.array([got[s] for s in sorted(got)])

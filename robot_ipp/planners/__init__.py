@@ -126,6 +126,13 @@ def make_options(name: str, **given: Any):
 RUN_ONLY_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume", "init_from"})
 
 
+def beyond_defaults(name: str, options: dict) -> dict:
+    """``options`` of the planner ``name`` without those given at their default: what a cell names,
+    so options set to the defaults name the defaults' own cell (keys that are no option stay)."""
+    now = make_options(name)
+    return {k: v for k, v in options.items() if not (hasattr(now, k) and v == getattr(now, k))}
+
+
 def options_fingerprint(name: str, **given: Any) -> str:
     """A short digest of every option the planner ``name`` will run with (its defaults included),
     so that a benchmark can tell a saved result from one its current defaults would give.
