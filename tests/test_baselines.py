@@ -296,21 +296,86 @@ def test_mutation_keeps_walks_valid_and_changes_them(model):
 
 
 @pytest.mark.parametrize("end,budget", [(0, 22.0), (26, 25.0)])
-def test_hill_climb_never_falls_stays_valid_and_stays_below_the_optimum(model, optima, end, budget):
+def test_shift_keeps_walks_valid_and_cuts_one_part_to_spend_in_another(model, end, budget):
+    """Every shifted walk is a valid answer; many differ from the walk and from each other; and the
+    move is a cut to the shortest leg followed by the GA's mutation of the shorter walk (replayed
+    with the same draws): the cut never lengthens the walk, so the detour has what it saved."""
+    problem = Problem(model, 0, end, budget)
+    space, rng = WalkSpace(problem), np.random.default_rng(0)
+    walk = tuple(space.random_walk(0, end, budget, rng))  # spends the budget: mutate alone cannot lengthen a part
+    cost = model.world.check_path
+    shifted, whole = [], 0
+    for k in range(200):
+        got = space.shift(walk, budget, np.random.default_rng(k))
+        check_answer(problem, list(got))
+        replay = np.random.default_rng(k)
+        i, j = sorted(int(x) for x in replay.choice(len(walk), size=2, replace=False))
+        cut = walk[:i] + tuple(space.leg(walk[i], walk[j])) + walk[j + 1:]
+        assert cost(list(cut)) <= cost(list(walk)) + 1e-9
+        assert got == (walk if len(cut) < 2 else space.mutate(cut, budget, replay))
+        shifted.append(got)
+        whole += len(cut) < 2  # a tour cut from end to end leaves [v_s]: the walk itself
+    assert sum(m != walk for m in shifted) > 100 and len(set(shifted)) > 20
+    assert (whole > 0) == (end == 0)
+
+
+def test_shift_reaches_the_optimum_from_more_starts_than_the_mutation_alone(model, optima):
+    """On area_one <0, 26, 25 m> (brute-force optimum known), 60-trial climbs from 40 random
+    full-budget walks: with half the trials shifts (``shift=0.5``) more of them end at the optimum
+    than with the GA's mutation alone (measured: 11 against 7)."""
+    from robot_ipp.planners.local_search import hill_climb
+
+    problem, best = Problem(model, 0, 26, 25.0), optima[(26, 25.0)].mi
+    space = WalkSpace(problem)
+    starts = [space.random_walk(0, 26, 25.0, np.random.default_rng(100 + k)) for k in range(40)]
+    reached = {shift: sum(hill_climb(problem, w, np.random.default_rng(k), 60, shift=shift).mi >= best - 1e-9
+                          for k, w in enumerate(starts)) for shift in (0.0, 0.5)}
+    assert reached[0.5] >= reached[0.0] + 2 and reached[0.5] < 40, reached
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.5])
+@pytest.mark.parametrize("end,budget", [(0, 22.0), (26, 25.0)])
+def test_hill_climb_never_falls_stays_valid_and_stays_below_the_optimum(model, optima, end, budget, shift):
     from robot_ipp.planners.local_search import hill_climb
 
     problem = Problem(model, 0, end, budget)
     start = WalkSpace(problem).random_walk(0, end, 0.8 * budget, np.random.default_rng(1))  # slack left to use
-    climb = hill_climb(problem, start, np.random.default_rng(2), 400)
+    climb = hill_climb(problem, start, np.random.default_rng(2), 400, shift=shift)
     check_answer(problem, climb.path)
     assert climb.mi == pytest.approx(model.f_direct(climb.path), rel=1e-9)
     f = [model.f(start)] + [s[1] for s in climb.steps]
     assert all(b > a for a, b in zip(f, f[1:])) and climb.mi == f[-1] and len(climb.steps) >= 1
     assert climb.mi <= optima[(end, budget)].mi + 1e-9
-    assert hill_climb(problem, start, np.random.default_rng(2), 400) == climb  # seeded
-    assert hill_climb(problem, start, np.random.default_rng(2), 0) == (list(start), model.f(start), [])
+    assert hill_climb(problem, start, np.random.default_rng(2), 400, shift=shift) == climb  # seeded
+    assert hill_climb(problem, start, np.random.default_rng(2), 0, shift=shift) == (list(start), model.f(start), [])
     last, seen = climb.steps[-1][0], []  # a stop before the last step's trial: the climb of that many trials
-    stopped = hill_climb(problem, start, np.random.default_rng(2), 400, lambda t, f: seen.append((t, f)) or t == last)
-    assert stopped == hill_climb(problem, start, np.random.default_rng(2), last) != climb
+    stopped = hill_climb(problem, start, np.random.default_rng(2), 400, lambda t, f: seen.append((t, f)) or t == last,
+                         shift=shift)
+    assert stopped == hill_climb(problem, start, np.random.default_rng(2), last, shift=shift) != climb
     assert [t for t, _ in seen] == list(range(last + 1))  # asked before each trial, told the best so far
-    assert [f for _, f in seen] == [hill_climb(problem, start, np.random.default_rng(2), t).mi for t in range(last + 1)]
+    assert [f for _, f in seen] == [hill_climb(problem, start, np.random.default_rng(2), t, shift=shift).mi
+                                    for t in range(last + 1)]
+
+
+def test_hill_climb_without_shift_draws_as_the_mutation_alone(model):
+    """shift=0 makes no draw of its own: the climb is trial after trial of ``WalkSpace.mutate``
+    (written out here), so the climbs kept from before the shift existed replay as they ran; a
+    shift of 1 makes every trial a shift."""
+    from robot_ipp.planners.local_search import hill_climb
+
+    problem = Problem(model, 0, 26, 25.0)
+    space = WalkSpace(problem)
+    start = tuple(space.random_walk(0, 26, 25.0, np.random.default_rng(3)))
+    for shift, move in ((0.0, space.mutate), (1.0, None)):
+        rng, best, f_best, seen = np.random.default_rng(5), start, model.f(list(start)), {start}
+        for _ in range(150):
+            if move is None:
+                assert rng.random() < 1.0
+                cand = space.shift(best, 25.0, rng)
+            else:
+                cand = move(best, 25.0, rng)
+            if cand not in seen:
+                seen.add(cand)
+                if model.f(list(cand)) > f_best:
+                    best, f_best = cand, model.f(list(cand))
+        assert hill_climb(problem, list(start), np.random.default_rng(5), 150, shift=shift).path == list(best)

@@ -98,3 +98,15 @@ class WalkSpace:
         left = budget - (cost(list(walk)) - cost(list(walk[i : j + 1])))
         detour = self.random_walk(walk[i], walk[j], left, rng)
         return walk if detour is None else walk[:i] + tuple(detour) + walk[j + 1 :]
+
+    def shift(self, walk: tuple[int, ...], budget: float, rng: np.random.Generator) -> tuple[int, ...]:
+        """Budget moved from one part of the walk to another: a random sub-walk walk[i..j] (i < j
+        drawn uniformly) cut to the shortest leg walk[i] -> walk[j] (``leg``; a loop, walk[i] ==
+        walk[j], cut out), then ``mutate`` of the shorter walk, whose detour may spend what the cut
+        freed. ``mutate`` alone replaces one sub-walk by a detour of at most its own length plus the
+        slack, so a walk that spends its whole budget can only trade a part for one of the same
+        length; this move saves in one place and spends in another. The walk itself when the cut
+        leaves fewer than 2 vertices (a whole tour) or no detour exists. ``walk`` has 2 vertices or more."""
+        i, j = sorted(int(x) for x in rng.choice(len(walk), size=2, replace=False))
+        cut = walk[:i] + tuple(self.leg(walk[i], walk[j])) + walk[j + 1 :]
+        return walk if len(cut) < 2 else self.mutate(cut, budget, rng)
