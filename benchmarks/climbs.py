@@ -3,6 +3,7 @@
     python benchmarks/climbs.py                       # the README's figures (4000 trials, 1 vs 4 climbs)
     python benchmarks/climbs.py --trials 2000 --climbs 1 2 4 --seeds 100 101 102
     python benchmarks/climbs.py --spread --seeds 100 101 102 103 104 105   # the climb's own luck
+    python benchmarks/climbs.py --spread --seeds 100 101 --shifts 0 0.5       # the same, with and without shifts
 
 ``RLOptions.polish_from="elites"`` shares ``polish``'s trials among the best walks of up to three
 basins, so each climb gets a third of them. That is only worth it if a climb of T/k trials keeps
@@ -19,9 +20,12 @@ fixed: it measures the climbs, not the training.
 ``polish_from="elites"`` keeps the walks its climb started from (``"polish"``), and the climb's
 generator is spawned from the run's seed before training (``rl.climb_generator``), so the climb
 can be replayed offline from the cell alone. For each such run of area_two (``SPREAD_PATTERN``: the
-RL defaults' runs, kept in ``benchmarks/runs/cells``), this replays the run's own climb (and says whether it gives the kept answer:
-exactly, on the machine that ran it), then climbs the same starts with the same trials with each
-``--seeds`` generator instead: the training is held fixed and only the climb's draws change.
+RL runs of the 2026-12-18 defaults, whose climbs are the GA's mutation alone, ``polish_shift=0``,
+kept in ``benchmarks/runs/cells``), this replays the run's own climb (and says whether it gives the
+kept answer: exactly, on the machine that ran it), then climbs the same starts with the same trials
+with each ``--seeds`` generator instead: the training is held fixed and only the climb's draws
+change. ``--shifts`` climbs them with each of those ``polish_shift`` values (default: the run's
+own), the same generators for each, so the climbs differ only in their moves.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ ROOT = Path(__file__).resolve().parent
 WALKS = ROOT / "runs" / "rerun_amd_epyc" / "cells"
 PATTERN = "area_two-*-episodes10000-polish_frombest-polish_share0-s[01].json"
 SPREAD_WALKS = ROOT / "runs" / "cells"
-SPREAD_PATTERN = "area_two-*-rl-episodes10000-s*.json"
+SPREAD_PATTERN = "area_two-*-rl-episodes10000-polish_shift0-s*.json"
 
 
 def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:
@@ -50,14 +54,23 @@ def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:
     return rows
 
 
-def best_climb(model, row: dict, starts: list[list[int]], rng: np.random.Generator, trials: int) -> float:
+def best_climb(model, row: dict, starts: list[list[int]], rng: np.random.Generator, trials: int,
+               shift: float = 0.0) -> float:
     """The MI of the best of the climbs from ``starts`` (``rl.climb_each``: ``trials`` shared, all from
-    ``rng``) on ``row``'s configuration (``model``: area_two's reward model, ``paper`` kernel)."""
+    ``rng``, ``shift`` of them shifts of budget) on ``row``'s configuration (``model``: area_two's
+    reward model, ``paper`` kernel)."""
     from robot_ipp.planners import Problem
     from robot_ipp.planners.rl import climb_each
 
     problem = Problem(model, row["start"], row["end"], row["budget"])
-    return max(c.mi for c in climb_each(problem, starts, rng, trials))
+    return max(c.mi for c in climb_each(problem, starts, rng, trials, shift=shift))
+
+
+def own_shift(row: dict) -> float:
+    """The ``polish_shift`` the kept run climbed with (its options with today's defaults)."""
+    from robot_ipp.planners import make_options
+
+    return make_options("rl", **row["options"]).polish_shift
 
 
 def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -> tuple[list[float], float]:
@@ -70,27 +83,48 @@ def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -
     return out, time.perf_counter() - t0
 
 
-def replayed_climbs(model, row: dict, seeds: list[int]) -> tuple[float, list[float]]:
-    """The best climb's MI of the run's own climb, replayed from its kept starts with its own generator,
-    and of the same starts and trials climbed with each of ``seeds`` instead."""
+def replayed_climbs(model, row: dict, seeds: list[int], shift: float | None = None) -> tuple[float, list[float]]:
+    """The best climb's MI of the run's own climb, replayed from its kept starts with its own generator
+    (and its own ``polish_shift``), and of the same starts and trials climbed with each of ``seeds``
+    instead (``other_climbs``)."""
     from robot_ipp.planners.rl import climb_generator
 
     starts, trials = row["polish"]["start_walks"], row["polish"]["trials"]
-    own = best_climb(model, row, starts, climb_generator(np.random.default_rng(row["seed"])), trials)
-    return own, [best_climb(model, row, starts, np.random.default_rng(s), trials) for s in seeds]
+    own = best_climb(model, row, starts, climb_generator(np.random.default_rng(row["seed"])), trials, own_shift(row))
+    return own, other_climbs(model, row, seeds, shift)
 
 
-def spread(model, rows: list[dict], seeds: list[int]) -> None:
-    """Print each run's answer, its replay, and the range of the other climbs; then the mean range."""
-    ranges = []
+def other_climbs(model, row: dict, seeds: list[int], shift: float | None = None) -> list[float]:
+    """The best climb's MI from the run's kept starts with its trials, climbed with each of ``seeds``
+    instead of its own generator, with ``polish_shift`` ``shift`` (None: the run's own)."""
+    starts, trials = row["polish"]["start_walks"], row["polish"]["trials"]
+    shift = own_shift(row) if shift is None else shift
+    return [best_climb(model, row, starts, np.random.default_rng(s), trials, shift) for s in seeds]
+
+
+def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None = None) -> None:
+    """Print each run's answer, its replay, and the range of the other climbs (for each of ``shifts``,
+    or with the run's own); then the mean range, and with ``shifts`` each one's mean over the runs."""
+    ranges, means = [], {}
     for row in rows:
-        own, others = replayed_climbs(model, row, seeds)
-        ranges.append(max(others) - min(others))
-        replay = "replays it exactly" if own == row["mi"] else f"replay gives {own:.4f}, not the answer"
-        print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']}: answer {row['mi']:.4f}, {replay}; "
-              f"{len(seeds)} other climbs {min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})", flush=True)
+        own = None
+        for shift in shifts or [None]:
+            if own is None:
+                own, others = replayed_climbs(model, row, seeds, shift)
+            else:
+                others = other_climbs(model, row, seeds, shift)
+            ranges.append(max(others) - min(others))
+            means.setdefault(shift, []).append(float(np.mean(others)))
+            replay = "replays it exactly" if own == row["mi"] else f"replay gives {own:.4f}, not the answer"
+            which = "" if shift is None else f" with polish_shift={shift:g}"
+            print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']}: answer {row['mi']:.4f}, {replay}; "
+                  f"{len(seeds)} other climbs{which} {min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})",
+                  flush=True)
     print(f"{len(rows)} runs: the other climbs' range averages {np.mean(ranges):.4f} nats, "
           f"largest {max(ranges):.4f}", flush=True)
+    if shifts:
+        print("mean of the other climbs over the runs: " +
+              ", ".join(f"polish_shift={s:g} {np.mean(m):.4f}" for s, m in means.items()), flush=True)
 
 
 def main(argv=None) -> None:
@@ -102,6 +136,10 @@ def main(argv=None) -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[100, 101], help="climbing seeds (each a generator)")
     ap.add_argument("--cells", default=None, help=f"the folder of the kept runs (default {WALKS.relative_to(ROOT.parent)}; "
                     f"with --spread {SPREAD_WALKS.relative_to(ROOT.parent)})")
+    ap.add_argument("--pattern", default=None, help="the kept runs' file names (a glob; default: "
+                    f"{PATTERN}, with --spread {SPREAD_PATTERN})")
+    ap.add_argument("--shifts", type=float, nargs="+", default=None,
+                    help="with --spread: climb with each of these polish_shift values (default: each run's own)")
     ap.add_argument("--spread", action="store_true",
                     help="replay each polish_from=elites run's climb, then climb its starts with each --seeds instead "
                          "(each run's own trials: --trials and --climbs do not apply)")
@@ -113,10 +151,13 @@ def main(argv=None) -> None:
         from robot_ipp.reward import RewardModel
         from robot_ipp.world import load_world
 
-        rows = kept_walks(Path(args.cells or (SPREAD_WALKS if args.spread else WALKS)), SPREAD_PATTERN if args.spread else PATTERN)
+        if args.shifts is not None and (not args.spread or any(not 0.0 <= s <= 1.0 for s in args.shifts)):
+            raise UserError(f"--shifts goes with --spread, each in [0, 1] (a share of the trials), got {args.shifts}")
+        rows = kept_walks(Path(args.cells or (SPREAD_WALKS if args.spread else WALKS)),
+                          args.pattern or (SPREAD_PATTERN if args.spread else PATTERN))
         model = RewardModel.for_world(load_world("area_two"), "paper")
         if args.spread:
-            spread(model, rows, args.seeds)
+            spread(model, rows, args.seeds, args.shifts)
             return
         print(f"{len(rows)} kept walks, {args.trials} trials, climbing seeds {args.seeds}", flush=True)
         for k in args.climbs:

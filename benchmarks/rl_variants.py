@@ -3,6 +3,7 @@
     python benchmarks/rl_variants.py run --world area_two --end 0 --budgets 120 130 --seeds 0 1 2 --set go_explore=0
     python benchmarks/rl_variants.py summary                     # every kept run, grouped by configuration and options
     python benchmarks/rl_variants.py summary --world area_two --json
+    python benchmarks/rl_variants.py reclimb --set polish_shift=0.5 --of polish_shift=0   # another climb, same training
     python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
     python benchmarks/rl_variants.py compare --rerun benchmarks/runs/rerun_amd_epyc   # kept runs planned again
     python benchmarks/rl_variants.py versus --world area_two --runs benchmarks/runs/rerun_amd_epyc --set imitate_elites=1 \
@@ -18,6 +19,12 @@ Each finished run is written at once to ``--out``/cells (default ``benchmarks/ru
 committed, so the figures quoted in the README for RL options can be checked: the walk of every
 run is kept and ``tests/test_kept_runs.py`` recomputes its MI); a run already there is read back,
 not recomputed. Ctrl-C keeps every finished run.
+
+``polish`` and ``reclimb`` derive cells from kept runs without training again: ``polish`` climbs a
+run's answer on top of its effort; ``reclimb`` replays a run's climb (the last part of its effort,
+``polish_share``) from its kept start walks with other climb-only options (``CLIMB_ONLY``), which a
+full run of those options would give too (the training and the climb's generator are the same).
+A derived cell names the run it is derived from (``derived_from``).
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ import numpy as np
 
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError, one_line_exit
-from robot_ipp.planners import RUN_ONLY_OPTIONS, beyond_defaults, options_fingerprint
+from robot_ipp.planners import RUN_ONLY_OPTIONS, beyond_defaults, make_options, options_fingerprint
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "runs"
 CONFIG = ("world", "start", "end", "budget")
@@ -67,13 +74,12 @@ def check_variant(world: str, options: dict) -> None:
 
 def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[int], options: dict) -> list[dict]:
     """The cells of one variant: the paper's effort for ``world``, the defaults plus ``options``."""
-    from robot_ipp.planners import make_options
     from robot_ipp.planners.rl import check_options
 
     check_variant(world, options)
     if "polish" in options and "polish_share" not in options:  # as the CLI: --set polish alone climbs on top
         options = {**options, "polish_share": 0.0}
-    opts = {"episodes": paper.PROFILES["full"].rl_episodes[world], **beyond_defaults("rl", options)}
+    opts = beyond_defaults("rl", {"episodes": paper.PROFILES["full"].rl_episodes[world], **options})
     check_options(make_options("rl", **opts))  # bad values: one line before any run starts
     defaults = options_fingerprint("rl", **opts)
     return [{"world": world, "start": 0, "end": int(end), "budget": float(budget), "planner": "rl", "seed": int(seed),
@@ -123,9 +129,9 @@ def options_label(options: dict) -> str:
     from robot_ipp.planners.rl import RLOptions
 
     given = variant_options(options)
-    current = RLOptions()
-    value = {k: given.get(k, getattr(current, k)) for k in RLOptions.V1}  # the six the v1 defaults name
-    others = {k: v for k, v in given.items() if k not in RLOptions.V1}
+    current, inert = RLOptions(), make_options("rl", **options).inert()  # inert: a climb's option in a run without one
+    value = {k: given.get(k, getattr(current, k)) for k in RLOptions.V1 if k not in inert}  # what the v1 defaults name
+    others = {k: v for k, v in given.items() if k not in RLOptions.V1 and k not in inert}
     beyond = {**others, **{k: v for k, v in value.items() if v != getattr(current, k)}}
     beyond_v1 = {**others, **{k: v for k, v in value.items() if v != RLOptions.V1[k]}}
 
@@ -193,14 +199,14 @@ def polished(row: dict, trials: int, model) -> dict:
     cell = polished_cell(row, trials)
     t0 = time.perf_counter()
     climb = hill_climb(Problem(model, row["start"], row["end"], row["budget"]), row["path"],
-                       np.random.default_rng(row["seed"]).spawn(1)[0], trials)
+                       np.random.default_rng(row["seed"]).spawn(1)[0], trials,
+                       shift=make_options("rl", **cell["options"]).polish_shift)
     return {**cell, "mi": climb.mi, "cost": model.world.check_path(climb.path),
             "wall_s": row["wall_s"] + time.perf_counter() - t0, "path": climb.path, "complete": True,
             "effort": row["effort"] + trials, "derived_from": paper.cell_id(row)}  # walks: its trials on top
 
 
 def cmd_polish(args) -> None:
-    from robot_ipp.planners import make_options
     from robot_ipp.reward import RewardModel
     from robot_ipp.world import load_world, write_json_atomic
 
@@ -222,6 +228,84 @@ def cmd_polish(args) -> None:
         write_json_atomic(target, new)
         print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']} {paper.cell_id(row)}: "
               f"{row['mi']:.4f} -> {new['mi']:.4f}", flush=True)
+
+
+CLIMB_ONLY = ("polish_shift",)
+"""RL options that change only the climb once training has ended: not the training, nor the walks
+the climb starts from, nor its number of trials"""
+
+
+def reclimbed_cell(row: dict, changes: dict) -> dict:
+    """The cell of the kept run ``row`` with the climb-only ``changes`` to its options (its effort kept)."""
+    from robot_ipp.planners.rl import check_options
+
+    options = beyond_defaults("rl", {**row["options"], **changes})
+    check_options(make_options("rl", **options))
+    return {**{k: row[k] for k in ("world", "start", "end", "budget", "planner", "seed")},
+            "options": options, "defaults": options_fingerprint("rl", **options)}
+
+
+def reclimbed(row: dict, changes: dict, model) -> dict:
+    """The cell the kept run ``row`` (one that climbed) would be with the climb-only ``changes``:
+    the same training, so the same walks to climb from (``row["polish"]["start_walks"]``) and the
+    same trials, and the climb's generator spawned from the run's at its start, so its answer is
+    ``climb_each`` of those walks with the new options (``tests/test_rl.py`` checks this equality on
+    full runs). The kept climb is replayed first and must end at the kept walk (one line otherwise).
+    ``wall_s`` is the kept run's with its climb's time replaced by the new climb's, both timed here;
+    the training's figures (``best_at``, ``cpu``, ...) are the kept run's. Marked ``derived_from``."""
+    import time
+
+    from robot_ipp.planners import Problem
+    from robot_ipp.planners.rl import climb_each
+
+    problem, kept = Problem(model, row["start"], row["end"], row["budget"]), row["polish"]
+
+    def climb(options: dict) -> tuple[list, int, float]:
+        t0 = time.perf_counter()
+        climbs = climb_each(problem, kept["start_walks"], np.random.default_rng(row["seed"]).spawn(1)[0],
+                            kept["trials"], shift=make_options("rl", **options).polish_shift)
+        return climbs, max(range(len(climbs)), key=lambda i: climbs[i].mi), time.perf_counter() - t0
+
+    again, won, again_s = climb(row["options"])
+    if again[won].path != row["path"]:
+        raise UserError(f"{paper.cell_id(row)}: its climb replayed here ends at {again[won].mi:.6f} nats, not at its "
+                        f"kept walk ({row['mi']:.6f}); a cell cannot be derived from it")
+    cell = reclimbed_cell(row, changes)
+    climbs, won, climb_s = climb(cell["options"])
+    path = climbs[won].path
+    polish = {"trials": kept["trials"], "mi_before": kept["mi_before"], "won": won, "start_walks": kept["start_walks"],
+              "starts": [[f0, c.mi] for (f0, _), c in zip(kept["starts"], climbs)]}
+    return {**{k: row[k] for k in ("cpu", "versions", "best_at", "torch_cpu") if k in row}, **cell,
+            "mi": climbs[won].mi, "cost": model.world.check_path(path), "wall_s": row["wall_s"] - again_s + climb_s,
+            "path": path, "complete": True, "effort": row["effort"], "polish": polish, "climb_s": climb_s,
+            "derived_from": paper.cell_id(row)}
+
+
+def cmd_reclimb(args) -> None:
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world, write_json_atomic
+
+    changes = parse_set(args.set)
+    if not changes or any(k not in CLIMB_ONLY for k in changes):
+        raise UserError(f"reclimb changes only the climb: --set one or more of {', '.join(CLIMB_ONLY)} (got "
+                        f"{' '.join(args.set) or 'nothing'}); other options need runs of their own (run --set)")
+    out, models = Path(args.out), {}
+    only = beyond_defaults("rl", parse_set(args.of)) if args.of is not None else None
+    for row in kept_runs(out):
+        if "start_walks" not in row.get("polish", {}) or "derived_from" in row or \
+                (args.world and row["world"] != args.world) or (args.seeds and row["seed"] not in args.seeds) or \
+                (only is not None and variant_options(row["options"]) != only):
+            continue
+        cell = reclimbed_cell(row, changes)
+        target = out / "cells" / f"{paper.cell_id(cell)}.json"
+        if target.stem == paper.cell_id(row) or paper.read_cell(target, cell):  # no change, or derived before
+            continue
+        if row["world"] not in models:
+            models[row["world"]] = RewardModel.for_world(load_world(row["world"]), "paper")
+        new = reclimbed(row, changes, models[row["world"]])
+        write_json_atomic(target, new)
+        print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']} {paper.cell_id(row)}: "
+              f"{row['mi']:.4f} -> {new['mi']:.4f} ({new['climb_s']:.1f} s)", flush=True)
 
 
 def kept_summary(out: Path) -> dict:
@@ -361,6 +445,14 @@ def main(argv=None) -> None:
     q.add_argument("--set", nargs="*", default=None, metavar="KEY=VALUE",
                    help="only the runs of exactly these options beyond the defaults (--set alone: the defaults')")
     q.add_argument("--out", default=str(DEFAULT_OUT))
+    e = sub.add_parser("reclimb", help="derive each kept run's cell with other climb-only options from its start "
+                       "walks (no retraining)")
+    e.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help=f"climb-only options: {', '.join(CLIMB_ONLY)}")
+    e.add_argument("--of", nargs="*", default=None, metavar="KEY=VALUE",
+                   help="only the runs of these options beyond the defaults (none: the defaults' runs)")
+    e.add_argument("--seeds", type=int, nargs="*", default=[])
+    e.add_argument("--world", default=None, help="only this world's runs")
+    e.add_argument("--out", default=str(DEFAULT_OUT))
     t = sub.add_parser("table", help="the paper's comparison table of the kept runs (RL defaults and baselines)")
     t.add_argument("--out", default=str(DEFAULT_OUT))
     s = sub.add_parser("summary", help="every kept run, grouped by configuration and options")
@@ -378,7 +470,7 @@ def main(argv=None) -> None:
     v.add_argument("--out", default=str(DEFAULT_OUT), help="the folder of the baselines' runs")
     args = ap.parse_args(argv)
     with one_line_exit("rl_variants", "interrupted; finished runs are kept"):
-        {"run": cmd_run, "polish": cmd_polish, "table": cmd_table, "summary": cmd_summary,
+        {"run": cmd_run, "polish": cmd_polish, "reclimb": cmd_reclimb, "table": cmd_table, "summary": cmd_summary,
          "compare": cmd_compare, "versus": cmd_versus}[args.what](args)
 
 

@@ -237,7 +237,8 @@ def cmd_plan(args) -> None:
                             resume=args.resume, init_from=getattr(args, "init_from", None),
                             init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
                             population=args.population, depth=args.depth, split_step=args.split_step,
-                            polish=args.polish, polish_from=args.polish_from, imitate_elites=args.imitate_elites,
+                            polish=args.polish, polish_from=args.polish_from, polish_shift=args.polish_shift,
+                            imitate_elites=args.imitate_elites,
                             go_explore=args.go_explore, stop=stop,
                             # --polish alone climbs on top of the episodes, instead of the default share of them
                             polish_share=0.0 if args.polish is not None and args.polish_share is None else args.polish_share)
@@ -506,7 +507,7 @@ def cmd_run(args) -> None:
     say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
     plan_args = argparse.Namespace(**{**vars(args), "out": str(plan_path), "json": False, "time_limit": None,
                                       "checkpoint": None, "resume": None, "polish": None, "polish_share": None,
-                                      "polish_from": None, "imitate_elites": None, "go_explore": None})
+                                      "polish_from": None, "polish_shift": None, "imitate_elites": None, "go_explore": None})
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         cmd_plan(plan_args)
@@ -735,7 +736,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="RL with --init-from: also start from its replay buffer (the transitions valid here)")
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
     q.add_argument("--polish", type=int, default=None,
-                   help="rl: hill-climb the answer for this many GA-mutation trials on top of --episodes, once "
+                   help="rl: hill-climb the answer for this many trials on top of --episodes, once "
                    "training has ended (instead of the default share of them, see --polish-share)")
     q.add_argument("--polish-share", type=float, default=None,
                    help="rl: the climb's trials taken from --episodes: train (1 - S) x N episodes, then S x N trials "
@@ -743,6 +744,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--polish-from", choices=("best", "elites"), default=None,
                    help="rl: share the climb's trials among the best walks of the basins --imitate-elites keeps "
                    "(default), or climb from the best walk alone")
+    q.add_argument("--polish-shift", type=float, default=None,
+                   help="rl: the share of the climb's trials that cut one part of the walk short and spend what it "
+                   "saved on a detour elsewhere (default 0.5; 0: the GA's mutation alone)")
     q.add_argument("--imitate-elites", type=int, default=None,
                    help="rl: self-imitate the best walks of this many basins (default 3; 1: the best walk only)")
     q.add_argument("--go-explore", type=int, default=None,

@@ -51,7 +51,7 @@ def test_spread_prints_each_runs_replay_and_the_other_climbs(tmp_path, capsys):
     best start (a climb keeps only gains), and here one of them rises above it and the other does not."""
     row = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)[0]
     row["polish"]["trials"] = 120
-    (tmp_path / "area_two-0-0-B100-rl-episodes10000-s0.json").write_text(json.dumps(row))
+    (tmp_path / "area_two-0-0-B100-rl-episodes10000-polish_shift0-s0.json").write_text(json.dumps(row))
     climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2"])
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 2 and out[0].startswith(f"<0,0,100> seed {row['seed']}: answer {row['mi']:.4f}, replay gives ")
@@ -68,3 +68,28 @@ def test_bad_input_is_one_line(capsys, argv, message):
         climbs.main(argv)
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_spread_with_shifts_climbs_the_same_starts_with_each_shift(tmp_path, capsys, area_two):
+    """``--spread --shifts 0 0.5``: for each run one replay, then the other climbs once per shift with
+    the same generators, each what ``other_climbs`` gives (so shift 0 is the run's own moves, and
+    0.5 differs); the last line gives each shift's mean over the runs; --shifts without --spread,
+    or out of [0, 1], is one line."""
+    row = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)[1]  # the 100 m tour's seed 1
+    assert climbs.own_shift(row) == 0.0 and (row["end"], row["budget"], row["seed"]) == (0, 100.0, 1)
+    row["polish"]["trials"] = 90  # where shift 0.5 climbs higher than 0 with these two generators
+    (tmp_path / "area_two-0-0-B100-rl-episodes10000-polish_shift0-s0.json").write_text(json.dumps(row))
+    climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2", "--shifts", "0", "0.5"])
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 4 and " other climbs with polish_shift=0 " in out[0] and " with polish_shift=0.5 " in out[1]
+    model = RewardModel.for_world(area_two, "paper")
+    for line, shift in zip(out[:2], (0.0, 0.5)):
+        others = climbs.other_climbs(model, row, [1, 2], shift)
+        assert f"{min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})" in line
+    assert climbs.other_climbs(model, row, [1, 2], 0.0) == climbs.other_climbs(model, row, [1, 2])  # the run's own
+    assert climbs.other_climbs(model, row, [1, 2], 0.5) != climbs.other_climbs(model, row, [1, 2], 0.0)
+    assert out[3].startswith("mean of the other climbs over the runs: polish_shift=0 ")
+    for bad in (["--shifts", "0.5"], ["--spread", "--shifts", "1.5"]):
+        with pytest.raises(SystemExit) as e:
+            climbs.main([*bad, "--cells", str(tmp_path)])
+        assert e.value.code == 2 and "--shifts goes with --spread" in capsys.readouterr().err

@@ -9,6 +9,7 @@ from robot_ipp.planners.rl import (
     BudgetContext,
     QNet,
     RLOptions,
+    check_options,
     epsilon,
     explore,
     load_checkpoint,
@@ -967,13 +968,63 @@ def test_the_search_defaults_and_the_v1_defaults():
 
     d = RLOptions()
     assert {k: getattr(d, k) for k in RLOptions.V1} == {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
-                                                        "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites"}
+                                                        "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites",
+                                                        "polish_shift": 0.5}
     assert type(d.go_explore_min_steps) is int
     assert options_fingerprint("rl", go_explore_min_steps=25.0) == options_fingerprint("rl")  # a whole number: the int
     assert RLOptions(go_explore_min_steps=10.01).go_explore_min_steps == 10.01
     assert all(RLOptions.NEUTRAL[k] == v for k, v in RLOptions.V1.items())
     assert options_fingerprint("rl", episodes=5000, **RLOptions.V1) == "009ff8271070"  # the kept v1 runs' (area_one)
     assert options_fingerprint("rl", episodes=5000) != "009ff8271070"
+
+
+def test_polish_shift_is_checked_and_left_out_of_the_fingerprint_of_a_run_that_does_not_climb():
+    """polish_shift in [0, 1], else one line; a run that does not climb (no polish, no share, or a
+    share that rounds to no trial) has the same fingerprint whatever polish_shift is, so the kept
+    runs that only trained keep theirs; a run that climbs has a fingerprint per shift, 0 that of the
+    runs kept before the option existed (its NEUTRAL value)."""
+    from robot_ipp.planners import beyond_defaults, options_fingerprint
+
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(UserError, match=r"polish_shift must be in \[0, 1\]"):
+            check_options(RLOptions(episodes=10, polish_shift=bad))
+    for trains in ({"polish_share": 0.0}, {"polish_share": 0.01, "episodes": 10}, RLOptions.V1):
+        prints = {options_fingerprint("rl", **{**trains, "polish_shift": s}) for s in (0.0, 0.5, 1.0)}
+        assert len(prints) == 1 and "polish_shift" not in beyond_defaults("rl", {**trains, "polish_shift": 0.0})
+    for climbs in ({}, {"polish_share": 0.0, "polish": 100}):
+        prints = [options_fingerprint("rl", **{**climbs, "polish_shift": s}) for s in (0.0, 0.5, 1.0)]
+        assert len(set(prints)) == 3 and prints[1] == options_fingerprint("rl", **climbs)
+        assert beyond_defaults("rl", {**climbs, "polish_shift": 0.0})["polish_shift"] == 0.0
+    assert options_fingerprint("rl", episodes=5000, polish_shift=0.0) == "eac3667d0bcd"  # the 2026-12-18 defaults' runs
+
+
+def test_a_run_with_another_climb_is_the_climb_of_the_kept_runs_start_walks(model):
+    """The climb-only polish_shift changes neither the training nor the walks it climbs from, so the
+    cell of a run with shift 0.5 (a full bench-paper cell, planned here) is what
+    ``rl_variants.reclimbed`` derives from the cell of shift 0 with the same seed: the same answer,
+    climb record and effort (two configurations, each climbing to another walk than shift 0 does)."""
+    import importlib.util
+    from pathlib import Path
+
+    from robot_ipp.bench.paper import run_cell
+    from robot_ipp.planners import options_fingerprint
+
+    spec = importlib.util.spec_from_file_location("rl_variants", Path(__file__).parent.parent / "benchmarks" / "rl_variants.py")
+    rl_variants = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rl_variants)
+    for end, budget, seed in ((26, 30.0, 4), (0, 35.0, 1)):
+        cell = {"world": "area_one", "start": 0, "end": end, "budget": budget, "planner": "rl", "seed": seed}
+        kept = run_cell({**cell, "options": {"episodes": 100, "polish_shift": 0.0},
+                         "defaults": options_fingerprint("rl", episodes=100, polish_shift=0.0)})
+        full = run_cell({**cell, "options": {"episodes": 100}, "defaults": options_fingerprint("rl", episodes=100)})
+        derived = rl_variants.reclimbed(kept, {"polish_shift": 0.5}, model)
+        assert kept["path"] != full["path"] and kept["polish"]["start_walks"] == full["polish"]["start_walks"]
+        assert (derived["path"], derived["mi"], derived["polish"], derived["effort"], derived["options"], derived["defaults"]) == \
+            (full["path"], full["mi"], full["polish"], full["effort"], full["options"], full["defaults"])
+        assert derived["best_at"] == kept["best_at"] == full["best_at"]
+        moved = {**kept, "path": full["path"]}  # a kept walk its climb does not replay to
+        with pytest.raises(UserError, match="its climb replayed here ends at .* not at its kept walk"):
+            rl_variants.reclimbed(moved, {"polish_shift": 0.5}, model)
 
 
 def test_the_defaults_plan_any_number_of_episodes(model):

@@ -128,9 +128,11 @@ RUN_ONLY_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume"
 
 def beyond_defaults(name: str, options: dict) -> dict:
     """``options`` of the planner ``name`` without those given at their default: what a cell names,
-    so options set to the defaults name the defaults' own cell (keys that are no option stay)."""
-    now = make_options(name)
-    return {k: v for k, v in options.items() if not (hasattr(now, k) and v == getattr(now, k))}
+    so options set to the defaults name the defaults' own cell (keys that are no option stay), and
+    without those that cannot change the run (``inert``, see ``options_fingerprint``)."""
+    now, given = make_options(name), make_options(name, **options)
+    inert = given.inert() if hasattr(given, "inert") else frozenset()
+    return {k: v for k, v in options.items() if k not in inert and not (hasattr(now, k) and v == getattr(now, k))}
 
 
 def options_fingerprint(name: str, **given: Any) -> str:
@@ -140,11 +142,13 @@ def options_fingerprint(name: str, **given: Any) -> str:
     An options class may name ``NEUTRAL`` values (a dict, field -> value): options added after
     results were recorded, with the value that plans exactly as before they existed. An option
     holding its neutral value is left out, so adding one does not make earlier results stale;
-    changing its default does."""
+    changing its default does. It may also name, by an ``inert()`` method, the options that cannot
+    change a given run (a climb's settings in a run that does not climb): those are left out too."""
     opts = make_options(name, **given)
     neutral = getattr(type(opts), "NEUTRAL", {})
+    inert = opts.inert() if hasattr(opts, "inert") else frozenset()
     values = {k: getattr(opts, k) for k in sorted(f.name for f in fields(opts))
-              if k not in RUN_ONLY_OPTIONS and not (k in neutral and getattr(opts, k) == neutral[k])}
+              if k not in RUN_ONLY_OPTIONS and k not in inert and not (k in neutral and getattr(opts, k) == neutral[k])}
     text = json.dumps({"planner": get_planner(name).function, "options": values}, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 

@@ -31,8 +31,9 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   Go-Explore returns to prefixes of the runner-up basins' walks on budgets worth 25 steps or
   more (``go_explore``, ``go_explore_from="elites"``, ``go_explore_min_steps``); and local search
   on the answer within the effort (``polish_share`` of the episodes, ``polish_from="elites"``:
-  hill climbing with the GA's mutation from each kept basin's best walk once training has ended;
-  ``polish`` climbs on top of the episodes instead).
+  hill climbing from each kept basin's best walk once training has ended, half its trials the GA's
+  mutation and half a shift of budget from one part of the walk to another, ``polish_shift``, a
+  default since 2026-12-19; ``polish`` climbs on top of the episodes instead).
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore's other forms (returns to archived cells, ``go_explore_from="archive"``, or to the
@@ -75,24 +76,27 @@ class RLOptions:
 
     The six search defaults (``imitate_elites`` 3, ``go_explore`` 2 from the runner-up basins on
     walks of 25 steps or more, a climb from each basin in 40 % of the effort) replaced the "v1
-    defaults" (``V1``) on 2026-12-18: with them RL is at or above the best baseline's mean in 17
-    of the paper's 20 configurations (five seeds each), 14 of 20 with v1's (README, Benchmarks)."""
+    defaults" (``V1``) on 2026-12-18: with them RL was at or above the best baseline's mean in 17
+    of the paper's 20 configurations (five seeds each), 14 of 20 with v1's. Since 2026-12-19 half
+    the climb's trials shift budget (``polish_shift``): 19 of 20 (README, Benchmarks)."""
 
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
                                "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0, "polish_share": 0.0,
-                               "polish_from": "best",
+                               "polish_from": "best", "polish_shift": 0.0,
                                "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0,
                                "coverage_input": False}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
     V1: ClassVar[dict] = {"imitate_elites": 1, "go_explore": 0, "go_explore_from": "archive",
-                          "go_explore_min_steps": 0, "polish_share": 0.0, "polish_from": "best"}
-    """the "v1 defaults": the values of the six options whose defaults changed on 2026-12-18 (each
-    also its ``NEUTRAL`` value, so a run of them keeps its fingerprint). A kept run of them names
-    them in its options; ``--set`` them all to plan as v1 did."""
+                          "go_explore_min_steps": 0, "polish_share": 0.0, "polish_from": "best", "polish_shift": 0.0}
+    """the "v1 defaults": the values of the six options whose defaults changed on 2026-12-18, and of
+    ``polish_shift`` (its default since 2026-12-19; v1 climbed, when asked to, with the GA's mutation
+    alone), each also its ``NEUTRAL`` value, so a run of them keeps its fingerprint. A kept run of
+    them names the six in its options (``polish_shift`` too where it climbed); ``--set`` them all to
+    plan as v1 did."""
 
     episodes: int | None = None
     """training episodes N (None: 5000, or the interrupted run's N when resuming). The epsilon
@@ -259,7 +263,8 @@ class RLOptions:
     a random feasible detour, kept only if f_D rises), once training has ended. Its random draws
     come from a generator spawned from the run's at the start, so training is exactly the run
     without it and the answer never falls below that run's. 0: off (the paper's planner); the
-    default climbs within the effort instead (``polish_share``). Of v1's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
+    default climbs within the effort instead (``polish_share``), with ``polish_shift`` of its trials
+    shifting budget instead of the mutation. Of v1's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
     29.1426 -> RG's 29.2666, from 1000 trials on; the other walks below the best known are other
     loops, still there at 4000); of the defaults' area_two walks kept (seed 0 of the four
     configurations RL loses there) only the 130 m tour's rose, by 0.07 %; after ``go_explore`` 2 it
@@ -288,6 +293,14 @@ class RLOptions:
     3, ``go_explore`` 2 from the elites, ``polish_share`` 0.4), higher in 3 of 14 area_two pairs (up
     to +0.94 % at the 100 m tour, a win from GA that six other climbs of the same starts do not
     repeat: ``benchmarks/climbs.py --spread``), equal in 6, lower in 5 by < 0.09 %."""
+    polish_shift: float = 0.5
+    """the share of the climb's trials that move budget from one part of the walk to another
+    (``WalkSpace.shift``: a random sub-walk cut to its shortest leg, then the GA's mutation, whose
+    detour may spend what the cut saved); the other trials are the GA's mutation alone, which on a
+    walk that spends its whole budget can only trade a sub-walk for one no longer. 0: the mutation
+    alone (the defaults of 2026-12-18). The default, 0.5 (since 2026-12-19). Left out of the
+    fingerprint of a run that does not climb (``inert``). Measured by replaying the climbs of the
+    comparison table's 100 kept runs from their start walks, the training unchanged (README)."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -344,6 +357,11 @@ class RLOptions:
     valid in this configuration (same start, budget and terminal rules)."""
     stop: Callable[[], bool] | None = field(default=None, compare=False, repr=False)
     """polled between rounds; True checkpoints and returns early (Ctrl-C)."""
+
+    def inert(self) -> frozenset[str]:
+        """options that cannot change this run, left out of its fingerprint: ``polish_shift`` when it
+        does not climb (so a run that only trains keeps the fingerprint it had before the option)."""
+        return frozenset() if climb_trials(self) else frozenset({"polish_shift"})
 
     def __post_init__(self) -> None:
         # a whole number of steps is held as an int, so 25.0 has the default's fingerprint (25: the
@@ -1098,6 +1116,8 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
+    if not 0.0 <= opts.polish_shift <= 1.0:
+        raise UserError(f"polish_shift must be in [0, 1] (the share of climbing trials that move budget), got {opts.polish_shift}")
     if opts.polish_from not in ("best", "elites"):
         raise UserError(f"polish_from must be 'best' or 'elites', got {opts.polish_from!r}")
     if opts.go_explore_from not in ("archive", "best", "elites"):
@@ -1132,13 +1152,24 @@ def resumed_options(opts: RLOptions, blob: dict) -> RLOptions:
     return replace(opts, **kw)
 
 
+def share_trials(opts: RLOptions) -> int:
+    """The climbing trials ``polish_share`` takes from the episodes: none when the share rounds to 0,
+    and never all of them (at least one training episode)."""
+    episodes = DEFAULT_EPISODES if opts.episodes is None else opts.episodes
+    return min(round(opts.polish_share * episodes), episodes - 1) if opts.polish_share else 0
+
+
+def climb_trials(opts: RLOptions) -> int:
+    """The climbing trials of a run of ``opts``: ``polish`` on top of the episodes, or its share."""
+    return opts.polish or share_trials(opts)
+
+
 def within_effort(opts: RLOptions) -> RLOptions:
     """``polish_share`` as the run it stands for: fewer training episodes and that many ``polish``
-    trials (what a checkpoint records, so a resumed run goes on as it began); none when the share
-    of the episodes rounds to 0, and never all of them."""
+    trials (what a checkpoint records, so a resumed run goes on as it began)."""
     if not opts.polish_share:
         return opts
-    trials = min(round(opts.polish_share * opts.episodes), opts.episodes - 1)  # at least one training episode
+    trials = share_trials(opts)
     return replace(opts, episodes=opts.episodes - trials, polish=trials, polish_share=0.0)
 
 
@@ -1151,9 +1182,9 @@ def polish_starts(st: TrainState, opts: RLOptions) -> list[list[int]]:
 
 
 def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generator, trials: int,
-               ask: Callable[[int, float], bool] | None = None) -> list[Climb]:
+               ask: Callable[[int, float], bool] | None = None, shift: float = 0.0) -> list[Climb]:
     """One hill climb from each walk of ``starts`` in turn, ``trials`` shared equally (the first takes
-    the remainder), all drawing from ``rng``. ``ask(trials run so far in all, the best f_D so far)``,
+    the remainder), all drawing from ``rng``, ``shift`` of their trials moving budget (``hill_climb``). ``ask(trials run so far in all, the best f_D so far)``,
     when given, is asked before each trial; True ends the climbs there (the list then holds the
     climbs begun, the last one cut short)."""
     share, extra = divmod(trials, len(starts))
@@ -1169,7 +1200,7 @@ def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generat
         if halted:
             break
         n = share + (extra if i == 0 else 0)
-        out.append(hill_climb(problem, w, rng, n, None if ask is None else step))
+        out.append(hill_climb(problem, w, rng, n, None if ask is None else step, shift))
         ran, best = ran + n, max(best, out[-1].mi)
     return out
 
@@ -1269,7 +1300,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             return stopped
 
         t_climb = time.perf_counter()
-        climbs = climb_each(problem, starts, polish_rng, opts.polish, ask)
+        climbs = climb_each(problem, starts, polish_rng, opts.polish, ask, opts.polish_shift)
         if stopped:  # the trained answer stands; the checkpoint keeps the climb's generator as it began
             interrupted = True
         else:
