@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parent
 WALKS = ROOT / "runs" / "rerun_amd_epyc" / "cells"
 PATTERN = "area_two-*-episodes10000-polish_frombest-polish_share0-s[01].json"
 SPREAD_WALKS = ROOT / "runs" / "cells"
-SPREAD_PATTERN = "area_two-*-rl-episodes10000-polish_shift0-s*.json"
+SPREAD_PATTERN = "area_two-*-rl-episodes10000-s*.json"
 
 
 def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:

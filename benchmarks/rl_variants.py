@@ -3,7 +3,7 @@
     python benchmarks/rl_variants.py run --world area_two --end 0 --budgets 120 130 --seeds 0 1 2 --set go_explore=0
     python benchmarks/rl_variants.py summary                     # every kept run, grouped by configuration and options
     python benchmarks/rl_variants.py summary --world area_two --json
-    python benchmarks/rl_variants.py reclimb --set polish_shift=0.5 --of polish_shift=0   # another climb, same training
+    python benchmarks/rl_variants.py reclimb --set polish_shift=0.5 --of   # the defaults' runs, another climb, same training
     python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
     python benchmarks/rl_variants.py compare --rerun benchmarks/runs/rerun_amd_epyc   # kept runs planned again
     python benchmarks/rl_variants.py versus --world area_two --runs benchmarks/runs/rerun_amd_epyc --set imitate_elites=1 \

@@ -746,7 +746,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default), or climb from the best walk alone")
     q.add_argument("--polish-shift", type=float, default=None,
                    help="rl: the share of the climb's trials that cut one part of the walk short and spend what it "
-                   "saved on a detour elsewhere (default 0.5; 0: the GA's mutation alone)")
+                   "saved on a detour elsewhere (default 0: the GA's mutation alone)")
     q.add_argument("--imitate-elites", type=int, default=None,
                    help="rl: self-imitate the best walks of this many basins (default 3; 1: the best walk only)")
     q.add_argument("--go-explore", type=int, default=None,

@@ -74,10 +74,10 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     shared = json.loads(text)  # 60 episodes trained (the run above), then the 40 trials taken from the 100
     assert shared["episodes"] == 60 and shared["polish"]["trials"] == 40 and shared["polish"]["mi_before"] == plain["mi"]
     assert (plain["effort"], plan["effort"], shared["effort"]) == (60, 360, 100)  # walks: episodes + trials
-    rc, text, err = run(capsys, *common, "--polish", "300", "--polish-shift", "0")  # the GA's mutation alone
+    rc, text, err = run(capsys, *common, "--polish", "300", "--polish-shift", "0.5")  # half the trials shifts
     assert rc == 0, err
-    mutation = json.loads(text)["polish"]
-    assert mutation["mi_before"] == plain["mi"] and mutation["steps"] != plan["polish"]["steps"]  # the option reached the climb
+    shifted = json.loads(text)["polish"]
+    assert shifted["mi_before"] == plain["mi"] and shifted["steps"] != plan["polish"]["steps"]  # the option reached the climb
     rc, text, err = run(capsys, *common, "--polish", "300", "--imitate-elites", "3", "--polish-from", "elites")
     assert rc == 0, err
     basins = json.loads(text)["polish"]  # the best walk's climb first, then the runner-up basins'

@@ -51,7 +51,7 @@ def test_spread_prints_each_runs_replay_and_the_other_climbs(tmp_path, capsys):
     best start (a climb keeps only gains), and here one of them rises above it and the other does not."""
     row = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)[0]
     row["polish"]["trials"] = 120
-    (tmp_path / "area_two-0-0-B100-rl-episodes10000-polish_shift0-s0.json").write_text(json.dumps(row))
+    (tmp_path / "area_two-0-0-B100-rl-episodes10000-s0.json").write_text(json.dumps(row))
     climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2"])
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 2 and out[0].startswith(f"<0,0,100> seed {row['seed']}: answer {row['mi']:.4f}, replay gives ")
@@ -78,7 +78,7 @@ def test_spread_with_shifts_climbs_the_same_starts_with_each_shift(tmp_path, cap
     row = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)[1]  # the 100 m tour's seed 1
     assert climbs.own_shift(row) == 0.0 and (row["end"], row["budget"], row["seed"]) == (0, 100.0, 1)
     row["polish"]["trials"] = 90  # where shift 0.5 climbs higher than 0 with these two generators
-    (tmp_path / "area_two-0-0-B100-rl-episodes10000-polish_shift0-s0.json").write_text(json.dumps(row))
+    (tmp_path / "area_two-0-0-B100-rl-episodes10000-s0.json").write_text(json.dumps(row))
     climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2", "--shifts", "0", "0.5"])
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 4 and " other climbs with polish_shift=0 " in out[0] and " with polish_shift=0.5 " in out[1]

@@ -13,7 +13,7 @@ from scipy import stats
 
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError
-from robot_ipp.planners import Problem, beyond_defaults, check_answer, make_options
+from robot_ipp.planners import Problem, beyond_defaults, check_answer
 from robot_ipp.reward import RewardModel
 from tests.conftest import v1
 
@@ -293,11 +293,12 @@ def reclimbed_rows() -> list[tuple[Path, dict, dict]]:
 
 
 def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models):
-    """Every cell derived by ``reclimb`` (the comparison table's RL rows since 2026-12-19, and the
-    seeds beyond the paper's five) shares its kept run's training, the walks its climb starts from
-    and the climb's trials, differs from it only in climb-only options, never ends below the
+    """Every cell derived by ``reclimb`` (``polish_shift=0.5`` of the comparison table's RL rows and
+    of the seeds beyond the paper's five) shares its kept run's training, the walks its climb starts
+    from and the climb's trials, differs from it only in climb-only options, never ends below the
     trained answer; two of them (area_one: the one whose answer the shift moved, and one it did not)
-    are derived again here and give the kept cell."""
+    are derived again here and give the kept cell's walk and winning start (its MI to 1e-12
+    relative: on another processor, e.g. one with AVX-512, numpy rounds the last bits differently)."""
     rows = reclimbed_rows()
     assert len(rows) >= 113  # the table's 100 RL rows and 13 more seeds
     only = set(rl_variants.CLIMB_ONLY)
@@ -312,28 +313,27 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
     moved = [(row, src) for row, src in area_one if row["path"] != src["path"]]
     assert len(moved) == 1  # the 40 m non-tour's seed 0; and one that stayed
     for row, src in moved + [area_one[0]]:
-        again = rl_variants.reclimbed(src, {k: v for k, v in row["options"].items() if k in only} or
-                                      {k: getattr(make_options("rl"), k) for k in only}, models[row["world"]])
-        assert (again["path"], again["mi"], again["polish"]["won"]) == (row["path"], row["mi"], row["polish"]["won"])
+        again = rl_variants.reclimbed(src, {k: v for k, v in row["options"].items() if k in only}, models[row["world"]])
+        assert (again["path"], again["polish"]["won"]) == (row["path"], row["polish"]["won"])
+        assert again["mi"] == pytest.approx(row["mi"], rel=1e-12)  # the same walk: another processor rounds its last bits
 
 
 def test_reclimb_command_derives_each_cell_once_and_only_from_climb_only_changes(models, tmp_path, capsys):
     import shutil
 
-    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000, "polish_shift": 0.0}
-               and "B30" in p.stem)
+    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000} and "B30" in p.stem)
     (tmp_path / "cells").mkdir()
     shutil.copy(src, tmp_path / "cells" / src.name)
     baseline = BENCH / "runs" / "cells" / "area_one-0-26-B30-rg-s0.json"  # not an RL run: left alone
     shutil.copy(baseline, tmp_path / "cells" / baseline.name)
-    rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--of", "polish_shift=0", "--out", str(tmp_path)])
-    derived = tmp_path / "cells" / src.name.replace("-polish_shift0", "")  # the defaults' own cell
+    rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--out", str(tmp_path)])  # of the defaults' runs
+    derived = tmp_path / "cells" / src.name.replace("-s", "-polish_shift0.5-s")
     assert derived.exists() and capsys.readouterr().out.count("->") == 1
     row = json.loads(src.read_text())
     assert json.loads(derived.read_text())["path"] == rl_variants.reclimbed(row, {"polish_shift": 0.5}, models["area_one"])["path"]
     stamp = derived.stat().st_mtime_ns
-    rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--of", "polish_shift=0", "--out", str(tmp_path)])
-    rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--out", str(tmp_path)])  # the defaults' runs: derived ones
+    rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--of", "--out", str(tmp_path)])
+    rl_variants.main(["reclimb", "--set", "polish_shift=0", "--out", str(tmp_path)])  # no change: nothing derived
     assert capsys.readouterr().out == "" and derived.stat().st_mtime_ns == stamp  # read back, not climbed again
     for bad in (["--set", "imitate_elites=2"], [], ["--set", "polish_shift=2"]):
         with pytest.raises(SystemExit) as e:
@@ -416,14 +416,11 @@ RETURNS_TWO = {**RETURNS, "go_explore_min_steps": 25}
 
 
 def amd_epyc_runs() -> list[dict]:
-    """The RL runs planned on the AMD EPYC machine: ``rerun_amd_epyc``'s, and kept beside the
-    baselines the 2026-12-18 defaults' (``polish_shift=0``) and today's derived from them (the
-    comparison table's RL rows)."""
-    kept = rl_variants.kept_runs(BENCH / "runs")
-    defaults, before = ([r for r in kept if rl_variants.options_label(r["options"]) == label]
-                        for label in ("(defaults)", "polish_shift=0.0"))
-    assert len(defaults) == len(before) == 100 and {r["cpu"] for r in defaults + before} == {"AMD EPYC"}
-    return rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") + defaults + before
+    """The RL runs planned on the AMD EPYC machine: ``rerun_amd_epyc``'s, and the defaults' kept
+    beside the baselines (the comparison table's RL rows)."""
+    defaults = [r for r in rl_variants.kept_runs(BENCH / "runs") if rl_variants.options_label(r["options"]) == "(defaults)"]
+    assert len(defaults) == 100 and {r["cpu"] for r in defaults} == {"AMD EPYC"}
+    return rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") + defaults
 
 
 def best_baseline_mean(summary: dict, end: int, budget: float) -> float:
@@ -491,7 +488,7 @@ def test_polish_from_elites_is_the_readmes_finding():
     lower; how often a runner-up basin's climb won; and at or above the best baseline's mean."""
     returns = {**RETURNS_TWO, "polish_share": 0.4}
     alone, elites = (rl_variants.options_label(v1(**o)) for o in (returns, {**returns, "polish_from": "elites"}))
-    assert elites == "polish_shift=0.0"  # the 2026-12-18 defaults
+    assert elites == "(defaults)"
     runs = {(r["end"], r["budget"], r["seed"], rl_variants.options_label(r["options"])): r
             for r in amd_epyc_runs() if r["world"] == "area_two"}
     summary = rl_variants.kept_summary(BENCH / "runs")
@@ -538,9 +535,8 @@ CANDIDATE = {**RETURNS, "polish_share": 0.4, "polish_from": "elites"}
 
 def test_the_readmes_candidate_tables_are_versus_of_the_kept_runs():
     """README ("The candidate on every configuration"): each world's table and count is
-    ``rl_variants.py versus`` of the kept runs, to the last digit. The candidate became the defaults
-    of 2026-12-18, whose climbs are the GA's mutation alone: its runs are kept as ``polish_shift=0``
-    (today's table's RL rows are derived from them with the shift, ``reclimb``)."""
+    ``rl_variants.py versus`` of the kept runs, to the last digit. The candidate is now the defaults,
+    so these are the comparison table's RL rows too."""
     readme = (BENCH.parent / "README.md").read_text()
     section = readme[readme.index("**The candidate on every configuration"):]
     section = section[:section.index("**How much of an answer is the climb's luck")]
@@ -548,13 +544,13 @@ def test_the_readmes_candidate_tables_are_versus_of_the_kept_runs():
     rows = amd_epyc_runs()
     for world in ("area_one", "area_two"):
         options = v1(**CANDIDATE, go_explore_min_steps=25)
-        assert options == {"polish_shift": 0.0}  # the defaults of 2026-12-18
+        assert options == {}  # the defaults
         table = rl_variants.versus_table(rl_variants.versus(summary, rows, world, options))
         assert table in section, world
 
 
 LOSSES = (("area_one", 26, 40.0), ("area_two", 0, 130.0), ("area_two", 60, 120.0))
-"""the three configurations the defaults of 2026-12-18 lost in the comparison table (README)"""
+"""the three configurations the defaults lose in the comparison table (README)"""
 
 
 def more_seeds_lines(label: str = "(defaults)") -> list[str]:
@@ -583,6 +579,6 @@ def more_seeds_lines(label: str = "(defaults)") -> list[str]:
 def test_seeds_beyond_the_papers_five_are_the_readmes():
     """README (The paper's comparison, "Seeds beyond the paper's five"): each line, from the kept runs."""
     readme = (BENCH.parent / "README.md").read_text()
-    for label in ("(defaults)", "polish_shift=0.0"):  # today's, and the 2026-12-18 defaults they are derived from
+    for label in ("(defaults)", "polish_shift=0.5"):  # the defaults, and their climbs replayed with the shift
         for line in more_seeds_lines(label):
             assert line in readme, line

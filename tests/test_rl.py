@@ -968,8 +968,8 @@ def test_the_search_defaults_and_the_v1_defaults():
 
     d = RLOptions()
     assert {k: getattr(d, k) for k in RLOptions.V1} == {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
-                                                        "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites",
-                                                        "polish_shift": 0.5}
+                                                        "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites"}
+    assert d.polish_shift == 0.0  # measured, not a default (its NEUTRAL value: the kept runs keep their fingerprints)
     assert type(d.go_explore_min_steps) is int
     assert options_fingerprint("rl", go_explore_min_steps=25.0) == options_fingerprint("rl")  # a whole number: the int
     assert RLOptions(go_explore_min_steps=10.01).go_explore_min_steps == 10.01
@@ -981,8 +981,8 @@ def test_the_search_defaults_and_the_v1_defaults():
 def test_polish_shift_is_checked_and_left_out_of_the_fingerprint_of_a_run_that_does_not_climb():
     """polish_shift in [0, 1], else one line; a run that does not climb (no polish, no share, or a
     share that rounds to no trial) has the same fingerprint whatever polish_shift is, so the kept
-    runs that only trained keep theirs; a run that climbs has a fingerprint per shift, 0 that of the
-    runs kept before the option existed (its NEUTRAL value)."""
+    runs that only trained keep theirs; a run that climbs has a fingerprint per shift, 0 (the
+    default) that of the runs kept before the option existed (its NEUTRAL value)."""
     from robot_ipp.planners import beyond_defaults, options_fingerprint
 
     for bad in (-0.1, 1.5, float("nan")):
@@ -993,9 +993,10 @@ def test_polish_shift_is_checked_and_left_out_of_the_fingerprint_of_a_run_that_d
         assert len(prints) == 1 and "polish_shift" not in beyond_defaults("rl", {**trains, "polish_shift": 0.0})
     for climbs in ({}, {"polish_share": 0.0, "polish": 100}):
         prints = [options_fingerprint("rl", **{**climbs, "polish_shift": s}) for s in (0.0, 0.5, 1.0)]
-        assert len(set(prints)) == 3 and prints[1] == options_fingerprint("rl", **climbs)
-        assert beyond_defaults("rl", {**climbs, "polish_shift": 0.0})["polish_shift"] == 0.0
-    assert options_fingerprint("rl", episodes=5000, polish_shift=0.0) == "eac3667d0bcd"  # the 2026-12-18 defaults' runs
+        assert len(set(prints)) == 3 and prints[0] == options_fingerprint("rl", **climbs)
+        assert beyond_defaults("rl", {**climbs, "polish_shift": 0.5})["polish_shift"] == 0.5
+        assert "polish_shift" not in beyond_defaults("rl", {**climbs, "polish_shift": 0.0})
+    assert options_fingerprint("rl", episodes=5000) == "eac3667d0bcd"  # the defaults' kept runs
 
 
 def test_a_run_with_another_climb_is_the_climb_of_the_kept_runs_start_walks(model):
@@ -1014,9 +1015,9 @@ def test_a_run_with_another_climb_is_the_climb_of_the_kept_runs_start_walks(mode
     spec.loader.exec_module(rl_variants)
     for end, budget, seed in ((26, 30.0, 4), (0, 35.0, 1)):
         cell = {"world": "area_one", "start": 0, "end": end, "budget": budget, "planner": "rl", "seed": seed}
-        kept = run_cell({**cell, "options": {"episodes": 100, "polish_shift": 0.0},
-                         "defaults": options_fingerprint("rl", episodes=100, polish_shift=0.0)})
-        full = run_cell({**cell, "options": {"episodes": 100}, "defaults": options_fingerprint("rl", episodes=100)})
+        kept = run_cell({**cell, "options": {"episodes": 100}, "defaults": options_fingerprint("rl", episodes=100)})
+        full = run_cell({**cell, "options": {"episodes": 100, "polish_shift": 0.5},
+                         "defaults": options_fingerprint("rl", episodes=100, polish_shift=0.5)})
         derived = rl_variants.reclimbed(kept, {"polish_shift": 0.5}, model)
         assert kept["path"] != full["path"] and kept["polish"]["start_walks"] == full["polish"]["start_walks"]
         assert (derived["path"], derived["mi"], derived["polish"], derived["effort"], derived["options"], derived["defaults"]) == \

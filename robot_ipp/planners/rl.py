@@ -31,15 +31,15 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   Go-Explore returns to prefixes of the runner-up basins' walks on budgets worth 25 steps or
   more (``go_explore``, ``go_explore_from="elites"``, ``go_explore_min_steps``); and local search
   on the answer within the effort (``polish_share`` of the episodes, ``polish_from="elites"``:
-  hill climbing from each kept basin's best walk once training has ended, half its trials the GA's
-  mutation and half a shift of budget from one part of the walk to another, ``polish_shift``, a
-  default since 2026-12-19; ``polish`` climbs on top of the episodes instead).
+  hill climbing from each kept basin's best walk once training has ended, each trial the GA's
+  mutation; ``polish`` climbs on top of the episodes instead).
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore's other forms (returns to archived cells, ``go_explore_from="archive"``, or to the
   incumbent's prefixes, ``"best"``; ``go_explore_start``, ``go_explore_end``, ``archive_cells``,
-  ``go_explore_learn_return``), the end of runner-up imitation (``elite_until``), and a coverage
-  map read by the head (``coverage_input``): measured in part, off.
+  ``go_explore_learn_return``), the end of runner-up imitation (``elite_until``), a coverage
+  map read by the head (``coverage_input``), and climbing trials that shift budget
+  (``polish_shift``): measured in part, off.
 """
 
 from __future__ import annotations
@@ -76,9 +76,8 @@ class RLOptions:
 
     The six search defaults (``imitate_elites`` 3, ``go_explore`` 2 from the runner-up basins on
     walks of 25 steps or more, a climb from each basin in 40 % of the effort) replaced the "v1
-    defaults" (``V1``) on 2026-12-18: with them RL was at or above the best baseline's mean in 17
-    of the paper's 20 configurations (five seeds each), 14 of 20 with v1's. Since 2026-12-19 half
-    the climb's trials shift budget (``polish_shift``): 19 of 20 (README, Benchmarks)."""
+    defaults" (``V1``) on 2026-12-18: with them RL is at or above the best baseline's mean in 17
+    of the paper's 20 configurations (five seeds each), 14 of 20 with v1's (README, Benchmarks)."""
 
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
@@ -91,12 +90,10 @@ class RLOptions:
     (``planners.options_fingerprint`` leaves them out there)."""
 
     V1: ClassVar[dict] = {"imitate_elites": 1, "go_explore": 0, "go_explore_from": "archive",
-                          "go_explore_min_steps": 0, "polish_share": 0.0, "polish_from": "best", "polish_shift": 0.0}
-    """the "v1 defaults": the values of the six options whose defaults changed on 2026-12-18, and of
-    ``polish_shift`` (its default since 2026-12-19; v1 climbed, when asked to, with the GA's mutation
-    alone), each also its ``NEUTRAL`` value, so a run of them keeps its fingerprint. A kept run of
-    them names the six in its options (``polish_shift`` too where it climbed); ``--set`` them all to
-    plan as v1 did."""
+                          "go_explore_min_steps": 0, "polish_share": 0.0, "polish_from": "best"}
+    """the "v1 defaults": the values of the six options whose defaults changed on 2026-12-18 (each
+    also its ``NEUTRAL`` value, so a run of them keeps its fingerprint). A kept run of them names
+    them in its options; ``--set`` them all to plan as v1 did."""
 
     episodes: int | None = None
     """training episodes N (None: 5000, or the interrupted run's N when resuming). The epsilon
@@ -263,8 +260,7 @@ class RLOptions:
     a random feasible detour, kept only if f_D rises), once training has ended. Its random draws
     come from a generator spawned from the run's at the start, so training is exactly the run
     without it and the answer never falls below that run's. 0: off (the paper's planner); the
-    default climbs within the effort instead (``polish_share``), with ``polish_shift`` of its trials
-    shifting budget instead of the mutation. Of v1's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
+    default climbs within the effort instead (``polish_share``). Of v1's 50 kept runs of the defaults it changed one (the 50 m tour's seed 0,
     29.1426 -> RG's 29.2666, from 1000 trials on; the other walks below the best known are other
     loops, still there at 4000); of the defaults' area_two walks kept (seed 0 of the four
     configurations RL loses there) only the 130 m tour's rose, by 0.07 %; after ``go_explore`` 2 it
@@ -293,14 +289,18 @@ class RLOptions:
     3, ``go_explore`` 2 from the elites, ``polish_share`` 0.4), higher in 3 of 14 area_two pairs (up
     to +0.94 % at the 100 m tour, a win from GA that six other climbs of the same starts do not
     repeat: ``benchmarks/climbs.py --spread``), equal in 6, lower in 5 by < 0.09 %."""
-    polish_shift: float = 0.5
+    polish_shift: float = 0.0
     """the share of the climb's trials that move budget from one part of the walk to another
     (``WalkSpace.shift``: a random sub-walk cut to its shortest leg, then the GA's mutation, whose
     detour may spend what the cut saved); the other trials are the GA's mutation alone, which on a
-    walk that spends its whole budget can only trade a sub-walk for one no longer. 0: the mutation
-    alone (the defaults of 2026-12-18). The default, 0.5 (since 2026-12-19). Left out of the
-    fingerprint of a run that does not climb (``inert``). Measured by replaying the climbs of the
-    comparison table's 100 kept runs from their start walks, the training unchanged (README)."""
+    walk that spends its whole budget can only trade a sub-walk for one no longer. 0 (the default):
+    the mutation alone, no draw made for the choice. Left out of the fingerprint of a run that does
+    not climb (``inert``). At 0.5, replaying the climbs of the comparison table's 100 kept runs from
+    their start walks (the training unchanged: ``benchmarks/rl_variants.py reclimb``) put RL at or
+    above the best baseline in 19 of 20 configurations instead of 17, but area_two's 50 climbs from
+    the same starts with another generator for both values (``benchmarks/climbs.py --spread --seeds
+    100 --shifts 0 0.5``) rose in 14 and fell in 28 (-0.0106 nats on average, the own draws' +0.0107):
+    the flips were the climb's luck, so it stays off (README, "Shifting budget in the climb")."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
