@@ -20,9 +20,11 @@ fixed: it measures the climbs, not the training.
 ``polish_from="elites"`` keeps the walks its climb started from (``"polish"``), and the climb's
 generator is spawned from the run's seed before training (``rl.climb_generator``), so the climb
 can be replayed offline from the cell alone. For each such run of area_two (``SPREAD_PATTERN``: the
-RL runs of the 2026-12-18 defaults, whose climbs are the GA's mutation alone, ``polish_shift=0``,
-kept in ``benchmarks/runs/cells``), this replays the run's own climb (and says whether it gives the
-kept answer: exactly, on the machine that ran it), then climbs the same starts with the same trials
+RL runs of the defaults kept in ``benchmarks/runs/cells``), this replays the run's own climb and
+says whether it gives the kept answer (``replay_note``): exactly, on the kind of processor that ran
+it; on another, e.g. one with AVX-512, numpy rounds the last bits differently, so the same walk's
+MI differs by about 1e-14 relative, and where a near-tie falls the other way the climb ends
+elsewhere (2 of 100 kept climbs there). Then it climbs the same starts with the same trials
 with each ``--seeds`` generator instead: the training is held fixed and only the climb's draws
 change. ``--shifts`` climbs them with each of those ``polish_shift`` values (default: the run's
 own), the same generators for each, so the climbs differ only in their moves.
@@ -102,6 +104,16 @@ def other_climbs(model, row: dict, seeds: list[int], shift: float | None = None)
     return [best_climb(model, row, starts, np.random.default_rng(s), trials, shift) for s in seeds]
 
 
+def replay_note(own: float, answer: float) -> str:
+    """Whether a replayed climb gave the run's answer: exactly (on the processor that ran it), to 1e-12
+    relative (the same walk, another processor's rounding of its last bits: AVX-512 against AVX2), or not."""
+    if own == answer:
+        return "replays it exactly"
+    if abs(own - answer) <= 1e-12 * abs(answer):
+        return f"replays it to {abs(own - answer) / abs(answer):.0e} (this processor rounds the last bits differently)"
+    return f"replay gives {own:.4f}, not the answer"
+
+
 def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None = None) -> None:
     """Print each run's answer, its replay, and the range of the other climbs (for each of ``shifts``,
     or with the run's own); then the mean range, and with ``shifts`` each one's mean over the runs."""
@@ -115,7 +127,7 @@ def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None
                 others = other_climbs(model, row, seeds, shift)
             ranges.append(max(others) - min(others))
             means.setdefault(shift, []).append(float(np.mean(others)))
-            replay = "replays it exactly" if own == row["mi"] else f"replay gives {own:.4f}, not the answer"
+            replay = replay_note(own, row["mi"])
             which = "" if shift is None else f" with polish_shift={shift:g}"
             print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']}: answer {row['mi']:.4f}, {replay}; "
                   f"{len(seeds)} other climbs{which} {min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})",

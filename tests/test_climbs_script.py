@@ -34,15 +34,26 @@ def test_split_climbs_are_hill_climbs_drawn_in_turn_from_one_generator(area_two)
 
 def test_spread_replays_a_kept_runs_own_climb_exactly(area_two):
     """A polish_from=elites run's climb, replayed from the starts its cell keeps with the generator spawned
-    from its seed (``rl.climb_generator``, as ``plan_rl`` spawns it), gives the run's kept answer to the
-    last digit: the offline climbs of ``--spread`` are the planner's own, with only the draws changed."""
+    from its seed (``rl.climb_generator``, as ``plan_rl`` spawns it), gives the run's kept answer: to the
+    last digit on the kind of processor that planned it, to 1e-12 relative on an AVX-512 one (the same
+    walk, its last bits rounded otherwise; checked on both): the offline climbs of ``--spread`` are the
+    planner's own, with only the draws changed."""
     rows = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)
     row = max(rows, key=lambda r: r["budget"] == 110 and r["end"] == 0 and r["seed"] == 0)
     if cpu_model() != row["cpu"]:
         pytest.skip(f"the kept climb ran on {row['cpu']}: numpy's kernels, and so a near-tie's order, differ by processor")
     own, others = climbs.replayed_climbs(RewardModel.for_world(area_two, "paper"), row, [])
-    assert own == row["mi"] and others == []
+    assert own == pytest.approx(row["mi"], rel=1e-12) and others == []
+    note = climbs.replay_note(own, row["mi"])
+    assert note.startswith("replays it exactly" if own == row["mi"] else "replays it to "), note
     assert row["polish"]["trials"] == 4000 and len(row["polish"]["start_walks"]) == 3  # the README's runs
+
+
+@pytest.mark.parametrize("own,start", [(26.441332777723613, "replays it exactly"),
+                                       (26.44133277772456, "replays it to 4e-14 (this processor"),  # seen on AVX-512
+                                       (26.4402, "replay gives 26.4402, not the answer")])
+def test_replay_note_tells_exact_from_rounding_from_another_walk(own, start):
+    assert climbs.replay_note(own, 26.441332777723613).startswith(start)
 
 
 def test_spread_prints_each_runs_replay_and_the_other_climbs(tmp_path, capsys):

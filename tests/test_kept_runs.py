@@ -342,6 +342,16 @@ def test_reclimb_command_derives_each_cell_once_and_only_from_climb_only_changes
         assert e.value.code == 2 and len(err.splitlines()) == 1 and err.startswith("rl_variants: "), err
 
 
+def test_reclimb_refuses_a_run_whose_climb_does_not_replay_to_its_walk(models):
+    """A kept run whose climb, replayed here, ends elsewhere (here: its tour stored the other way round,
+    as if a near-tie had fallen otherwise on this processor) is one line naming where it was planned."""
+    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000} and "0-0-B30" in p.stem)
+    row = json.loads(src.read_text())
+    row["path"] = row["path"][::-1]
+    with pytest.raises(UserError, match=r"not at its kept walk .* planned on .*near-tie"):
+        rl_variants.reclimbed(row, {"polish_shift": 0.5}, models["area_one"])
+
+
 def test_compare_pairs_kept_runs_with_their_reruns(tmp_path, capsys):
     """Two kept runs of one configuration, one planned again to the same walk and one to another;
     a rerun cell that is not kept is left out, and a folder with none kept is one error line."""
