@@ -300,7 +300,7 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
     are derived again here and give the kept cell's walk and winning start (its MI to 1e-12
     relative: on another processor, e.g. one with AVX-512, numpy rounds the last bits differently)."""
     rows = reclimbed_rows()
-    assert len(rows) >= 113  # the table's 100 RL rows and 13 more seeds
+    assert len(rows) >= 115  # the table's 100 RL rows and 15 more seeds
     only = set(rl_variants.CLIMB_ONLY)
     for _, row, src in rows:
         assert {k: v for k, v in row["options"].items() if k not in only} == \
