@@ -291,7 +291,7 @@ def cmd_reclimb(args) -> None:
     if not changes or any(k not in CLIMB_ONLY for k in changes):
         raise UserError(f"reclimb changes only the climb: --set one or more of {', '.join(CLIMB_ONLY)} (got "
                         f"{' '.join(args.set) or 'nothing'}); other options need runs of their own (run --set)")
-    out, models = Path(args.out), {}
+    out, models, refused = Path(args.out), {}, []
     only = beyond_defaults("rl", parse_set(args.of)) if args.of is not None else None
     for row in kept_runs(out):
         if "start_walks" not in row.get("polish", {}) or "derived_from" in row or \
@@ -304,10 +304,18 @@ def cmd_reclimb(args) -> None:
             continue
         if row["world"] not in models:
             models[row["world"]] = RewardModel.for_world(load_world(row["world"]), "paper")
-        new = reclimbed(row, changes, models[row["world"]])
+        try:
+            new = reclimbed(row, changes, models[row["world"]])
+        except UserError as e:  # its climb does not replay here: say so, derive the others
+            refused.append(paper.cell_id(row))
+            print(f"skipped {e}", flush=True)
+            continue
         write_json_atomic(target, new)
         print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']} {paper.cell_id(row)}: "
               f"{row['mi']:.4f} -> {new['mi']:.4f} ({new['climb_s']:.1f} s)", flush=True)
+    if refused:
+        raise UserError(f"{len(refused)} run(s) not derived, their climbs not replaying to their walks here "
+                        f"({', '.join(refused)}; see above); the others are written")
 
 
 def kept_summary(out: Path) -> dict:

@@ -352,6 +352,26 @@ def test_reclimb_refuses_a_run_whose_climb_does_not_replay_to_its_walk(models):
         rl_variants.reclimbed(row, {"polish_shift": 0.5}, models["area_one"])
 
 
+def test_reclimb_command_derives_the_others_and_exits_2_naming_the_refused(tmp_path, capsys):
+    """Of two kept runs, one whose climb does not replay to its walk (stored reversed): the other is
+    derived, the refused one is said on stdout and named in the one error line, exit 2."""
+    (tmp_path / "cells").mkdir()
+    for stem in ("0-0-B30", "0-26-B30"):
+        src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000} and stem in p.stem)
+        row = json.loads(src.read_text())
+        if stem == "0-0-B30":
+            row["path"] = row["path"][::-1]
+            bad = src.stem
+        (tmp_path / "cells" / src.name).write_text(json.dumps(row))
+    with pytest.raises(SystemExit) as e:
+        rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--out", str(tmp_path)])
+    out, err = capsys.readouterr()
+    assert e.value.code == 2 and len(err.strip().splitlines()) == 1 and "1 run(s) not derived" in err and bad in err
+    assert out.count("->") == 1 and out.count("skipped ") == 1
+    assert [p.name for p in (tmp_path / "cells").glob("*polish_shift0.5*")] == \
+        ["area_one-0-26-B30-rl-episodes5000-polish_shift0.5-s0.json"]
+
+
 def test_compare_pairs_kept_runs_with_their_reruns(tmp_path, capsys):
     """Two kept runs of one configuration, one planned again to the same walk and one to another;
     a rerun cell that is not kept is left out, and a folder with none kept is one error line."""
