@@ -38,7 +38,7 @@ import numpy as np
 
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError, one_line_exit
-from robot_ipp.planners import RUN_ONLY_OPTIONS, beyond_defaults, make_options, options_fingerprint
+from robot_ipp.planners import RUN_ONLY_OPTIONS, beyond_defaults, climb_on_top, make_options, options_fingerprint
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "runs"
 CONFIG = ("world", "start", "end", "budget")
@@ -77,8 +77,7 @@ def make_cells(world: str, ends: list[int], budgets: list[float], seeds: list[in
     from robot_ipp.planners.rl import check_options
 
     check_variant(world, options)
-    if "polish" in options and "polish_share" not in options:  # as the CLI: --set polish alone climbs on top
-        options = {**options, "polish_share": 0.0}
+    options = climb_on_top(options)  # as the CLI: --set polish alone climbs on top of the episodes
     opts = beyond_defaults("rl", {"episodes": paper.PROFILES["full"].rl_episodes[world], **options})
     check_options(make_options("rl", **opts))  # bad values: one line before any run starts
     defaults = options_fingerprint("rl", **opts)

@@ -223,7 +223,7 @@ def _progress_bar(quiet: bool, planner: str):
 def cmd_plan(args) -> None:
     import time
 
-    from robot_ipp.planners import Problem, get_planner, make_options, run_planner
+    from robot_ipp.planners import Problem, climb_on_top, get_planner, make_options, run_planner
     from robot_ipp.reward import RewardModel, world_kernel
     from robot_ipp.world import load_world, write_json_atomic
 
@@ -233,15 +233,13 @@ def cmd_plan(args) -> None:
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
     out = Path(args.out) if args.out else None
     with _StopFlag() as stop:
-        opts = make_options(args.planner, episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
-                            resume=args.resume, init_from=getattr(args, "init_from", None),
-                            init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
-                            population=args.population, depth=args.depth, split_step=args.split_step,
-                            polish=args.polish, polish_from=args.polish_from, polish_shift=args.polish_shift,
-                            imitate_elites=args.imitate_elites,
-                            go_explore=args.go_explore, stop=stop,
-                            # --polish alone climbs on top of the episodes, instead of the default share of them
-                            polish_share=0.0 if args.polish is not None and args.polish_share is None else args.polish_share)
+        opts = make_options(args.planner, **climb_on_top(dict(  # --polish alone climbs on top of the episodes
+            episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
+            resume=args.resume, init_from=getattr(args, "init_from", None),
+            init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
+            population=args.population, depth=args.depth, split_step=args.split_step,
+            polish=args.polish, polish_share=args.polish_share, polish_from=args.polish_from,
+            polish_shift=args.polish_shift, imitate_elites=args.imitate_elites, go_explore=args.go_explore, stop=stop)))
         bar, progress = _progress_bar(args.quiet, args.planner)
         t0 = time.perf_counter()
         try:

@@ -1034,3 +1034,17 @@ def test_the_defaults_plan_any_number_of_episodes(model):
     for n, trained in ((1, 1), (2, 1), (3, 2)):
         res = run_planner("rl", Problem(model, 0, 26, 30.0), np.random.default_rng(0), make_options("rl", episodes=n))
         assert (res.episodes, res.effort) == (trained, n)
+
+
+def test_polish_alone_climbs_on_top_of_the_episodes_in_the_cli_and_the_variants():
+    """``climb_on_top``: ``polish`` without ``polish_share`` (absent or None) sets the share to 0, so the
+    trials come on top of the episodes; a given share, or no polish, is left as it is. The CLI and
+    ``rl_variants`` both use it."""
+    from robot_ipp.planners import climb_on_top, make_options
+
+    assert climb_on_top({"polish": 300}) == {"polish": 300, "polish_share": 0.0}
+    assert climb_on_top({"polish": 300, "polish_share": None})["polish_share"] == 0.0
+    assert climb_on_top({"polish": 300, "polish_share": 0.3}) == {"polish": 300, "polish_share": 0.3}
+    assert climb_on_top({"polish": None, "polish_share": None}) == {"polish": None, "polish_share": None}
+    assert climb_on_top({"episodes": 10}) == {"episodes": 10}
+    assert make_options("rl", **climb_on_top({"polish": 300})).polish_share == 0.0 < make_options("rl").polish_share

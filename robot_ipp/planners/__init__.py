@@ -126,6 +126,15 @@ def make_options(name: str, **given: Any):
 RUN_ONLY_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume", "init_from"})
 
 
+def climb_on_top(options: dict) -> dict:
+    """RL's ``polish`` given without ``polish_share`` (absent or None: not given) climbs on top of the
+    episodes rather than within the default share of them: ``options`` with ``polish_share`` 0 then,
+    else as they are. The one place of the rule ``--polish N`` and ``rl_variants --set polish=N`` share."""
+    if options.get("polish") is not None and options.get("polish_share") is None:
+        return {**options, "polish_share": 0.0}
+    return options
+
+
 def beyond_defaults(name: str, options: dict) -> dict:
     """``options`` of the planner ``name`` without those given at their default: what a cell names,
     so options set to the defaults name the defaults' own cell (keys that are no option stay), and
