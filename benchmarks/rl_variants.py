@@ -229,6 +229,10 @@ def cmd_polish(args) -> None:
               f"{row['mi']:.4f} -> {new['mi']:.4f}", flush=True)
 
 
+class ReplayMismatch(UserError):
+    """A kept run's climb, replayed here, does not end at its kept walk (another kind of processor)."""
+
+
 CLIMB_ONLY = ("polish_shift",)
 """RL options that change only the climb once training has ended: not the training, nor the walks
 the climb starts from, nor its number of trials"""
@@ -267,7 +271,7 @@ def reclimbed(row: dict, changes: dict, model) -> dict:
 
     again, won, again_s = climb(row["options"])
     if again[won].path != row["path"]:
-        raise UserError(f"{paper.cell_id(row)}: its climb replayed here ends at {again[won].mi:.6f} nats, not at its "
+        raise ReplayMismatch(f"{paper.cell_id(row)}: its climb replayed here ends at {again[won].mi:.6f} nats, not at its "
                         f"kept walk ({row['mi']:.6f}); a cell cannot be derived from it (it was planned on {row.get('cpu', '?')}, "
                         f"torch {row.get('torch_cpu', '?')}: on another kind of processor a near-tie can fall the other "
                         "way; OPENBLAS_CORETYPE=Haswell may bring an AVX-512 one back to AVX2's rounding)")
@@ -305,7 +309,7 @@ def cmd_reclimb(args) -> None:
             models[row["world"]] = RewardModel.for_world(load_world(row["world"]), "paper")
         try:
             new = reclimbed(row, changes, models[row["world"]])
-        except UserError as e:  # its climb does not replay here: say so, derive the others
+        except ReplayMismatch as e:  # its climb does not replay here: say so, derive the others
             refused.append(paper.cell_id(row))
             print(f"skipped {e}", flush=True)
             continue

@@ -10,6 +10,7 @@ import pytest
 from robot_ipp.bench.paper import cpu_model
 from robot_ipp.planners import Problem
 from robot_ipp.planners.local_search import hill_climb
+from robot_ipp.planners.rl import torch_cpu
 from robot_ipp.reward import RewardModel
 
 BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
@@ -44,6 +45,8 @@ def test_spread_replays_a_kept_runs_own_climb_exactly(area_two):
         pytest.skip(f"the kept climb ran on {row['cpu']}: numpy's kernels, and so a near-tie's order, differ by processor")
     own, others = climbs.replayed_climbs(RewardModel.for_world(area_two, "paper"), row, [])
     assert own == pytest.approx(row["mi"], rel=1e-12) and others == []
+    if torch_cpu() == row["torch_cpu"]:  # the kind of processor that planned it: to the last digit
+        assert own == row["mi"]
     note = climbs.replay_note(own, row["mi"])
     assert note.startswith("replays it exactly" if own == row["mi"] else "replays it to "), note
     assert row["polish"]["trials"] == 4000 and len(row["polish"]["start_walks"]) == 3  # the README's runs

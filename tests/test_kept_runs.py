@@ -12,8 +12,10 @@ import pytest
 from scipy import stats
 
 from robot_ipp.bench import paper
+from robot_ipp.bench.paper import cpu_model
 from robot_ipp.errors import UserError
 from robot_ipp.planners import Problem, beyond_defaults, check_answer
+from robot_ipp.planners.rl import torch_cpu
 from robot_ipp.reward import RewardModel
 from tests.conftest import v1
 
@@ -316,6 +318,8 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
         again = rl_variants.reclimbed(src, {k: v for k, v in row["options"].items() if k in only}, models[row["world"]])
         assert (again["path"], again["polish"]["won"]) == (row["path"], row["polish"]["won"])
         assert again["mi"] == pytest.approx(row["mi"], rel=1e-12)  # the same walk: another processor rounds its last bits
+        if (cpu_model(), torch_cpu()) == (row["cpu"], row["torch_cpu"]):  # the kind that derived it: to the last bit
+            assert again["mi"] == row["mi"]
 
 
 def test_reclimb_command_derives_each_cell_once_and_only_from_climb_only_changes(models, tmp_path, capsys):
@@ -348,7 +352,7 @@ def test_reclimb_refuses_a_run_whose_climb_does_not_replay_to_its_walk(models):
     src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000} and "0-0-B30" in p.stem)
     row = json.loads(src.read_text())
     row["path"] = row["path"][::-1]
-    with pytest.raises(UserError, match=r"not at its kept walk .* planned on .*near-tie"):
+    with pytest.raises(rl_variants.ReplayMismatch, match=r"not at its kept walk .* planned on .*near-tie"):
         rl_variants.reclimbed(row, {"polish_shift": 0.5}, models["area_one"])
 
 

@@ -1152,6 +1152,12 @@ def resumed_options(opts: RLOptions, blob: dict) -> RLOptions:
     return replace(opts, **kw)
 
 
+def torch_cpu() -> str:
+    """The vector kernels torch runs on this processor ("AVX2", "AVX512", ...): what a cell records as
+    ``torch_cpu``, and a sign of the processor kind, whose rounding RL runs and climbs replay exactly."""
+    return torch.backends.cpu.get_cpu_capability()
+
+
 def share_trials(opts: RLOptions) -> int:
     """The climbing trials ``polish_share`` takes from the episodes: none when the share rounds to 0,
     and never all of them (at least one training episode)."""
@@ -1316,5 +1322,5 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
                        "exploration": opts.exploration, "go_explore": go_explore,
-                       "torch_cpu": torch.backends.cpu.get_cpu_capability(), **extra},
+                       "torch_cpu": torch_cpu(), **extra},
                       st.episodes + trials)  # walks generated: episodes, then climbing trials
