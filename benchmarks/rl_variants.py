@@ -272,9 +272,10 @@ def reclimbed(row: dict, changes: dict, model) -> dict:
     again, won, again_s = climb(row["options"])
     if again[won].path != row["path"]:
         raise ReplayMismatch(f"{paper.cell_id(row)}: its climb replayed here ends at {again[won].mi:.6f} nats, not at its "
-                        f"kept walk ({row['mi']:.6f}); a cell cannot be derived from it (it was planned on {row.get('cpu', '?')}, "
-                        f"torch {row.get('torch_cpu', '?')}: on another kind of processor a near-tie can fall the other "
-                        "way; OPENBLAS_CORETYPE=Haswell may bring an AVX-512 one back to AVX2's rounding)")
+                             f"kept walk ({row['mi']:.6f}); a cell cannot be derived from it (it was planned on "
+                             f"{row.get('cpu', '?')}, torch {row.get('torch_cpu', '?')}: on another kind of processor a "
+                             "near-tie can fall the other way; OPENBLAS_CORETYPE=Haswell may bring an AVX-512 one back to "
+                             "AVX2's rounding)")
     cell = reclimbed_cell(row, changes)
     climbs, won, climb_s = climb(cell["options"])
     path = climbs[won].path
