@@ -567,8 +567,10 @@ def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
 def _bench_setup(args, name: str) -> tuple[Path, int]:
     import os
 
+    from robot_ipp.bench.runner import check_workers
+
     out = Path(args.out or f"recordings/bench_{name}{'_quick' if args.quick else ''}")
-    return out, (args.workers if args.workers is not None else os.cpu_count() or 1)
+    return out, check_workers(args.workers if args.workers is not None else os.cpu_count() or 1)
 
 
 def cmd_bench_paper(args) -> None:

@@ -250,6 +250,17 @@ def test_bench_cli_bad_input(tmp_path, capsys, argv, message):
     assert message in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("command", ["paper", "transfer", "policy"])
+def test_bench_bad_workers_fail_before_the_progress_bar(tmp_path, capsys, command):
+    """With the bar on (no --quiet), a bad --workers is still one line and exit 2: it is checked
+    before the bar is drawn and before the results folder is made."""
+    out = tmp_path / "x"
+    assert main(["bench", command, "--quick", "--out", str(out), "--workers", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == ["robot-ipp: error: --workers must be >= 1, got 0"]
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("stop", ["ctrl_c", "sigterm"])
 def test_bench_ctrl_c_or_sigterm_keeps_finished_cells_and_exits_130(tmp_path, stop):
     """Ctrl-C (SIGINT to the job's process group, workers included) or SIGTERM to the parent

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_ipp.bench.runner import check_workers, run_cells
 from robot_ipp.errors import UserError
 from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
@@ -160,8 +161,6 @@ def sweep(out_dir: Path, cells: list[dict], workers: int, backend: str = "proces
     on_done(row, computed) is called for each row as it becomes available; ``ident`` names a
     cell's file.
     """
-    from robot_ipp.bench.runner import run_cells
-
     cdir = out_dir / "cells"
     cdir.mkdir(parents=True, exist_ok=True)
     rows, todo = [], []
@@ -425,8 +424,7 @@ def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, 
               ray_address: str | None = None, on_done=None, run=run_cell) -> tuple[list[dict], list[Path], dict]:
     """The whole command for ``cells`` (from ``plan_cells``): sweep, then reports.
     Returns (this invocation's rows, written paths, metadata)."""
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
+    check_workers(workers)
     out_dir.mkdir(parents=True, exist_ok=True)
     with sweep_clock(out_dir, workers, backend, {"profile": asdict(profile)}) as meta:
         rows = sweep(out_dir, cells, workers, backend, ray_address, on_done, run)

@@ -27,6 +27,7 @@ import numpy as np
 
 from robot_ipp.bench import paper
 from robot_ipp.bench.paper import sweep_clock
+from robot_ipp.bench.runner import check_workers
 from robot_ipp.errors import UserError
 from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
@@ -200,8 +201,7 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
     from robot_ipp.plots import plot_policy_evals, plot_zero_shot
 
     worlds = check_worlds(profile, worlds)
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
+    check_workers(workers)
     ref = ref or {}
     out_dir.mkdir(parents=True, exist_ok=True)
     all_trains, all_configs = make_cells(profile, profile.worlds, seed, out_dir)

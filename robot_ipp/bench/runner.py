@@ -56,12 +56,18 @@ def _sigterm_as_interrupt():
             signal.signal(signal.SIGTERM, old)
 
 
+def check_workers(workers: int) -> int:
+    """A sweep's worker count, checked before anything is drawn or written."""
+    if workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    return workers
+
+
 def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backend: str = "process",
               ray_address: str | None = None) -> Iterator[tuple[dict, dict]]:
     if backend not in BACKENDS:
         raise UserError(f"unknown backend '{backend}'; use one of {', '.join(BACKENDS)}")
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
+    check_workers(workers)
     if not cells:
         return
     with _sigterm_as_interrupt():

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_ipp.bench.paper import pick_worlds, read_back, sweep, sweep_clock
-from robot_ipp.errors import UserError
+from robot_ipp.bench.runner import check_workers
 from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
 
@@ -277,8 +277,7 @@ def run_transfer(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...
                  on_done=None) -> tuple[list[dict], list[Path], dict]:
     """Bases first (in parallel), then every target pair (in parallel); then the reports."""
     worlds = check_worlds(profile, worlds)
-    if workers < 1:
-        raise UserError(f"--workers must be >= 1, got {workers}")
+    check_workers(workers)
     out_dir.mkdir(parents=True, exist_ok=True)
     bases, targets = make_cells(profile, worlds, seed, out_dir)
     with sweep_clock(out_dir, workers, backend) as meta:
