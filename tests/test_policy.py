@@ -172,11 +172,17 @@ def test_policy_cli_train_plan_and_bad_input(tmp_path, capsys):
     for argv, msg in ((["policy", "train", "--world", "area_one", "--budgets", "30", "20", "--out", str(out)], "budgets must"),
                       (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--ends", "0,x", "--out", str(out)],
                        "comma-separated"),
+                      (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--episodes", "0", "--out", str(out)],
+                       "--episodes must be >= 1, got 0"),  # not the default 20000
+                      (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--eval-every", "0", "--out", str(out)],
+                       "--eval-every must be an integer >= 1"),
                       (["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "30", "--planner", "policy"],
                        "needs --init-from")):
+        trained = out.read_bytes()
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and msg in err[0]
+        assert out.read_bytes() == trained  # the policy already there is left as it was
 
 
 def test_policy_training_ctrl_c_keeps_a_usable_policy(tmp_path):

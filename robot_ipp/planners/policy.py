@@ -133,12 +133,14 @@ def train_policy(model: RewardModel, space: ConfigSpace, opts: rl.RLOptions, rng
     take their v1 values (``RLOptions.V1``): a policy's training uses none of them."""
     world = model.world
     space.check(world)
-    opts = replace(opts, **rl.RLOptions.V1, episodes=opts.episodes or DEFAULT_POLICY_EPISODES, conditioned=True,
+    opts = replace(opts, **rl.RLOptions.V1, episodes=DEFAULT_POLICY_EPISODES if opts.episodes is None else opts.episodes, conditioned=True,
                    eps_start=rl.EPS_START if opts.eps_start is None else opts.eps_start,
                    budget_scale=float(space.budget_hi), checkpoint=out)
     if opts.init_from or opts.resume:
         raise UserError("a policy trains from a random network; --init-from and --resume are for `robot-ipp plan`")
     rl.check_options(opts)
+    if isinstance(eval_every, bool) or not isinstance(eval_every, int) or eval_every < 1:
+        raise UserError(f"--eval-every must be an integer >= 1 (episodes between zero-shot validations), got {eval_every!r}")
     device = rl.resolve_device(opts.device)
     t0 = time.perf_counter()
     validation = [space.draw(world, rng) for _ in range(n_eval)]
