@@ -49,6 +49,40 @@ def _points(text: str | None, what: str) -> np.ndarray | None:
     return pts
 
 
+def _seed(text: str) -> int:
+    """argparse type of --seed: numpy's generators take a non-negative integer."""
+    try:
+        seed = int(text)
+    except ValueError:
+        seed = -1
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got '{text}'")
+    return seed
+
+
+def _writable(path: str | Path, folder: bool = False) -> Path:
+    """``path`` (a file; with ``folder``, a folder), checked before any long work, so a bad --out
+    is one line now and not a traceback after the work: a folder is made and removed in its
+    nearest existing ancestor, so nothing is left behind."""
+    import tempfile
+
+    p = Path(path)
+    if p.exists() and p.is_dir() != folder:
+        raise UserError(f"cannot write {p}: it is {'a file' if folder else 'a folder'}; give the path of "
+                        f"{'a folder' if folder else 'a file'}")
+    anc = p if folder else p.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    try:
+        if not anc.is_dir():
+            raise NotADirectoryError(0, "it is not a folder")
+        with tempfile.TemporaryDirectory(dir=anc):
+            pass
+    except OSError as e:
+        raise UserError(f"cannot write {p}: {anc} takes no new files ({e.strerror}); choose another path") from None
+    return p
+
+
 def _emit(obj: dict, as_json: bool, human: str) -> None:
     print(json.dumps(obj) if as_json else human)
 
@@ -113,6 +147,7 @@ def cmd_world_build(args) -> None:
     from robot_ipp.world import BuildParams, build_world
 
     origin = (0.0, 0.0) if args.origin is None else tuple(_points(args.origin, "--origin")[0])
+    _writable(args.out, folder=True)
     params = BuildParams(spacing=args.spacing, clearance=args.clearance, diagonal=args.diagonal,
                          sample_interval=args.sample_interval, n_aps=args.n_aps, n_pilot=args.n_pilot)
     if not (args.sample_interval > 0):
@@ -231,7 +266,7 @@ def cmd_plan(args) -> None:
     world = load_world(args.world)
     kernel = world_kernel(world, args.kernel)
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
-    out = Path(args.out) if args.out else None
+    out = _writable(args.out) if args.out else None
     with _StopFlag() as stop:
         opts = make_options(args.planner, **climb_on_top(dict(  # --polish alone climbs on top of the episodes
             episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
@@ -408,7 +443,7 @@ def _mission_line(res, out: Path) -> str:
 
 def cmd_simulate(args) -> None:
     plan, world, kernel = read_plan(args.plan)
-    out = Path(args.out)
+    out = _writable(args.out)
     res = simulate_plan(plan, world, kernel, out, args.seed, mission_params(args), args.quiet, Path(args.plan).read_bytes())
     print(_mission_line(res, out))
     if res.status == "interrupted":
@@ -428,6 +463,8 @@ def cmd_inspect(args) -> None:
             "metadata": sorted(run.metadata), "attachments": sorted(run.attachments)}
     if args.csv:
         import csv
+
+        _writable(args.csv)
 
         k = run.samples_rss.shape[1] if run.samples_rss.size else 0
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
@@ -464,7 +501,7 @@ def cmd_inspect(args) -> None:
 def cmd_recover(args) -> None:
     from robot_ipp.log import recover
 
-    c = recover(args.broken, args.out)
+    c = recover(args.broken, _writable(args.out))
     note = "the input was complete" if c["complete"] else "cut at the last complete chunk"
     print(f"recovered {c['messages']} messages on {c['channels']} channels, {c['attachments']} attachments, "
           f"{c['metadata']} metadata records ({note}); wrote {args.out}")
@@ -497,7 +534,7 @@ def cmd_run(args) -> None:
     from robot_ipp.world import write_json_atomic
 
     name = args.name or f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
-    folder = Path(args.out_dir) / name
+    folder = _writable(Path(args.out_dir) / name, folder=True)
     plan_path = folder / "plan.json"
     rec = folder / "mission.mcap"
     params = mission_params(args)
@@ -539,6 +576,7 @@ def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
     the summary line and the table."""
     from tqdm import tqdm
 
+    _writable(out, folder=True)
     bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc=desc)
     counts = {"read back": 0, "computed": 0}
 
@@ -636,7 +674,7 @@ def cmd_policy_train(args) -> None:
     model = RewardModel(world, world_kernel(world, args.kernel))
     space = ConfigSpace(args.budgets[0], args.budgets[1], _id_list(args.starts, "--starts"), _id_list(args.ends, "--ends"),
                         args.tour_frac)
-    out = Path(args.out)
+    out = _writable(args.out)
     with _StopFlag() as stop:
         opts = RLOptions(episodes=args.episodes, device=args.device or "cpu", stop=stop)
         bar, progress = _progress_bar(args.quiet, "rl")
@@ -701,7 +739,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--n-aps", type=int, default=6)
     q.add_argument("--pilot", default=None, help="pilot locations 'x,y;...' [m] (default: random free points)")
     q.add_argument("--n-pilot", type=int, default=20)
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=_seed, default=0)
     q.add_argument("--name", default=None)
     q.add_argument("--out", required=True, help="world folder to write")
     q.set_defaults(func=cmd_world_build)
@@ -722,7 +760,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--planner", default="rl", help="one of: " + ", ".join(REGISTRY))
     q.add_argument("--episodes", type=int, default=None, help="RL effort N (default 5000): 0.6 N training episodes, then 0.4 N climbing trials "
                    "(--polish-share); with --resume, the training episodes (the climb's trials are the checkpoint's)")
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=_seed, default=0)
     q.add_argument("--out", default=None, help="write the plan JSON here (and its learning curve beside it)")
     q.add_argument("--json", action="store_true")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -775,7 +813,7 @@ def build_parser() -> argparse.ArgumentParser:
     q = sub.add_parser("simulate", help="drive a plan in pybullet, sample WiFi every d metres, log to MCAP")
     q.add_argument("--plan", required=True, help="plan JSON written by `robot-ipp plan --out`")
     q.add_argument("--out", required=True, help="recording to write (NAME.mcap)")
-    q.add_argument("--seed", type=int, default=0, help="seed of the RSS reading noise")
+    q.add_argument("--seed", type=_seed, default=0, help="seed of the RSS reading noise")
     mission_opts(q)
     q.set_defaults(func=cmd_simulate)
 
@@ -795,7 +833,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("recording")
     q.add_argument("--json", action="store_true")
     q.add_argument("--png", default=None, help="figure path (default: beside the recording)")
-    q.add_argument("--seed", type=int, default=0, help="seed of the kernel fits and the random comparison walk")
+    q.add_argument("--seed", type=_seed, default=0, help="seed of the kernel fits and the random comparison walk")
     q.set_defaults(func=cmd_validate)
 
     q = sub.add_parser("run", help="plan -> simulate -> log -> validate in one command")
@@ -806,7 +844,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--planner", default="rl", help="one of: " + ", ".join(REGISTRY))
     q.add_argument("--episodes", type=int, default=None, help="RL effort N (default 5000): 0.6 N training episodes, then 0.4 N climbing trials "
                    "(--polish-share)")
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=_seed, default=0)
     q.add_argument("--device", default=None)
     q.add_argument("--init-from", default=None,
                    help="policy: the policy checkpoint to plan with; rl: fine-tune from this checkpoint")
@@ -839,7 +877,7 @@ def build_parser() -> argparse.ArgumentParser:
     q = bsub.add_parser("transfer", help="Figs. 10-12: fine-tuning a base network vs random initialisation "
                         "on other budgets, terminals and starts")
     sweep_opts(q, "transfer", "area_one only, one target per experiment, short runs", "the profile's")
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=_seed, default=0)
     q.set_defaults(func=cmd_bench_transfer)
 
     q = bsub.add_parser("policy", help="one conditioned policy per world on the paper's 20 configurations: zero-shot "
@@ -847,7 +885,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep_opts(q, "policy", "area_one, the quick profile's 4 configurations, short training", "the profile's")
     q.add_argument("--reference", default=None, help="bench paper results folder whose RL runs are the reference "
                    "(default recordings/bench_paper[_quick] when it exists)")
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=_seed, default=0)
     q.set_defaults(func=cmd_bench_policy)
 
     q = sub.add_parser("policy", help="one Q-network for many configurations <v_s, v_t, B>")
@@ -861,7 +899,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--tour-frac", type=float, default=0.5, help="share of tours v_t = v_s (default 0.5)")
     q.add_argument("--episodes", type=int, default=None, help="training episodes (default 20000)")
     q.add_argument("--eval-every", type=int, default=500, help="episodes between zero-shot validations")
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=_seed, default=0)
     q.add_argument("--device", default=None, help="torch device: cpu (default) or cuda")
     q.add_argument("--out", required=True, help="policy checkpoint to write (NAME.pt; NAME.evals.json/png beside it)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")

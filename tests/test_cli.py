@@ -101,6 +101,38 @@ def test_bad_input_is_one_line_and_exit_2(capsys, two_rooms_png, tmp_path, argv,
     assert len(err.strip().splitlines()) == 1 and err.startswith("robot-ipp: error: ")
 
 
+PLAN_ARGS = ["--world", "area_one", "--start", "0", "--end", "0", "--budget", "30"]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "BLOCK/plan.json"], "BLOCK takes no new files"),
+        (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "TMP"], "it is a folder; give the path of a file"),
+        (["run", *PLAN_ARGS, "--out-dir", "BLOCK/runs"], "BLOCK takes no new files"),
+        (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--out", "BLOCK/p.pt"], "BLOCK takes no new files"),
+        (["bench", "paper", "--quick", "--out", "BLOCK/bench"], "BLOCK takes no new files"),
+        (["recover", "x.mcap.part", "-o", "BLOCK/x.mcap"], "BLOCK takes no new files"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--out", "BLOCK"], "it is a file; give the path of a folder"),
+        (["plan", *PLAN_ARGS, "--planner", "greedy", "--seed", "-1"], "--seed: must be a non-negative integer, got '-1'"),
+        (["plan", *PLAN_ARGS, "--planner", "brute", "--time-limit", "-1"], "--time-limit must be >= 0 seconds"),
+    ],
+)
+def test_an_output_that_cannot_be_written_is_one_line_before_any_work(capsys, two_rooms_png, tmp_path, argv, message):
+    """An --out under a file (or a file path that is a folder): one line and exit 2 at once, not a
+    traceback after the planning or training; the check leaves nothing behind. Likewise a
+    negative seed (numpy's generators refuse it) and a negative brute-force time limit."""
+    block = tmp_path / "block"
+    block.write_text("a file, not a folder\n")
+    before = sorted(tmp_path.rglob("*"))
+    subs = {"BLOCK": str(block), "TMP": str(tmp_path), "PLAN": str(two_rooms_png)}
+    argv = [subs.get(a.split("/")[0], a.split("/")[0]) + a[len(a.split("/")[0]):] for a in argv]
+    rc, _, err = run(capsys, *argv)
+    assert rc == 2 and err.count("\n") == 1 and err.startswith("robot-ipp: error: ")
+    assert message.replace("BLOCK", str(block)) in err
+    assert sorted(tmp_path.rglob("*")) == before and block.read_text() == "a file, not a folder\n"
+
+
 def test_malformed_world_file_and_disconnected_graph(capsys, tmp_path):
     folder = write_world(tmp_path / "w", small_spec())
     (folder / "world.json").write_text("{")

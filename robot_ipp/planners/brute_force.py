@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_ipp.env import BUDGET_EPS
+from robot_ipp.errors import UserError
 from robot_ipp.planners import PlanResult, Problem, Progress
 
 CHECK_EVERY = 4096
@@ -30,6 +31,8 @@ class BruteOptions:
 
 
 def plan_brute(problem: Problem, rng: np.random.Generator, opts: BruteOptions, progress: Progress | None = None) -> PlanResult:
+    if opts.time_limit is not None and not opts.time_limit >= 0:
+        raise UserError(f"--time-limit must be >= 0 seconds, got {opts.time_limit}")
     t0 = time.perf_counter()
     world, end, budget = problem.world, problem.end, problem.budget + BUDGET_EPS
     nbrs, el, sp = world.neighbours, world.edge_length, world.shortest
