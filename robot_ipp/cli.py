@@ -381,11 +381,14 @@ def _versions() -> dict:
 
 
 def mission_params(args):
+    import math
+
+    for flag, v in (("--max-speed", args.max_speed), ("--timeout", args.timeout)):  # before pybullet's import banner
+        if v is not None and not (v > 0 and math.isfinite(v)):
+            raise UserError(f"{flag} must be a positive number, got {v}")
     from robot_ipp.sim.follower import FollowerParams
     from robot_ipp.sim.mission import MissionParams
 
-    if args.max_speed <= 0 or args.timeout is not None and args.timeout <= 0:
-        raise UserError("--max-speed and --timeout must be positive")
     return MissionParams(robot=args.robot, follower=args.follower, timeout_s=args.timeout,
                          follow=FollowerParams(max_speed=args.max_speed))
 

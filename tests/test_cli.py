@@ -116,12 +116,15 @@ PLAN_ARGS = ["--world", "area_one", "--start", "0", "--end", "0", "--budget", "3
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--out", "BLOCK"], "it is a file; give the path of a folder"),
         (["plan", *PLAN_ARGS, "--planner", "greedy", "--seed", "-1"], "--seed: must be a non-negative integer, got '-1'"),
         (["plan", *PLAN_ARGS, "--planner", "brute", "--time-limit", "-1"], "--time-limit must be >= 0 seconds"),
+        (["run", *PLAN_ARGS, "--max-speed", "nan", "--out-dir", "TMP/runs"], "--max-speed must be a positive number, got nan"),
+        (["run", *PLAN_ARGS, "--timeout", "-5", "--out-dir", "TMP/runs"], "--timeout must be a positive number, got -5.0"),
     ],
 )
 def test_an_output_that_cannot_be_written_is_one_line_before_any_work(capsys, two_rooms_png, tmp_path, argv, message):
     """An --out under a file (or a file path that is a folder): one line and exit 2 at once, not a
     traceback after the planning or training; the check leaves nothing behind. Likewise a
-    negative seed (numpy's generators refuse it) and a negative brute-force time limit."""
+    negative seed (numpy's generators refuse it), a negative brute-force time limit, and a robot
+    speed or timeout that is not a positive number (checked before pybullet's import banner)."""
     block = tmp_path / "block"
     block.write_text("a file, not a folder\n")
     before = sorted(tmp_path.rglob("*"))
