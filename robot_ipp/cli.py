@@ -267,6 +267,8 @@ def cmd_plan(args) -> None:
     kernel = world_kernel(world, args.kernel)
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
     out = _writable(args.out) if args.out else None
+    if args.checkpoint:
+        _writable(args.checkpoint)
     with _StopFlag() as stop:
         opts = make_options(args.planner, **climb_on_top(dict(  # --polish alone climbs on top of the episodes
             episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,

@@ -110,6 +110,7 @@ PLAN_ARGS = ["--world", "area_one", "--start", "0", "--end", "0", "--budget", "3
         (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "BLOCK/plan.json"], "BLOCK takes no new files"),
         (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "TMP"], "it is a folder; give the path of a file"),
         (["run", *PLAN_ARGS, "--out-dir", "BLOCK/runs"], "BLOCK takes no new files"),
+        (["plan", *PLAN_ARGS, "--checkpoint", "BLOCK/ck.pt"], "BLOCK takes no new files"),
         (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--out", "BLOCK/p.pt"], "BLOCK takes no new files"),
         (["bench", "paper", "--quick", "--out", "BLOCK/bench"], "BLOCK takes no new files"),
         (["recover", "x.mcap.part", "-o", "BLOCK/x.mcap"], "BLOCK takes no new files"),

@@ -278,10 +278,11 @@ def markdown_table(summary: dict, title: str) -> str:
         if counts:
             per_planner.append(f"{p.upper()}: " + ", ".join(
                 f"{w} {min(n)}" + (f"–{max(n)}" if max(n) > min(n) else "") for w, n in sorted(counts.items())))
-    lines += ["", f"Mean ± sample std over seeds ({'; '.join(per_planner)} seeds); greedy, RG "
-              "and brute force run once; bold: the best mean; † brute force stopped at its time cap (best walk so "
-              "far, not the optimum).", "",
-              f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
+    seeds = f"Mean ± sample std over seeds ({'; '.join(per_planner)} seeds); " if per_planner else ""
+    lines += ["", f"{seeds}greedy, RG and brute force run once; bold: the best mean; † brute force stopped at its "
+              "time cap (best walk so far, not the optimum)."]
+    if n_rl:  # a sweep of --planners without rl has no RL count to state
+        lines += ["", f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
     if brute_done:
         lines.append(f"RL equals the brute-force optimum in {rl_opt} of {brute_runs} runs on the {brute_done} "
                      "configurations where brute force completed.")
