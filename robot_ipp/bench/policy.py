@@ -102,8 +102,8 @@ FINE_TUNE = {"polish_share": 0.0}
 """fine-tuning's options beyond the RL defaults: no climb, so the episodes it took to match the
 target are training episodes (a climb's trials are not; a run stopped in the climb keeps its
 trained walk). The rest are today's defaults (three basins imitated, returns to the runner-ups on
-long walks), as the reference is today's RL. The README's area_one table and area_two zero-shot
-walks are of this planner, its area_two fine-tuning rows of an earlier one."""
+long walks), as the reference is today's RL. The README's tables of both worlds are of this
+planner (its table labelled as the earlier measurement, of the paper's loop)."""
 
 
 def run_policy_cell(cell: dict) -> dict:
