@@ -60,26 +60,32 @@ def _seed(text: str) -> int:
     return seed
 
 
-def _writable(path: str | Path, folder: bool = False) -> Path:
+def _writable(path: str | Path, folder: bool = False, direct: bool = False) -> Path:
     """``path`` (a file; with ``folder``, a folder), checked before any long work, so a bad --out
-    is one line now and not a traceback after the work: a folder is made and removed in its
-    nearest existing ancestor, so nothing is left behind."""
+    is one line now and not a traceback after the work. A folder is made and removed in the
+    nearest existing ancestor, so nothing is left behind. ``direct``: the file is opened and
+    written in place (not a temporary file renamed over it), so an existing writable file such as
+    /dev/stdout is enough."""
+    import os
     import tempfile
 
     p = Path(path)
-    if p.exists() and p.is_dir() != folder:
+    if os.path.exists(p) and os.path.isdir(p) != folder:
         raise UserError(f"cannot write {p}: it is {'a file' if folder else 'a folder'}; give the path of "
                         f"{'a folder' if folder else 'a file'}")
+    if direct and os.path.exists(p) and os.access(p, os.W_OK):
+        return p
     anc = p if folder else p.parent
-    while not anc.exists() and anc != anc.parent:
+    while not os.path.exists(anc) and anc != anc.parent:  # os.path: False, not an error, where a folder is unreadable
         anc = anc.parent
+    shown = "the current folder" if str(anc) == "." else str(anc)
+    if not os.path.isdir(anc):
+        raise UserError(f"cannot write {p}: {shown} is a file, not a folder")
     try:
-        if not anc.is_dir():
-            raise NotADirectoryError(0, "it is not a folder")
         with tempfile.TemporaryDirectory(dir=anc):
             pass
     except OSError as e:
-        raise UserError(f"cannot write {p}: {anc} takes no new files ({e.strerror}); choose another path") from None
+        raise UserError(f"cannot write {p}: cannot create files in {shown} ({e.strerror}); choose another path") from None
     return p
 
 
@@ -387,7 +393,7 @@ def mission_params(args):
 
     for flag, v in (("--max-speed", args.max_speed), ("--timeout", args.timeout)):  # before pybullet's import banner
         if v is not None and not (v > 0 and math.isfinite(v)):
-            raise UserError(f"{flag} must be a positive number, got {v}")
+            raise UserError(f"{flag} must be a positive finite number, got {v}")
     from robot_ipp.sim.follower import FollowerParams
     from robot_ipp.sim.mission import MissionParams
 
@@ -469,7 +475,7 @@ def cmd_inspect(args) -> None:
     if args.csv:
         import csv
 
-        _writable(args.csv)
+        _writable(args.csv, direct=True)
 
         k = run.samples_rss.shape[1] if run.samples_rss.size else 0
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)

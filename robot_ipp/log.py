@@ -349,6 +349,7 @@ def recover(broken: str | Path, out: str | Path) -> dict:
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     tmp = out.with_name(out.name + ".tmp")
+    out.parent.mkdir(parents=True, exist_ok=True)
     with open(broken, "rb") as src, open(tmp, "wb") as dst:
         w = Writer(dst, compression=CompressionType.ZSTD)
         w.start(profile="", library="robot_ipp recover")

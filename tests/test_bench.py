@@ -162,16 +162,21 @@ def test_table_bolds_winners_counts_rl_and_states_losses():
     assert "**4.0000**" in text  # brute
     assert "- area_one 0 → 26, B = 35 m: RL 0.1000 vs brute 4.5000 (-97.78 %)" in text
     assert "RL equals the brute-force optimum in 6 of 8 runs" in text
-    assert "Mean ± sample std over seeds (RL: area_one 2; GA: area_one 2 seeds); greedy, RG" in text
+    assert ("Mean ± sample std over seeds (RL: area_one 2; GA: area_one 2 seeds); greedy, RG and brute force run "
+            "once; bold: the best mean; † brute force stopped at its time cap") in text
 
 
 def test_table_of_a_sweep_without_rl_or_ga_states_no_seeds_and_no_rl_count():
-    """--planners greedy brute: no empty "( seeds)" and no "RL is best in 0 of 0"."""
+    """--planners greedy brute: no empty "( seeds)" and no "RL is best in 0 of 0"; the legend names
+    only the planners in the table."""
     rows = [fake_run(c) for c in make_cells(PROFILES["quick"], ("area_one",), planners=("greedy", "brute"))]
     text = markdown_table(summarise(rows), "t")
     assert "| world | v_s → v_t | B [m] | greedy | brute |" in text
     assert "seeds" not in text and "RL is best" not in text
-    assert "greedy, RG and brute force run once; bold: the best mean" in text
+    assert "\ngreedy and brute force run once; bold: the best mean; † brute force stopped" in text
+    rows = [fake_run(c) for c in make_cells(PROFILES["quick"], ("area_one",), planners=("rl", "ga"))]
+    text = markdown_table(summarise(rows), "t")  # nothing run once, no brute force to mark
+    assert "\nMean ± sample std over seeds (RL: area_one 2; GA: area_one 2 seeds); bold: the best mean.\n" in text
 
 
 def test_run_paper_writes_csv_table_figures_and_keeps_wall_time(tmp_path):

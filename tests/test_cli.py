@@ -1,4 +1,5 @@
 import json
+import re
 import subprocess
 import sys
 
@@ -6,6 +7,7 @@ import numpy as np
 import pytest
 
 from robot_ipp.cli import main
+from robot_ipp.errors import UserError
 from robot_ipp.reward import RewardModel
 from tests.conftest import REPO, small_spec, write_world
 
@@ -107,18 +109,18 @@ PLAN_ARGS = ["--world", "area_one", "--start", "0", "--end", "0", "--budget", "3
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "BLOCK/plan.json"], "BLOCK takes no new files"),
+        (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "BLOCK/plan.json"], "BLOCK is a file, not a folder"),
         (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "TMP"], "it is a folder; give the path of a file"),
-        (["run", *PLAN_ARGS, "--out-dir", "BLOCK/runs"], "BLOCK takes no new files"),
-        (["plan", *PLAN_ARGS, "--checkpoint", "BLOCK/ck.pt"], "BLOCK takes no new files"),
-        (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--out", "BLOCK/p.pt"], "BLOCK takes no new files"),
-        (["bench", "paper", "--quick", "--out", "BLOCK/bench"], "BLOCK takes no new files"),
-        (["recover", "x.mcap.part", "-o", "BLOCK/x.mcap"], "BLOCK takes no new files"),
+        (["run", *PLAN_ARGS, "--out-dir", "BLOCK/runs"], "BLOCK is a file, not a folder"),
+        (["plan", *PLAN_ARGS, "--checkpoint", "BLOCK/ck.pt"], "BLOCK is a file, not a folder"),
+        (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--out", "BLOCK/p.pt"], "BLOCK is a file, not a folder"),
+        (["bench", "paper", "--quick", "--out", "BLOCK/bench"], "BLOCK is a file, not a folder"),
+        (["recover", "x.mcap.part", "-o", "BLOCK/x.mcap"], "BLOCK is a file, not a folder"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--out", "BLOCK"], "it is a file; give the path of a folder"),
         (["plan", *PLAN_ARGS, "--planner", "greedy", "--seed", "-1"], "--seed: must be a non-negative integer, got '-1'"),
         (["plan", *PLAN_ARGS, "--planner", "brute", "--time-limit", "-1"], "--time-limit must be >= 0 seconds"),
-        (["run", *PLAN_ARGS, "--max-speed", "nan", "--out-dir", "TMP/runs"], "--max-speed must be a positive number, got nan"),
-        (["run", *PLAN_ARGS, "--timeout", "-5", "--out-dir", "TMP/runs"], "--timeout must be a positive number, got -5.0"),
+        (["run", *PLAN_ARGS, "--max-speed", "nan", "--out-dir", "TMP/runs"], "--max-speed must be a positive finite number, got nan"),
+        (["run", *PLAN_ARGS, "--timeout", "-5", "--out-dir", "TMP/runs"], "--timeout must be a positive finite number, got -5.0"),
     ],
 )
 def test_an_output_that_cannot_be_written_is_one_line_before_any_work(capsys, two_rooms_png, tmp_path, argv, message):
@@ -135,6 +137,28 @@ def test_an_output_that_cannot_be_written_is_one_line_before_any_work(capsys, tw
     assert rc == 2 and err.count("\n") == 1 and err.startswith("robot-ipp: error: ")
     assert message.replace("BLOCK", str(block)) in err
     assert sorted(tmp_path.rglob("*")) == before and block.read_text() == "a file, not a folder\n"
+
+
+def test_writable_in_a_folder_that_takes_no_new_files(tmp_path, monkeypatch):
+    """A folder where no file can be made (as root every folder takes them, so the probe is made
+    to fail): one line naming the folder. A file written in place (--csv) that exists and is
+    writable is enough there; a plan, written beside and renamed, is not."""
+    import tempfile
+
+    from robot_ipp.cli import _writable
+
+    existing = tmp_path / "s.csv"
+    existing.write_text("old\n")
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "TemporaryDirectory", refuse)
+    assert _writable(existing, direct=True) == existing
+    with pytest.raises(UserError, match=re.escape(f"cannot write {existing}: cannot create files in {tmp_path} (Permission denied)")):
+        _writable(existing)
+    with pytest.raises(UserError, match="cannot create files in the current folder"):
+        _writable("plan.json")
 
 
 def test_malformed_world_file_and_disconnected_graph(capsys, tmp_path):

@@ -213,7 +213,7 @@ def test_truncated_recording_is_one_line_exit_2_and_recoverable(mission, tmp_pat
     cut.write_bytes(data[: len(data) // 2])
     rc, _, err = run(capsys, "inspect", cut)
     assert rc == 2 and len(err.strip().splitlines()) == 1
-    rc, _, err = run(capsys, "recover", cut, "-o", tmp_path / "fixed.mcap")
+    rc, _, err = run(capsys, "recover", cut, "-o", tmp_path / "new" / "fixed.mcap")  # a folder not made yet
     assert rc == 0, err
-    r = read_run(tmp_path / "fixed.mcap")
+    r = read_run(tmp_path / "new" / "fixed.mcap")
     assert 0 < len(r.samples_xy) < 41  # the first half of the run, up to its last complete chunk

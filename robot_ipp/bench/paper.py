@@ -278,9 +278,14 @@ def markdown_table(summary: dict, title: str) -> str:
         if counts:
             per_planner.append(f"{p.upper()}: " + ", ".join(
                 f"{w} {min(n)}" + (f"–{max(n)}" if max(n) > min(n) else "") for w, n in sorted(counts.items())))
-    seeds = f"Mean ± sample std over seeds ({'; '.join(per_planner)} seeds); " if per_planner else ""
-    lines += ["", f"{seeds}greedy, RG and brute force run once; bold: the best mean; † brute force stopped at its "
-              "time cap (best walk so far, not the optimum)."]
+    names = {"greedy": "greedy", "rg": "RG", "brute": "brute force"}
+    once = [names[p] for p in planners if p in names]
+    legend = ([f"Mean ± sample std over seeds ({'; '.join(per_planner)} seeds)"] if per_planner else []) + (
+        [(", ".join(once[:-1]) + " and " if len(once) > 1 else "") + once[-1] + " run once"] if once else [])
+    legend.append("bold: the best mean")
+    if "brute" in planners:
+        legend.append("† brute force stopped at its time cap (best walk so far, not the optimum)")
+    lines += ["", "; ".join(legend) + "."]
     if n_rl:  # a sweep of --planners without rl has no RL count to state
         lines += ["", f"**RL is best (or tied) in {rl_best} of {n_rl} configurations.**"]
     if brute_done:
