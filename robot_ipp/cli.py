@@ -292,7 +292,9 @@ def cmd_plan(args) -> None:
                 bar.close()
     if res.extra.get("interrupted"):
         where = f"; checkpoint {args.checkpoint}, continue with --resume {args.checkpoint}" if args.checkpoint else ""
-        print(f"robot-ipp: interrupted after {res.episodes} episodes{where}", file=sys.stderr)
+        done = (f"{res.extra['polish']['trials']} climbing trials" if args.planner == "policy"
+                else f"{res.episodes} episodes")
+        print(f"robot-ipp: interrupted after {done}{where}; no plan was written", file=sys.stderr)
         raise SystemExit(130)
     plan = {
         "planner": args.planner, "world": world.name, "start": args.start, "end": args.end, "budget": args.budget,
@@ -786,7 +788,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--time-limit", type=float, default=None, help="brute: stop after S seconds with the best so far")
     q.add_argument("--polish", type=int, default=None,
                    help="rl: hill-climb the answer for this many trials on top of --episodes, once "
-                   "training has ended (instead of the default share of them, see --polish-share)")
+                   "training has ended (instead of the default share of them, see --polish-share); "
+                   "policy: hill-climb the zero-shot walk for this many trials")
     q.add_argument("--polish-share", type=float, default=None,
                    help="rl: the climb's trials taken from --episodes: train (1 - S) x N episodes, then S x N trials "
                    "(default 0.4; 0: no climb)")

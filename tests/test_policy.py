@@ -143,6 +143,34 @@ def test_zero_shot_and_fine_tuning_from_a_policy(model, policy):
     assert torch.equal(st.qnet.head.weight, rl.load_checkpoint(out)["qnet"]["head.weight"])
 
 
+def test_zero_shot_with_a_climb_is_the_rollout_then_hill_climb(model, policy):
+    """--polish N on the policy planner: the zero-shot walk, then exactly ``hill_climb`` from it
+    with the run's generator (the rollout draws nothing), so the same seed gives the same walk;
+    never below the rollout, a valid answer, scored by the reward model. Without it, the rollout
+    as before. A stop between trials marks the run interrupted and counts the trials run."""
+    from robot_ipp.planners.local_search import hill_climb
+
+    out, _ = policy
+    problem = Problem(model, 0, 26, 33.0)
+    zs = run_planner("policy", problem, np.random.default_rng(0), make_options("policy", init_from=str(out)))
+    assert zs.effort == 1 and "polish" not in zs.extra
+    opts = make_options("policy", init_from=str(out), polish=300)
+    res = run_planner("policy", problem, np.random.default_rng(7), opts)
+    oracle = hill_climb(problem, zs.path, np.random.default_rng(7), 300)
+    assert res.path == oracle.path and res.mi == oracle.mi and res.extra["polish"]["steps"] == oracle.steps
+    assert res.mi >= zs.mi and res.extra["polish"] == {"trials": 300, "mi_before": zs.mi, "steps": oracle.steps}
+    assert res.mi == pytest.approx(model.f(res.path), rel=1e-12) and res.effort == 301 and not res.extra["interrupted"]
+    check_answer(problem, res.path)
+    again = run_planner("policy", problem, np.random.default_rng(7), opts)
+    assert again.path == res.path and again.mi == res.mi
+    asked = []
+    stop = make_options("policy", init_from=str(out), polish=300, stop=lambda: asked.append(1) or len(asked) > 40)
+    cut = run_planner("policy", problem, np.random.default_rng(7), stop)
+    assert cut.extra["interrupted"] and cut.extra["polish"]["trials"] == 40 and cut.effort == 41
+    with pytest.raises(UserError, match="polish must be an integer >= 0"):
+        run_planner("policy", problem, np.random.default_rng(0), make_options("policy", init_from=str(out), polish=-1))
+
+
 def test_policy_checkpoint_refusals(model, policy, tmp_path):
     out, _ = policy
     with pytest.raises(UserError, match="is a policy"):
@@ -169,6 +197,11 @@ def test_policy_cli_train_plan_and_bad_input(tmp_path, capsys):
                  "--init-from", str(out), "--json", "--quiet"]) == 0
     plan = json.loads(capsys.readouterr().out)
     assert plan["planner"] == "policy" and plan["path"][0] == 0 and plan["path"][-1] == 26 and plan["cost"] <= 30 + 1e-9
+    assert main(["plan", "--world", "area_one", "--start", "0", "--end", "26", "--budget", "30", "--planner", "policy",
+                 "--init-from", str(out), "--polish", "50", "--json", "--quiet"]) == 0
+    climbed = json.loads(capsys.readouterr().out)
+    assert climbed["polish"]["trials"] == 50 and climbed["polish"]["mi_before"] == plan["mi"] <= climbed["mi"]
+    assert climbed["effort"] == 51 and climbed["climb_s"] >= 0
     for argv, msg in ((["policy", "train", "--world", "area_one", "--budgets", "30", "20", "--out", str(out)], "budgets must"),
                       (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--ends", "0,x", "--out", str(out)],
                        "comma-separated"),

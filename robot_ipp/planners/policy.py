@@ -17,6 +17,7 @@ zero-shot every ``eval_every`` episodes: the policy's learning curve.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -24,6 +25,7 @@ import numpy as np
 from robot_ipp.env import BUDGET_EPS, IPPEnv, max_walk_len
 from robot_ipp.errors import UserError
 from robot_ipp.planners import PlanResult, Problem, Progress, rl
+from robot_ipp.planners.local_search import hill_climb
 from robot_ipp.reward import RewardModel
 
 DEFAULT_POLICY_EPISODES = 20_000
@@ -186,6 +188,11 @@ class ZeroShotOptions:
     """the policy checkpoint written by ``robot-ipp policy train``."""
     device: str = "cpu"
     """torch device: cpu or cuda."""
+    polish: int = 0
+    """hill-climb the rollout's walk for this many trials (``local_search.hill_climb``, the RL
+    planner's climb); 0: the rollout's walk as it is."""
+    stop: Callable[[], bool] | None = None
+    """asked between climbing trials; True (Ctrl-C) stops the climb and marks the run interrupted."""
 
 
 def load_policy(path: str | None, problem: Problem, device):
@@ -205,13 +212,37 @@ def load_policy(path: str | None, problem: Problem, device):
 
 def plan_zero_shot(problem: Problem, rng: np.random.Generator, opts: ZeroShotOptions,
                    progress: Progress | None = None) -> PlanResult:
-    """One greedy rollout of a trained policy on <v_s, v_t, B>, within A' at every step: no training."""
+    """One greedy rollout of a trained policy on <v_s, v_t, B>, within A' at every step: no training.
+    With ``polish``, a hill climb from the rollout's walk follows, drawing from ``rng`` (the rollout
+    draws nothing)."""
+    if isinstance(opts.polish, bool) or not isinstance(opts.polish, (int, np.integer)) or opts.polish < 0:
+        raise UserError(f"polish must be an integer >= 0 (local-search trials), got {opts.polish!r}")
     device = rl.resolve_device(opts.device)
     t0 = time.perf_counter()
     qnet, blob = load_policy(opts.init_from, problem, device)
     env = IPPEnv(problem.model, problem.start, problem.end, problem.budget)
     (f, path), = zero_shot(qnet, [env], device)
     space = ConfigSpace(**blob["policy"]["space"])
-    return PlanResult(path, f, problem.world.check_path(path), time.perf_counter() - t0, 0,
-                      {"policy": str(opts.init_from), "in_training_space": space.contains(problem)}, 1)  # one rollout
+    extra = {"policy": str(opts.init_from), "in_training_space": space.contains(problem)}
+    trials = 0
+    if opts.polish:
+        stopped = False
+
+        def ask(trial: int, best: float) -> bool:  # before each trial: the bar, and Ctrl-C
+            nonlocal stopped, trials
+            if progress is not None and trial % rl.CLIMB_REPORT_EVERY == 0:
+                progress(trial, opts.polish, {"best_mi": best})
+            stopped = opts.stop is not None and bool(opts.stop())
+            trials += not stopped
+            return stopped
+
+        t_climb = time.perf_counter()
+        climb = hill_climb(problem, path, rng, opts.polish, ask)
+        extra.update(climb_s=time.perf_counter() - t_climb, interrupted=stopped,
+                     polish={"trials": trials, "mi_before": f, "steps": climb.steps})
+        path, f = climb.path, climb.mi
+        if progress is not None and not stopped:
+            progress(opts.polish, opts.polish, {"best_mi": f})
+    return PlanResult(path, f, problem.world.check_path(path), time.perf_counter() - t0, 0, extra,
+                      1 + trials)  # one rollout, then the climbing trials
 
