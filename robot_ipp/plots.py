@@ -167,6 +167,24 @@ def plot_zero_shot(rows: list[dict], out: str | Path) -> Path:
     return _save(fig, Path(out))
 
 
+def plot_policy_climb(curves: dict[str, dict[str, tuple[list[int], list[float]]]], out: str | Path) -> Path:
+    """Per world, per configuration: MI as a share of the per-configuration RL result [%] against
+    the climbing trials after the zero-shot walk (``curves[world][label] = (trials, percents)``)."""
+    worlds = sorted(curves)
+    fig, axes = plt.subplots(1, max(len(worlds), 1), figsize=(6.5 * max(len(worlds), 1), 4), dpi=110, squeeze=False)
+    for ax, w in zip(axes[0], worlds):
+        for label, (x, y) in curves[w].items():
+            ax.plot(x, y, marker="o", ms=3, lw=1.2, ls="-" if label.startswith("tour") else "--", label=label)
+        ax.axhline(100.0, color="k", lw=0.8)
+        ax.set_xlabel("climbing trials after the zero-shot walk")
+        ax.set_ylabel("MI / per-configuration RL [%] (mean over seeds)")
+        ax.set_title(w)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return _save(fig, Path(out))
+
+
 def plot_validation(world: World, post, field, xs: np.ndarray, ys: np.ndarray, traj: np.ndarray,
                     out: str | Path) -> Path:
     """Four panels: ground truth (strongest AP), samples on the trajectory, posterior mean, std."""
