@@ -1,13 +1,13 @@
 """Zero-shot, then a climb: how close does local search from one policy's walk get to the RL
 planner trained per configuration, and for how many trials?
 
-    python benchmarks/policy_climb.py                 # the README's figures (4000 trials, seeds 0-4)
+    python benchmarks/policy_climb.py                 # the README's table (4000 trials, seeds 0-4)
     python benchmarks/policy_climb.py --worlds area_one --trials 1000 --seeds 0 1
 
-Needs the policies of ``robot-ipp bench policy`` (``--policies``, default
-``benchmarks/results/policy/policies``: one ``WORLD-policy-*.pt`` per world) and the kept RL runs
-of the comparison table (``--reference``, default ``benchmarks/runs``; their mean per
-configuration is the 100 %, as in ``bench policy``). For each world and each of the paper's 10
+Needs the policies of ``robot-ipp bench policy`` (``--bench-policy``, its results folder, default
+``benchmarks/results/policy``; the policy of each world is the file that command trains there, of
+its full profile and ``--seed``) and the kept RL runs of the comparison table (``--reference``,
+default ``benchmarks/runs``; their mean per configuration is the 100 %, as in ``bench policy``). For each world and each of the paper's 10
 configurations of it, and for each ``--seeds`` generator, it runs the policy planner with
 ``polish=T`` (``run_planner("policy", ...)``, the planner's own code: the zero-shot rollout, then
 ``local_search.hill_climb`` from its walk) and reads the MI after each of ``--at`` trials from the
@@ -51,14 +51,16 @@ def run_one(cell: dict) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     from robot_ipp.bench import paper
-    from robot_ipp.bench.policy import PROFILES, rl_reference
-    from robot_ipp.bench.runner import run_cells
+    from robot_ipp.bench.policy import PROFILES, make_cells, rl_reference
+    from robot_ipp.bench.runner import check_workers, run_cells
     from robot_ipp.errors import UserError
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policies", type=Path, default=ROOT / "results" / "policy" / "policies")
+    ap.add_argument("--bench-policy", type=Path, default=ROOT / "results" / "policy",
+                    help="the results folder of `robot-ipp bench policy` (its policies/ are used)")
+    ap.add_argument("--seed", type=int, default=0, help="the --seed of that bench policy run")
     ap.add_argument("--reference", type=Path, default=ROOT / "runs")
-    ap.add_argument("--worlds", nargs="+", default=list(paper.WORLDS))
+    ap.add_argument("--worlds", nargs="+", choices=paper.WORLDS, default=list(paper.WORLDS))
     ap.add_argument("--trials", type=int, default=4000)
     ap.add_argument("--at", type=int, nargs="+", default=[0, 250, 500, 1000, 2000, 4000])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
@@ -66,21 +68,30 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--png", type=Path, default=ROOT / "results" / "policy_climb.png")
     args = ap.parse_args(argv)
     try:
-        at = sorted({k for k in args.at if 0 <= k <= args.trials} | {args.trials})
-        if args.trials < 1 or min(args.seeds, default=-1) < 0:
-            raise UserError("--trials must be >= 1 and --seeds non-negative integers")
+        if args.trials < 1 or min(args.seeds) < 0 or len(set(args.seeds)) < len(args.seeds):
+            raise UserError("--trials must be >= 1 and --seeds distinct non-negative integers")
+        if not all(0 <= k <= args.trials for k in args.at):
+            raise UserError(f"--at must be trial counts from 0 to --trials ({args.trials}), got {args.at}")
+        at = sorted(set(args.at) | {0, args.trials})
+        check_workers(args.workers)
         profile = PROFILES["full"]
-        ref = rl_reference(args.reference, profile)
+        try:
+            ref = rl_reference(args.reference, profile)
+        except UserError:
+            ref = {}
         rl_rows = paper.read_back(args.reference, paper.make_cells(profile.configs, paper.WORLDS, planners=("rl",)))
-        cells = []
-        for w in args.worlds:
-            found = sorted(args.policies.glob(f"{w}-policy-*.pt"))
-            if not found:
-                raise UserError(f"no policy of {w} in {args.policies}; run `robot-ipp bench policy --worlds {w}` first")
-            for c in paper.make_cells(profile.configs, (w,), planners=("greedy",)):
-                for seed in args.seeds:
-                    cells.append({"world": w, "start": c["start"], "end": c["end"], "budget": c["budget"],
-                                  "seed": seed, "trials": args.trials, "at": at, "policy": str(found[-1])})
+        trains, configs = make_cells(profile, tuple(args.worlds), args.seed, args.bench_policy)
+        missing = [f"{c['world']} {c['start']}->{c['end']} B{c['budget']:g}" for c in configs if paper.config_key(c) not in ref]
+        if missing:
+            raise UserError(f"--reference {args.reference} has no RL run of the current defaults for {len(missing)} of "
+                            f"the configurations ({missing[0]}, ...); give the folder of the comparison table's runs")
+        for t in trains:
+            if not Path(t["_out"]).is_file():
+                raise UserError(f"no policy {t['_out']}; run `robot-ipp bench policy --worlds {t['world']} --out "
+                                f"{args.bench_policy}` first (or give --bench-policy its folder)")
+            print(f"policy of {t['world']}: {t['_out']}", file=sys.stderr)
+        cells = [{"world": c["world"], "start": c["start"], "end": c["end"], "budget": c["budget"], "seed": seed,
+                  "trials": args.trials, "at": at, "policy": c["_policy"]} for c in configs for seed in args.seeds]
         from tqdm import tqdm
 
         rows = []
@@ -97,8 +108,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from robot_ipp.plots import plot_policy_climb
 
-    head = " | ".join(f"{k} trials" for k in at)
-    print(f"| world | v_s → v_t | B [m] | RL mean | {head} | seeds ≥ RL | climb s | RL run s |")
+    head = " | ".join("zero-shot" if k == 0 else f"{k} trials" for k in at)
+    print(f"| world | v_s → v_t | B [m] | RL mean | {head} | seeds ≥ RL mean | climb [s] | RL run [s] |")
     print("|---|---|---:|---:|" + "---:|" * len(at) + "---:|---:|---:|")
     curves: dict[str, dict] = {}
     shares = {k: [] for k in at}

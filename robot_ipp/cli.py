@@ -291,7 +291,8 @@ def cmd_plan(args) -> None:
             if bar is not None:
                 bar.close()
     if res.extra.get("interrupted"):
-        where = f"; checkpoint {args.checkpoint}, continue with --resume {args.checkpoint}" if args.checkpoint else ""
+        where = (f"; checkpoint {args.checkpoint}, continue with --resume {args.checkpoint}"
+                 if args.checkpoint and args.planner.startswith("rl") else "")  # the policy planner keeps none
         done = (f"{res.extra['polish']['trials']} climbing trials" if args.planner == "policy"
                 else f"{res.episodes} episodes")
         print(f"robot-ipp: interrupted after {done}{where}; no plan was written", file=sys.stderr)

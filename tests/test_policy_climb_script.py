@@ -32,7 +32,19 @@ def test_mi_after_k_trials_equals_a_climb_of_k_trials(area_one):
         assert policy_climb.mi_after(long.steps, before, k) == pytest.approx(short.mi, abs=0, rel=0)
 
 
-def test_no_policy_is_one_line_and_exit_2(tmp_path, capsys):
-    assert policy_climb.main(["--policies", str(tmp_path), "--worlds", "area_one", "--png", str(tmp_path / "x.png")]) == 2
+@pytest.mark.parametrize("argv, message", [
+    ([], "no policy BENCH/policies/area_one-policy-B25-55-ep20000-s0.pt; run `robot-ipp bench policy"),
+    (["--reference", "BENCH"], "--reference BENCH has no RL run of the current defaults for 10 of"),
+    (["--workers", "0"], "--workers must be >= 1"),
+    (["--at", "5000"], "--at must be trial counts from 0 to --trials (4000)"),
+    (["--seeds", "1", "1"], "--seeds distinct non-negative integers"),
+])
+def test_bad_input_is_one_line_and_exit_2_before_any_climb(tmp_path, capsys, argv, message):
+    """No policy in the folder, a reference without the RL runs, bad counts: one line, exit 2,
+    before any bar or climb, and no figure written."""
+    (tmp_path / "cells").mkdir()
+    argv = [str(tmp_path) if a == "BENCH" else a for a in argv]
+    rc = policy_climb.main(["--bench-policy", str(tmp_path), "--worlds", "area_one", "--png", str(tmp_path / "x.png"), *argv])
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "no policy of area_one" in err[0] and not (tmp_path / "x.png").exists()
+    assert rc == 2 and len(err) == 1 and message.replace("BENCH", str(tmp_path)) in err[0], err
+    assert not (tmp_path / "x.png").exists()

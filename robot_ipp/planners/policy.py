@@ -192,7 +192,9 @@ class ZeroShotOptions:
     """hill-climb the rollout's walk for this many trials (``local_search.hill_climb``, the RL
     planner's climb); 0: the rollout's walk as it is."""
     stop: Callable[[], bool] | None = None
-    """asked between climbing trials; True (Ctrl-C) stops the climb and marks the run interrupted."""
+    """asked between climbing trials; True (Ctrl-C) stops the climb and marks the run interrupted
+    (the result then holds the walk climbed so far, where the RL planner keeps its trained walk;
+    the CLI writes neither)."""
 
 
 def load_policy(path: str | None, problem: Problem, device):
