@@ -89,6 +89,13 @@ def _writable(path: str | Path, folder: bool = False, direct: bool = False) -> P
     return p
 
 
+def _not_the_input(out: str | Path, given: str | Path, flag: str) -> None:
+    """An output path that would write over the recording (or plan) it is made from: one line."""
+    out, given = Path(out), Path(given)
+    if out.exists() and given.exists() and out.resolve() == given.resolve():
+        raise UserError(f"{flag} {out} is the input itself; give another path (it would be written over)")
+
+
 def _emit(obj: dict, as_json: bool, human: str) -> None:
     print(json.dumps(obj) if as_json else human)
 
@@ -349,31 +356,23 @@ def cmd_curves(args) -> None:
 
 # ------------------------------------------------------------------------ mission commands
 
-PLAN_KEYS = ("planner", "world", "start", "end", "budget", "path", "mi")
 
 
 def read_plan(path: str | Path):
     """A plan JSON written by `robot-ipp plan`, checked against its world: (plan, world, kernel)."""
-    from robot_ipp.planners import plan_world
+    from robot_ipp.planners import check_plan
     from robot_ipp.reward import world_kernel
 
     path = Path(path)
+    if path.is_dir():
+        raise UserError(f"plan file {path} is a folder; give the plan JSON written by `robot-ipp plan --out`")
     if not path.is_file():
         raise UserError(f"plan file {path} does not exist; write one with `robot-ipp plan ... --out {path}`")
     try:
         plan = json.loads(path.read_text())
     except (ValueError, UnicodeDecodeError):
         raise UserError(f"plan file {path} is not valid JSON; was it truncated?") from None
-    if not isinstance(plan, dict) or any(k not in plan for k in PLAN_KEYS):
-        raise UserError(f"{path} is not a robot-ipp plan: it needs the keys {', '.join(PLAN_KEYS)}")
-    world = plan_world(plan)
-    try:
-        path_ids = [int(v) for v in plan["path"]]
-        world.check_path(path_ids)
-    except (UserError, TypeError, ValueError) as e:
-        raise UserError(f"{path}: its path is not a walk of world {world.name} ({e}); is it a plan for another world?") from None
-    if path_ids[0] != plan["start"] or path_ids[-1] != plan["end"]:
-        raise UserError(f"{path}: the path does not run from start {plan['start']} to end {plan['end']}")
+    world, _ = check_plan(plan, str(path))
     kernel = world_kernel(world, (plan.get("kernel") or {}).get("preset"))
     return plan, world, kernel
 
@@ -427,9 +426,9 @@ def simulate_plan(plan: dict, world, kernel, out: Path, seed: int, params, quiet
     atts = {"world.json": ("application/json", (world.root / "world.json").read_bytes()),
             "robot.urdf": ("application/xml", spec.urdf.read_bytes()),
             "plan.json": ("application/json", plan_bytes)}
-    rec = McapRecorder(out, meta, atts)
-    wp = world.vertices[np.asarray(plan["path"])]
+    wp = world.vertices[np.asarray(plan["path"], dtype=int)]
     length = world.check_path(plan["path"])
+    rec = McapRecorder(out, meta, atts)
     bar = None if quiet else tqdm(total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s",
                                   file=sys.stderr, dynamic_ncols=True, desc="simulate")
 
@@ -442,10 +441,22 @@ def simulate_plan(plan: dict, world, kernel, out: Path, seed: int, params, quiet
         try:
             res = run_mission(world, wp, field, kernel, np.random.default_rng([seed, 5]), params, rec, stop,
                               path=[int(v) for v in plan["path"]], progress=progress)
-        finally:
-            rec.close()
+        except BaseException as e:  # broke off (a second Ctrl-C, a full disk, a bug): keep any older recording
+            try:
+                rec.close(move=False)
+            except OSError:
+                pass
             if bar is not None:
                 bar.close()
+            if isinstance(e, KeyboardInterrupt):
+                print(f"robot-ipp: interrupted; the recording so far is in {rec.where}", file=sys.stderr)
+                raise SystemExit(130) from None
+            if isinstance(e, OSError):
+                raise UserError(f"cannot write the recording ({e.strerror}); what was written is in {rec.where}") from None
+            raise
+        rec.close()
+        if bar is not None:
+            bar.close()
     return res
 
 
@@ -456,8 +467,14 @@ def _mission_line(res, out: Path) -> str:
 
 
 def cmd_simulate(args) -> None:
+    from robot_ipp.log import check_no_part
+
     plan, world, kernel = read_plan(args.plan)
     out = _writable(args.out)
+    _not_the_input(out, args.plan, "--out")
+    if out.suffix != ".mcap":
+        raise UserError(f"the recording must be a .mcap file, got {out}")
+    check_no_part(out)
     res = simulate_plan(plan, world, kernel, out, args.seed, mission_params(args), args.quiet, Path(args.plan).read_bytes())
     print(_mission_line(res, out))
     if res.status == "interrupted":
@@ -469,6 +486,11 @@ def cmd_simulate(args) -> None:
 def cmd_inspect(args) -> None:
     from robot_ipp.log import read_run
 
+    for flag in ("--csv", "--render"):
+        if getattr(args, flag[2:]):
+            _not_the_input(getattr(args, flag[2:]), args.recording, flag)
+    if args.render:
+        _writable(args.render)
     run = read_run(args.recording)
     st = run.status or {}
     info = {"recording": str(run.path), "topics": run.topics, "duration_s": run.duration_s,
@@ -533,6 +555,7 @@ def cmd_validate(args) -> None:
 
     rec = Path(args.recording)
     png = Path(args.png) if args.png else rec.with_suffix(".validation.png")
+    _not_the_input(png, rec, "--png")
     report = _validate(rec, args.seed, png)
     if args.json:
         print(json.dumps(report))
@@ -544,13 +567,22 @@ def cmd_run(args) -> None:
     import contextlib
     import io
 
+    from robot_ipp.log import check_no_part
+    from robot_ipp.planners import Problem, get_planner
+    from robot_ipp.reward import RewardModel, world_kernel
     from robot_ipp.validate import summary_lines
-    from robot_ipp.world import write_json_atomic
+    from robot_ipp.world import load_world, write_json_atomic
 
+    get_planner(args.planner)  # bad input is one line before the first progress line
+    world = load_world(args.world)
+    Problem(RewardModel(world, world_kernel(world, args.kernel)), args.start, args.end, args.budget)
     name = args.name or f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
+    if args.name is not None and (Path(name).name != name or name in ("", ".", "..")):
+        raise UserError(f"--name must be a folder name inside --out-dir, not a path; got '{name}'")
     folder = _writable(Path(args.out_dir) / name, folder=True)
     plan_path = folder / "plan.json"
     rec = folder / "mission.mcap"
+    check_no_part(rec)
     params = mission_params(args)
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr, flush=True))
     say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
@@ -561,6 +593,8 @@ def cmd_run(args) -> None:
     with contextlib.redirect_stdout(buf):
         cmd_plan(plan_args)
     say(buf.getvalue().strip())
+    for stale in ("validation.json", "validation.png"):  # an earlier run's, of another plan now
+        (folder / stale).unlink(missing_ok=True)
     plan, world, kernel = read_plan(plan_path)
     say(f"[2/3] driving the plan in pybullet ({params.robot}, {params.follower} follower)")
     res = simulate_plan(plan, world, kernel, rec, args.seed, params, args.quiet, plan_path.read_bytes())

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -115,6 +116,15 @@ def part_path(out: str | Path) -> Path:
     return out.with_name(out.name + ".part")
 
 
+def check_no_part(out: str | Path) -> None:
+    """One line if ``out``'s ``.part`` exists: a killed run's recording, salvageable, so a new run
+    must not write over it."""
+    part = part_path(out)
+    if part.exists():
+        raise UserError(f"{part} holds the unfinished recording of an earlier run; salvage it with "
+                        f"`robot-ipp recover {part} -o FIXED.mcap`, or delete it, then run again")
+
+
 class McapRecorder(MissionSink):
     """A ``MissionSink`` that writes the mission to ``out`` (via ``out.part``)."""
 
@@ -122,6 +132,7 @@ class McapRecorder(MissionSink):
                  flush_every_s: float = 1.0, chunk_size: int = 256 * 1024):
         self.out = Path(out)
         self.part = part_path(self.out)
+        check_no_part(self.out)
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.part, "wb")
         self.w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
@@ -130,7 +141,7 @@ class McapRecorder(MissionSink):
         self._seq: dict[str, int] = {}
         self.flush_every_s = flush_every_s
         self._next_flush = flush_every_s
-        self.closed = False
+        self.closed = self.moved = False
         for name, data in metadata.items():
             self.w.add_metadata(name, {k: v if isinstance(v, str) else json.dumps(v) for k, v in data.items()})
         for name, (media, data) in attachments.items():
@@ -213,16 +224,29 @@ class McapRecorder(MissionSink):
                                         "physics_steps": result.physics_steps}.items()})
         self.close()
 
-    def close(self) -> None:
-        """Finish the file and move it into place (idempotent)."""
+    def close(self, move: bool = True) -> None:
+        """Finish the file and move it into place (idempotent). ``move=False`` (the mission broke
+        off): finish it but leave it at ``part``, so that a recording already at ``out`` is kept.
+        SIGINT and SIGTERM wait until the file is finished and moved."""
         if self.closed:
             return
         self.closed = True
-        self.w.finish()
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._fh.close()
-        os.replace(self.part, self.out)
+        masked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            self.w.finish()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            if move:
+                os.replace(self.part, self.out)
+                self.moved = True
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, masked)
+
+    @property
+    def where(self) -> Path:
+        """Where the recording is now: ``out`` once moved, else ``part``."""
+        return self.out if self.moved else self.part
 
 
 def scene_update(world: World, waypoints: np.ndarray) -> SceneUpdate:
@@ -285,7 +309,10 @@ class RunLog:
     def attachment_json(self, name: str) -> dict:
         if name not in self.attachments:
             raise UserError(f"{self.path}: the recording has no attachment '{name}'")
-        return json.loads(self.attachments[name])
+        try:
+            return json.loads(self.attachments[name])
+        except (ValueError, UnicodeDecodeError):
+            raise UserError(f"{self.path}: its attachment '{name}' is not valid JSON") from None
 
 
 def _unreadable(path: Path, e: Exception) -> UserError:
@@ -327,10 +354,19 @@ def read_run(path: str | Path) -> RunLog:
         raise _unreadable(path, e) from None
     if not topics:
         raise UserError(f"{path} holds no messages; is it a robot-ipp recording?")
-    k = len(rss[0]["rss"]) if rss else 0
-    return RunLog(path, meta, att, topics, t_min or 0, t_max or 0,
-                  np.array([r["t"] for r in rss]), np.array([(r["x"], r["y"]) for r in rss]).reshape(-1, 2),
-                  np.array([r["distance"] for r in rss]), np.array([r["rss"] for r in rss]).reshape(-1, k),
+    try:  # the samples as arrays: every record with t, x, y, distance and one finite reading per AP
+        k = len(rss[0]["rss"]) if rss else 0
+        t, xy, dist = (np.array([r["t"] for r in rss], dtype=float),
+                       np.array([(r["x"], r["y"]) for r in rss], dtype=float).reshape(-1, 2),
+                       np.array([r["distance"] for r in rss], dtype=float))
+        readings = np.array([r["rss"] for r in rss], dtype=float).reshape(len(rss), k)
+        if not (np.isfinite(t).all() and np.isfinite(xy).all() and np.isfinite(readings).all()):
+            raise ValueError("a sample that is not a finite number")
+    except (KeyError, TypeError, ValueError, IndexError) as e:
+        raise UserError(f"{path}: its /wifi/rss samples are malformed ({type(e).__name__}: {e})") from None
+    if not isinstance(status, dict):
+        raise UserError(f"{path}: its /mission/status message is not a JSON object")
+    return RunLog(path, meta, att, topics, t_min or 0, t_max or 0, t, xy, dist, readings,
                   np.array(pose_t), np.array(pose_xy).reshape(-1, 2), status)
 
 

@@ -26,7 +26,7 @@ from robot_ipp.errors import UserError
 from robot_ipp.field import RSSField, pilot_data
 from robot_ipp.gp import GPPosterior, Kernel, fit_kernel
 from robot_ipp.log import RunLog
-from robot_ipp.planners import Problem, plan_world
+from robot_ipp.planners import Problem, check_plan
 from robot_ipp.planners.walks import WalkSpace
 from robot_ipp.reward import RewardModel, arc_samples, mi_direct, world_kernel
 from robot_ipp.world import World
@@ -98,11 +98,24 @@ class _Scorer:
 def world_of_run(run: RunLog) -> tuple[World, dict]:
     plan = run.attachment_json("plan.json")
     attached = run.attachment_json("world.json")
-    world = plan_world(plan)
-    if len(attached["vertices"]) != world.n_vertices \
-            or np.abs(np.asarray(attached["vertices"], dtype=float) - world.vertices).max(initial=0) > 1e-9:
+    world, _ = check_plan(plan, f"{run.path}'s attached plan.json")
+    try:
+        vertices = np.asarray(attached["vertices"], dtype=float)
+        same = vertices.shape == world.vertices.shape and np.abs(vertices - world.vertices).max(initial=0) <= 1e-9
+    except (KeyError, TypeError, ValueError):
+        raise UserError(f"{run.path}: its attached world.json holds no vertex list") from None
+    if not same:
         raise UserError(f"{run.path}: the world '{world.name}' found here differs from the one attached to the recording")
     return world, plan
+
+
+def _number_or_none(v) -> float | None:
+    """A status field as a float, or None where the recording has none (JSON has no NaN)."""
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if np.isfinite(f) else None
 
 
 def validate_run(run: RunLog, png: str | Path | None = None, seed: int = 0) -> dict:
@@ -116,7 +129,7 @@ def validate_run(run: RunLog, png: str | Path | None = None, seed: int = 0) -> d
     report = {
         "status": run.status.get("status", "unknown"), "reason": run.status.get("reason", ""),
         "world": world.name, "start": plan["start"], "end": plan["end"], "budget": plan["budget"],
-        "planner": plan.get("planner"), "distance_m": float(run.status.get("distance_m", np.nan)),
+        "planner": plan.get("planner"), "distance_m": _number_or_none(run.status.get("distance_m")),
         "planned_mi": float(plan["mi"]),
     }
     before = sc.before()
@@ -149,7 +162,7 @@ def summary_lines(r: dict) -> list[str]:
     c = r["comparisons"]
     return [
         f"status {r['status']}{': ' + r['reason'] if r['reason'] else ''}; {r['n_samples']} samples over "
-        f"{r['distance_m']:.2f} m",
+        + (f"{r['distance_m']:.2f} m" if r["distance_m"] is not None else "an unknown distance (no /mission/status)"),
         f"MI planned {r['planned_mi']:.4f} nats, realised {r['realized_mi']:.4f} nats "
         f"({100 * (r['realized_mi'] / r['planned_mi'] - 1):+.1f} %)" if r["planned_mi"] else
         f"MI realised {r['realized_mi']:.4f} nats",

@@ -162,7 +162,18 @@ def test_sigterm_finishes_the_file(tmp_path):
     assert r.status["status"] == "interrupted" and r.topics["/wifi/rss"] > 0
 
 
-@pytest.mark.parametrize("case", ["missing", "corrupt", "other_world", "not_a_plan"])
+BAD_PLANS = {  # a hand-edited plan: every one is refused before the simulator starts
+    "float_ids": {**PLAN_20, "path": [0, 1, 3.5, 1, 0]},
+    "bool_ids": {**PLAN_20, "path": [False, True, False]},
+    "kernel_text": {**PLAN_20, "kernel": "paper"},
+    "world_list": {**PLAN_20, "world": ["area_one"]},
+    "mi_text": {**PLAN_20, "mi": "abc"},
+    "budget_null": {**PLAN_20, "budget": None},
+    "over_budget": {**PLAN_20, "budget": 2.0},
+}
+
+
+@pytest.mark.parametrize("case", ["missing", "corrupt", "other_world", "not_a_plan", "folder", *BAD_PLANS])
 def test_bad_plan_is_one_line_exit_2(tmp_path, capsys, case):
     plan = tmp_path / "plan.json"
     if case == "corrupt":
@@ -171,6 +182,10 @@ def test_bad_plan_is_one_line_exit_2(tmp_path, capsys, case):
         plan.write_text(json.dumps({**PLAN_20, "path": [0, 1, 60, 1, 0]}))
     elif case == "not_a_plan":
         plan.write_text(json.dumps({"hello": 1}))
+    elif case == "folder":
+        plan.mkdir()
+    elif case in BAD_PLANS:
+        plan.write_text(json.dumps(BAD_PLANS[case]))
     rc, out, err = run(capsys, "simulate", "--plan", plan, "--out", tmp_path / "x.mcap")
     assert rc == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and err.startswith("robot-ipp: error:")
@@ -217,3 +232,120 @@ def test_truncated_recording_is_one_line_exit_2_and_recoverable(mission, tmp_pat
     assert rc == 0, err
     r = read_run(tmp_path / "new" / "fixed.mcap")
     assert 0 < len(r.samples_xy) < 41  # the first half of the run, up to its last complete chunk
+
+
+@pytest.mark.parametrize("argv", [["inspect", "REC", "--csv", "REC"], ["inspect", "REC", "--render", "REC"],
+                                  ["validate", "REC", "--png", "REC"], ["simulate", "--plan", "PLAN", "--out", "PLAN"]])
+def test_an_output_over_its_own_input_is_refused(mission, capsys, argv):
+    """--csv/--render/--png naming the recording, or --out naming the plan: one line, and the
+    input is left as it was (it used to be written over)."""
+    d, plan, rec = mission
+    before = {rec: rec.read_bytes(), plan: plan.read_bytes()}
+    rc, _, err = run(capsys, *[{"REC": rec, "PLAN": plan}.get(a, a) for a in argv])
+    assert rc == 2 and err.count("\n") == 1 and "is the input itself" in err
+    assert {rec: rec.read_bytes(), plan: plan.read_bytes()} == before
+
+
+def test_simulate_keeps_a_killed_runs_part(mission, tmp_path, capsys):
+    """A .part beside --out is a killed run's recording: refused, not written over."""
+    out = tmp_path / "again.mcap"
+    part = tmp_path / "again.mcap.part"
+    part.write_bytes(b"a killed run's chunks")
+    rc, _, err = run(capsys, "simulate", "--plan", mission[1], "--out", out, "--quiet")
+    assert rc == 2 and err.count("\n") == 1 and "robot-ipp recover" in err
+    assert part.read_bytes() == b"a killed run's chunks" and not out.exists()
+
+
+@pytest.mark.parametrize("fault", ["bug", "disk_full", "second_ctrl_c"])
+def test_a_mission_that_breaks_off_keeps_the_older_recording(mission, tmp_path, capsys, monkeypatch, fault):
+    """The mission stops with an exception after writing some messages: the older recording at
+    --out is kept; what was written is finished (readable) in NAME.mcap.part. A full disk is one
+    line and exit 2, a second Ctrl-C exit 130, a bug its traceback."""
+    import robot_ipp.sim.mission as mission_mod
+
+    out = tmp_path / "kept.mcap"
+    shutil.copy(mission[2], out)
+    older = out.read_bytes()
+    real = mission_mod.run_mission
+
+    def breaks(world, wp, field, kernel, rng, params, sink, stop, **kw):
+        sink.start(world, wp, kw["path"])
+        sink.log(0.5, "info", "driving")
+        raise {"bug": RuntimeError("a bug"), "disk_full": OSError(28, "No space left on device"),
+               "second_ctrl_c": KeyboardInterrupt()}[fault]
+
+    monkeypatch.setattr(mission_mod, "run_mission", breaks)
+    if fault == "bug":
+        with pytest.raises(RuntimeError, match="a bug"):
+            main(["simulate", "--plan", str(mission[1]), "--out", str(out), "--quiet"])
+    else:
+        try:
+            rc = main(["simulate", "--plan", str(mission[1]), "--out", str(out), "--quiet"])
+        except SystemExit as e:  # the CLI's exit 130, as for a stopped plan
+            rc = e.code
+        err = capsys.readouterr().err
+        assert rc == (2 if fault == "disk_full" else 130) and err.count("\n") == 1 and "kept.mcap.part" in err
+    monkeypatch.setattr(mission_mod, "run_mission", real)
+    assert out.read_bytes() == older
+    part = read_run(tmp_path / "kept.mcap.part")
+    assert part.topics == {"/map/scene": 1, "/log": 1} and "plan.json" in part.attachments
+
+
+def test_a_recording_without_samples_or_status_inspects_and_validates_in_one_line(tmp_path, capsys):
+    """No /wifi/rss and no /mission/status (a run killed at once, then recovered): inspect says
+    0 samples; validate says there is nothing to validate, one line."""
+    from robot_ipp.log import McapRecorder
+
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(PLAN_20))
+    world_json = (Path(__file__).resolve().parent.parent / "worlds" / "area_one" / "world.json").read_bytes()
+    rec = McapRecorder(tmp_path / "empty.mcap", {}, {"plan.json": ("application/json", plan.read_bytes()),
+                                                     "world.json": ("application/json", world_json)})
+    rec.log(0.0, "info", "started")
+    rec.close()
+    rc, out, err = run(capsys, "inspect", tmp_path / "empty.mcap", "--json")
+    assert rc == 0, err
+    assert json.loads(out)["n_samples"] == 0
+    rc, _, err = run(capsys, "validate", tmp_path / "empty.mcap")
+    assert rc == 2 and err.count("\n") == 1 and "holds no WiFi samples" in err
+
+
+def test_validate_reports_an_unknown_distance_as_null():
+    from robot_ipp.validate import _number_or_none
+
+    assert [_number_or_none(v) for v in (None, float("nan"), "x", 3, 2.5)] == [None, None, None, 3.0, 2.5]
+
+
+def test_run_into_a_used_folder_drops_the_older_validation(tmp_path, capsys, monkeypatch):
+    """A new run in a folder of an earlier one: once the new plan is written, the earlier
+    validation.json/png (of the other plan) are removed, so an interrupted run leaves no mismatch."""
+    import robot_ipp.cli as cli
+
+    folder = tmp_path / "r"
+    folder.mkdir()
+    for name in ("validation.json", "validation.png", "plan.json"):
+        (folder / name).write_text("the earlier run's")
+
+    def interrupted(*a, **k):
+        raise SystemExit(130)
+
+    monkeypatch.setattr(cli, "simulate_plan", interrupted)
+    with pytest.raises(SystemExit):
+        main(["run", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "12", "--planner", "greedy",
+              "--out-dir", str(tmp_path), "--name", "r", "--quiet"])
+    assert sorted(p.name for p in folder.iterdir()) == ["plan.json"]
+    assert json.loads((folder / "plan.json").read_text())["budget"] == 12
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--start", "99"], "start vertex 99 is not in world area_one"),
+    (["--planner", "foo"], "unknown planner 'foo'"),
+    (["--world", "nowhere"], "unknown world 'nowhere'"),
+    (["--name", "../elsewhere"], "--name must be a folder name inside --out-dir"),
+])
+def test_run_bad_input_is_one_line_before_any_progress_line(tmp_path, capsys, argv, message):
+    base = {"--world": "area_one", "--start": "0", "--end": "0", "--budget": "12", "--planner": "greedy"}
+    base.update(dict(zip(argv[::2], argv[1::2])))
+    rc, _, err = run(capsys, "run", *[x for kv in base.items() for x in kv], "--out-dir", tmp_path)
+    assert rc == 2 and err.count("\n") == 1 and message in err, err
+    assert not any(tmp_path.iterdir())

@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
@@ -38,6 +39,46 @@ def plan_world(plan: dict) -> World:
     if world.name != plan["world"]:
         raise UserError(f"the plan is for world '{plan['world']}', but its folder holds world '{world.name}'")
     return world
+
+
+PLAN_KEYS = ("planner", "world", "start", "end", "budget", "path", "mi")
+"""the keys every plan JSON (``robot-ipp plan --out``) holds"""
+
+
+def check_plan(plan, where: str) -> tuple[World, list[int]]:
+    """A plan's world and path, after checking what a reader of the plan relies on: its keys and
+    their types, a path that is a walk of that world from start to end, within the budget. One
+    UserError line naming ``where`` (the plan file, or the recording it is attached to) if not."""
+    if not isinstance(plan, dict) or any(k not in plan for k in PLAN_KEYS):
+        raise UserError(f"{where} is not a robot-ipp plan: it needs the keys {', '.join(PLAN_KEYS)}")
+
+    def is_int(v) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    def is_number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    bad = [k for k, ok in (("planner", isinstance(plan["planner"], str)), ("world", isinstance(plan["world"], str)),
+                           ("world_dir", isinstance(plan.get("world_dir", ""), (str, type(None)))),
+                           ("start", is_int(plan["start"])), ("end", is_int(plan["end"])),
+                           ("budget", is_number(plan["budget"])), ("mi", is_number(plan["mi"])),
+                           ("path", isinstance(plan["path"], list) and len(plan["path"]) > 0
+                            and all(is_int(v) for v in plan["path"])),
+                           ("kernel", isinstance(plan.get("kernel", {}), (dict, type(None))))) if not ok]
+    if bad:
+        raise UserError(f"{where}: the plan's {', '.join(bad)} {'is' if len(bad) == 1 else 'are'} not of the right type "
+                        "(world and planner: text; start, end, path: vertex ids; budget, mi: finite numbers)")
+    world = plan_world(plan)
+    path = list(plan["path"])
+    try:
+        cost = world.check_path(path)
+    except UserError as e:
+        raise UserError(f"{where}: its path is not a walk of world {world.name} ({e}); is it a plan for another world?") from None
+    if path[0] != plan["start"] or path[-1] != plan["end"]:
+        raise UserError(f"{where}: the path does not run from start {plan['start']} to end {plan['end']}")
+    if cost > plan["budget"] + BUDGET_EPS:
+        raise UserError(f"{where}: the path is {cost:g} m long, over the plan's budget of {plan['budget']:g} m")
+    return world, path
 
 
 @dataclass(frozen=True)

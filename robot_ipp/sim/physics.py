@@ -25,21 +25,24 @@ import numpy as np
 
 
 @contextlib.contextmanager
-def quiet_stdout():
-    """Silence C-level writes to stdout (pybullet prints its build time and URDF notes there),
-    so that ``--json`` output stays parseable."""
+def quiet_stdout(fds: tuple[int, ...] = (1,)):
+    """Silence C-level writes to stdout (pybullet prints URDF notes there), so that ``--json``
+    output stays parseable; ``fds=(1, 2)`` silences stderr too."""
     sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = [os.dup(fd) for fd in fds]
     try:
         with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 1)
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
             yield
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        for fd, keep in zip(fds, saved):
+            os.dup2(keep, fd)
+            os.close(keep)
 
 
-with quiet_stdout():
+with quiet_stdout((1, 2)):  # its build-time banner goes to stderr: a one-line error stays one line
     import pybullet
     import pybullet_data
     from pybullet_utils.bullet_client import BulletClient
