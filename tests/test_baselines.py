@@ -13,6 +13,7 @@ from robot_ipp.planners.greedy import SteinerRouter
 from robot_ipp.planners.recursive_greedy import RGOptions, _RecursiveGreedy
 from robot_ipp.planners.walks import WalkSpace
 from robot_ipp.reward import RewardModel
+from robot_ipp.world import load_world
 
 FAST = {"rl": {"episodes": 200}, "rl-naive": {"episodes": 200}, "ga": {"generations": 10}}
 
@@ -379,3 +380,29 @@ def test_hill_climb_without_shift_draws_as_the_mutation_alone(model):
                 if model.f(list(cand)) > f_best:
                     best, f_best = cand, model.f(list(cand))
         assert hill_climb(problem, list(start), np.random.default_rng(5), 150, shift=shift).path == list(best)
+
+
+CUT_WORLDS = {  # v_t cuts the graph: every walk from one side to the other would pass it
+    "bowtie": {"vertices": [[1.0, 1.0], [1.0, 3.0], [2.0, 2.0], [3.0, 1.0], [3.0, 3.0]],
+               "edges": [[0, 1], [0, 2], [1, 2], [2, 3], [2, 4], [3, 4]]},
+    "two_vertices": {"vertices": [[1.0, 1.0], [3.0, 1.0]], "edges": [[0, 1]]},
+}
+
+
+@pytest.mark.parametrize("name", ["greedy", "rg", "ga", "brute"])
+@pytest.mark.parametrize("world,start,end,budget", [("bowtie", 2, 2, 8.0), ("bowtie", 2, 2, 12.0), ("bowtie", 0, 2, 9.0),
+                                                    ("bowtie", 3, 2, 6.0), ("two_vertices", 0, 0, 10.0)])
+def test_baselines_are_valid_where_the_terminal_cuts_the_graph(tmp_path, name, world, start, end, budget):
+    """A terminal that is a cut vertex (a doorway between two rooms, say): the baselines return
+    valid answers within budget, at most the brute-force optimum (greedy and RG used to crash, or
+    to return a walk through v_t, on such worlds; the shipped ones have no cut vertex)."""
+    from tests.conftest import small_spec, write_world
+
+    folder = write_world(tmp_path / world, small_spec(name=world, **CUT_WORLDS[world]))
+    model = RewardModel.for_world(load_world(folder), "paper")
+    problem = Problem(model, start, end, budget)
+    fast = {"ga": {"generations": 5, "population": 20}}.get(name, {})
+    res = run_planner(name, problem, np.random.default_rng(0), make_options(name, **fast))
+    assert res.cost == pytest.approx(check_answer(problem, res.path))
+    best = run_planner("brute", problem, np.random.default_rng(0), make_options("brute"))
+    assert res.mi <= best.mi * (1 + 1e-9) and res.mi == pytest.approx(model.f(res.path), rel=1e-12)

@@ -65,6 +65,8 @@ class SteinerRouter:
         s, t = self.start, self.end
         if any(not np.isfinite(d[s, v]) or not np.isfinite(d[v, t]) for v in inner):
             return None
+        if not np.isfinite(d[np.ix_(inner, inner)]).all():  # stops v_t cuts apart: no walk visits both
+            return None
         if len(inner) <= 1:
             return inner
         if len(inner) <= EXACT_MAX:

@@ -75,10 +75,13 @@ class _RecursiveGreedy:
         return tuple(self.space.join(list(stops))[1:])
 
     def middles(self, s: int, t: int, budget: float):
-        """Middle vertices v of a split s -> v -> t that fit the budget (v_t only as t itself)."""
+        """Middle vertices v of a split s -> v -> t that fit the budget (v_t only as t itself), and
+        that the walk space reaches (a finite s -> v -> t: where v_t cuts the graph, not every
+        vertex is, even with an unbounded budget)."""
         d = self.dist
         for v in range(self.n):
-            if (v != self.end or v == t) and d[s, v] + d[v, t] <= budget + BUDGET_EPS:
+            via = d[s, v] + d[v, t]
+            if (v != self.end or v == t) and np.isfinite(via) and via <= budget + BUDGET_EPS:
                 yield v
 
     # -- the recursion --------------------------------------------------------------------------
@@ -105,7 +108,8 @@ class _RecursiveGreedy:
                 mark = ev.mark()
                 for u in first[1]:
                     ev.step(u)
-                second = self.solve(v, t, budget - ev.cost + mark.cost, depth - 1)
+                # at v = v_t the first half has arrived: the walk ends there (a second half would pass v_t)
+                second = (0.0, ()) if v == self.end else self.solve(v, t, budget - ev.cost + mark.cost, depth - 1)
                 ev.rewind(mark)
                 if second is not None and first[0] + second[0] > best[0]:
                     best = (first[0] + second[0], first[1] + second[1])
