@@ -44,8 +44,8 @@ def _points(text: str | None, what: str) -> np.ndarray | None:
         pts = np.array([[float(c) for c in p.split(",")] for p in text.split(";") if p.strip()])
     except ValueError:
         pts = np.zeros((0, 3))
-    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0:
-        raise UserError(f"{what} must be 'x,y;x,y;...' in metres, got '{text}'")
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) == 0 or not np.isfinite(pts).all():
+        raise UserError(f"{what} must be 'x,y;x,y;...' in metres (finite numbers), got '{text}'")
     return pts
 
 
@@ -148,6 +148,8 @@ def cmd_world_render(args) -> None:
         else:
             try:
                 j = int(args.ap)
+                if j < 0:
+                    raise IndexError(j)
                 layer = rss[:, j]
             except (ValueError, IndexError):
                 raise UserError(f"--ap must be 'max' or an AP index 0-{len(world.access_points) - 1}") from None
@@ -163,10 +165,22 @@ def cmd_world_build(args) -> None:
     _writable(args.out, folder=True)
     params = BuildParams(spacing=args.spacing, clearance=args.clearance, diagonal=args.diagonal,
                          sample_interval=args.sample_interval, n_aps=args.n_aps, n_pilot=args.n_pilot)
-    if not (args.sample_interval > 0):
-        raise UserError(f"--sample-interval must be > 0 m, got {args.sample_interval}")
+    import math
+
+    for flag, v, least in (("--sample-interval", args.sample_interval, 0.0), ("--spacing", args.spacing, 0.0),
+                           ("--scale", args.scale, 0.0)):
+        if not (v > least and math.isfinite(v)):
+            raise UserError(f"{flag} must be a finite number > {least:g}, got {v}")
+    if not (args.clearance >= 0 and math.isfinite(args.clearance)):
+        raise UserError(f"--clearance must be a finite number >= 0 m, got {args.clearance}")
+    if args.n_aps < 1:
+        raise UserError(f"--n-aps must be >= 1, got {args.n_aps}")
+    pilot = _points(args.pilot, "--pilot")
+    if (len(pilot) if pilot is not None else args.n_pilot) < 3:  # the world's default kernel is fitted to them
+        raise UserError(f"a world needs at least 3 pilot locations to fit its kernel, got "
+                        f"{len(pilot) if pilot is not None else args.n_pilot}")
     world = build_world(args.floorplan, args.scale, args.out, params, np.random.default_rng(args.seed), origin=origin,
-                        access_points=_points(args.aps, "--aps"), pilot=_points(args.pilot, "--pilot"), name=args.name)
+                        access_points=_points(args.aps, "--aps"), pilot=pilot, name=args.name)
     print(f"wrote {Path(args.out) / 'world.json'}: {world.n_vertices} vertices, {len(world.edges)} edges, "
           f"{len(world.access_points)} access points, {len(world.pilot)} pilot locations")
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -276,6 +278,10 @@ class BuildParams:
     n_pilot: int = 20
 
 
+MAX_GRID_POINTS = 4e6
+"""the most grid points ``build_world`` lays over a floor plan (a 2 km square at 1 m)"""
+
+
 def build_world(
     floorplan_path: str | Path,
     resolution: float,
@@ -297,6 +303,10 @@ def build_world(
         raise UserError(f"--spacing must be > 0 m, got {params.spacing}")
     plan = load_floorplan(floorplan_path, resolution, origin)
     xmin, xmax, ymin, ymax = plan.extent
+    cells = ((xmax - xmin) / params.spacing) * ((ymax - ymin) / params.spacing)
+    if not cells <= MAX_GRID_POINTS:
+        raise UserError(f"a {params.spacing:g} m grid over {xmax - xmin:g} x {ymax - ymin:g} m is {cells:.3g} points "
+                        f"(at most {MAX_GRID_POINTS:g}); raise --spacing or check --scale")
     xs = np.arange(xmin + params.spacing / 2, xmax, params.spacing)
     ys = np.arange(ymin + params.spacing / 2, ymax, params.spacing)
     gx, gy = np.meshgrid(xs, ys)  # rows: y ascending, columns: x ascending
@@ -339,8 +349,6 @@ def build_world(
     if pilot is None:
         pilot = free_pts[rng.choice(len(free_pts), size=min(params.n_pilot, len(free_pts)), replace=False)]
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    save_floorplan(out / "floorplan.png", plan.labels)
     spec = {
         "name": name or out.name,
         "description": f"built from {Path(floorplan_path).name} by robot-ipp world build",
@@ -353,7 +361,19 @@ def build_world(
         "kernel": {"default": "fitted"},
         "field": {"seed": int(rng.integers(2**31))},
     }
-    write_world_file(out, spec)
+    # built and checked beside the target first: a build that fails leaves a world already at
+    # ``out`` as it was, and no half-built folder
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.building-"))
+    try:
+        save_floorplan(staging / "floorplan.png", plan.labels)
+        write_world_file(staging, spec)
+        load_world(staging)
+        out.mkdir(exist_ok=True)
+        for name_ in ("floorplan.png", WORLD_FILE):
+            os.replace(staging / name_, out / name_)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return load_world(out)
 
 

@@ -78,6 +78,27 @@ def test_world_build_command(capsys, two_rooms_png, tmp_path):
     assert rc == 0 and json.loads(text)["mi"] > 0
 
 
+
+def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_png, tmp_path, monkeypatch):
+    """The new world is built and checked beside the target: a build that fails at its check
+    leaves the world at --out byte for byte, and no half-built folder."""
+    import robot_ipp.world as world_mod
+
+    out = tmp_path / "mine"
+    argv = ["world", "build", "--floorplan", str(two_rooms_png), "--scale", "0.05", "--spacing", "1.0", "--out", str(out)]
+    assert run(capsys, *argv)[0] == 0
+    before = {f.name: f.read_bytes() for f in out.iterdir()}
+
+    def refuse(folder):
+        raise UserError(f"{folder}: edge 17-18 crosses a wall")
+
+    monkeypatch.setattr(world_mod, "load_world", refuse)
+    rc, _, err = run(capsys, *argv[:-2], "--spacing", "0.8", "--out", str(out))
+    assert rc == 2 and err.count("\n") == 1 and "crosses a wall" in err
+    assert {f.name: f.read_bytes() for f in out.iterdir()} == before
+    assert sorted(f.name for f in tmp_path.iterdir()) == sorted(["mine", two_rooms_png.name])
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -89,8 +110,16 @@ def test_world_build_command(capsys, two_rooms_png, tmp_path):
         (["world", "show", "area_one", "--kernel", "best"], "invalid choice"),
         (["world", "render", "area_one", "--layer", "rss", "--ap", "99"], "--ap must be"),
         (["world", "build", "--floorplan", "/nonexistent.png", "--scale", "0.05", "--out", "/tmp/x"], "does not exist"),
-        (["world", "build", "--floorplan", "PLAN", "--scale", "0", "--out", "/tmp/x"], "scale must be > 0"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0", "--out", "/tmp/x"], "scale must be a finite number > 0"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--aps", "1,2,3", "--out", "/tmp/x"], "--aps must be"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "inf", "--out", "/tmp/x"], "--scale must be a finite number > 0"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--spacing", "inf", "--out", "/tmp/x"], "--spacing must be"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--spacing", "1e-4", "--out", "/tmp/x"], "raise --spacing"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--clearance", "-1", "--out", "/tmp/x"], "--clearance must be"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--n-aps", "0", "--out", "/tmp/x"], "--n-aps must be >= 1"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--n-pilot", "2", "--out", "/tmp/x"], "at least 3 pilot"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--origin=nan,0", "--out", "/tmp/x"], "finite numbers"),
+        (["world", "render", "area_one", "--layer", "rss", "--ap=-1"], "--ap must be"),
         (["frobnicate"], "invalid choice"),
     ],
 )

@@ -52,7 +52,9 @@ class GAOptions:
 class _GA:
     def __init__(self, problem: Problem, rng: np.random.Generator, opts: GAOptions):
         if opts.population < 2 or opts.generations < 1 or not (1 <= opts.tournament <= opts.population):
-            raise UserError(f"ga needs --population >= 2 (got {opts.population}), --generations >= 1 (got {opts.generations}) and a tournament of 1 to population walks")
+            raise UserError(f"ga needs --population >= 2 (got {opts.population}), --generations >= 1 (got "
+                            f"{opts.generations}) and a tournament of 1 to --population walks (its tournament is "
+                            f"{opts.tournament}, so --population >= {max(2, opts.tournament)})")
         self.problem, self.rng, self.opts = problem, rng, opts
         self.space = WalkSpace(problem)
         self.budget = problem.budget
