@@ -108,8 +108,12 @@ class _RecursiveGreedy:
                 mark = ev.mark()
                 for u in first[1]:
                     ev.step(u)
-                # at v = v_t the first half has arrived: the walk ends there (a second half would pass v_t)
-                second = (0.0, ()) if v == self.end else self.solve(v, t, budget - ev.cost + mark.cost, depth - 1)
+                second = self.solve(v, t, budget - ev.cost + mark.cost, depth - 1)
+                if v == self.end and second is not None:
+                    # at v = v_t the first half has arrived: the walk ends there (a second half would
+                    # pass v_t). The second half is still solved, as the kept runs' effort counts its
+                    # evaluations; its gain is >= 0, so dropping it never changes a winner there
+                    second = (0.0, ())
                 ev.rewind(mark)
                 if second is not None and first[0] + second[0] > best[0]:
                     best = (first[0] + second[0], first[1] + second[1])
