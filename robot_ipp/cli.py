@@ -407,7 +407,7 @@ def _versions() -> dict:
 def mission_params(args):
     import math
 
-    for flag, v in (("--max-speed", args.max_speed), ("--timeout", args.timeout)):  # before pybullet's import banner
+    for flag, v in (("--max-speed", args.max_speed), ("--timeout", args.timeout)):  # before the simulator is imported
         if v is not None and not (v > 0 and math.isfinite(v)):
             raise UserError(f"{flag} must be a positive finite number, got {v}")
     from robot_ipp.sim.follower import FollowerParams
@@ -481,14 +481,9 @@ def _mission_line(res, out: Path) -> str:
 
 
 def cmd_simulate(args) -> None:
-    from robot_ipp.log import check_no_part
-
     plan, world, kernel = read_plan(args.plan)
     out = _writable(args.out)
     _not_the_input(out, args.plan, "--out")
-    if out.suffix != ".mcap":
-        raise UserError(f"the recording must be a .mcap file, got {out}")
-    check_no_part(out)
     res = simulate_plan(plan, world, kernel, out, args.seed, mission_params(args), args.quiet, Path(args.plan).read_bytes())
     print(_mission_line(res, out))
     if res.status == "interrupted":
@@ -581,15 +576,14 @@ def cmd_run(args) -> None:
     import contextlib
     import io
 
+    from robot_ipp.env import check_problem
     from robot_ipp.log import check_no_part
-    from robot_ipp.planners import Problem, get_planner
-    from robot_ipp.reward import RewardModel, world_kernel
+    from robot_ipp.planners import get_planner
     from robot_ipp.validate import summary_lines
     from robot_ipp.world import load_world, write_json_atomic
 
-    get_planner(args.planner)  # bad input is one line before the first progress line
-    world = load_world(args.world)
-    Problem(RewardModel(world, world_kernel(world, args.kernel)), args.start, args.end, args.budget)
+    get_planner(args.planner)  # bad input is one line before the first progress line (no kernel fit yet)
+    check_problem(load_world(args.world), args.start, args.end, args.budget)
     name = args.name or f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
     if args.name is not None and (Path(name).name != name or name in ("", ".", "..")):
         raise UserError(f"--name must be a folder name inside --out-dir, not a path; got '{name}'")

@@ -23,9 +23,8 @@ from robot_ipp.reward import RewardModel
 BUDGET_EPS = 1e-9
 
 
-def check_problem(model: RewardModel, start: int, end: int, budget: float) -> None:
-    """One-line UserError when no valid path exists for <v_s, v_t, B>."""
-    world = model.world
+def check_problem(world, start: int, end: int, budget: float) -> None:
+    """One-line UserError when no valid path exists for <v_s, v_t, B> on ``world``."""
     for name, v in (("start", start), ("end", end)):
         if not (0 <= v < world.n_vertices):
             raise UserError(f"{name} vertex {v} is not in world {world.name} (ids 0-{world.n_vertices - 1})")
@@ -67,7 +66,7 @@ class IPPEnv(gym.Env):
         self.done = True
 
     def _configure(self, end: int, budget: float) -> None:
-        check_problem(self.model, self.start, end, budget)
+        check_problem(self.model.world, self.start, end, budget)
         self.end, self.budget = int(end), float(budget)
         n = self.world.n_vertices
         self.max_len = max_walk_len(self.world, budget)

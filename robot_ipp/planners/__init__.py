@@ -91,7 +91,7 @@ class Problem:
     budget: float
 
     def __post_init__(self):
-        check_problem(self.model, self.start, self.end, self.budget)
+        check_problem(self.model.world, self.start, self.end, self.budget)
 
     @property
     def world(self) -> World:

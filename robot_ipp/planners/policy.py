@@ -141,8 +141,7 @@ def train_policy(model: RewardModel, space: ConfigSpace, opts: rl.RLOptions, rng
     if opts.init_from or opts.resume:
         raise UserError("a policy trains from a random network; --init-from and --resume are for `robot-ipp plan`")
     rl.check_options(opts)
-    if isinstance(eval_every, bool) or not isinstance(eval_every, int) or eval_every < 1:
-        raise UserError(f"--eval-every must be an integer >= 1 (episodes between zero-shot validations), got {eval_every!r}")
+    rl.check_count("--eval-every", eval_every, 1, " (episodes between zero-shot validations)")
     device = rl.resolve_device(opts.device)
     t0 = time.perf_counter()
     validation = [space.draw(world, rng) for _ in range(n_eval)]
@@ -217,8 +216,7 @@ def plan_zero_shot(problem: Problem, rng: np.random.Generator, opts: ZeroShotOpt
     """One greedy rollout of a trained policy on <v_s, v_t, B>, within A' at every step: no training.
     With ``polish``, a hill climb from the rollout's walk follows, drawing from ``rng`` (the rollout
     draws nothing)."""
-    if isinstance(opts.polish, bool) or not isinstance(opts.polish, (int, np.integer)) or opts.polish < 0:
-        raise UserError(f"polish must be an integer >= 0 (local-search trials), got {opts.polish!r}")
+    rl.check_count("polish", opts.polish, 0, " (local-search trials)")
     device = rl.resolve_device(opts.device)
     t0 = time.perf_counter()
     qnet, blob = load_policy(opts.init_from, problem, device)

@@ -1095,6 +1095,12 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
     return False
 
 
+def check_count(name: str, v, least: int, what: str = "") -> None:
+    """One-line UserError unless ``v`` is an integer (not a bool) >= ``least``; ``what`` says what it counts."""
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
+        raise UserError(f"{name} must be an integer >= {least}{what}, got {v!r}")
+
+
 def check_options(opts: RLOptions) -> None:
     if opts.exploration not in ("constrained", "naive"):
         raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
@@ -1104,9 +1110,7 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
     for name, least, what in (("go_explore", 0, ""), ("archive_cells", 1, ""), ("polish", 0, " (local-search trials)"),
                               ("imitate_elites", 1, " (basins whose best walks are imitated)")):
-        v = getattr(opts, name)
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
-            raise UserError(f"{name} must be an integer >= {least}{what}, got {v!r}")
+        check_count(name, getattr(opts, name), least, what)
     if not 0.0 <= opts.polish_share < 1.0:
         raise UserError(f"polish_share must be in [0, 1) (a share of the run's episodes), got {opts.polish_share}")
     if opts.polish_share and opts.polish:
