@@ -114,10 +114,12 @@ def cmd_world_list(args) -> None:
 
 
 def cmd_world_show(args) -> None:
+    from robot_ipp.field import field_settings
     from robot_ipp.reward import world_kernel
     from robot_ipp.world import load_world
 
     world = load_world(args.name)
+    field_settings(world)  # the whole world file is checked, though show does not use its field
     kernel = world_kernel(world, args.kernel)
     out = world.to_json()
     out["kernel"] = kernel.to_json()

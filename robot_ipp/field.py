@@ -64,18 +64,45 @@ class FieldParams:
     """random Fourier features per shadowing field."""
 
 
+#: settings that must be > 0 (the rest: >= 0, or any finite number where a sign has a meaning)
+_POSITIVE = frozenset({"d0_m", "corr_los_m", "corr_nlos_m"})
+_NON_NEGATIVE = frozenset({"shadow_los_db", "shadow_nlos_db", "noise_db", "exponent", "light_wall_db", "heavy_wall_db"})
+MAX_FEATURES = 4096
+"""the most random Fourier features per shadowing field"""
+
+
+def field_settings(world: World) -> tuple[int, dict]:
+    """The world file's ``field``: its seed and its overrides of FieldParams, each checked (a
+    one-line UserError for an unknown name, a value of the wrong type or out of range)."""
+    spec = dict(world.field)
+    where = f"world {world.name}: field setting"
+    seed = spec.pop("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise UserError(f"{where} 'seed' must be a whole number >= 0, got {seed!r}")
+    known = {f.name for f in fields(FieldParams)}
+    unknown = set(spec) - known
+    if unknown:
+        raise UserError(f"world {world.name}: unknown field setting(s) {sorted(unknown)}; known: {sorted(known)}")
+    for name, v in spec.items():
+        if name == "n_features":
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_FEATURES:
+                raise UserError(f"{where} 'n_features' must be a whole number from 1 to {MAX_FEATURES}, got {v!r}")
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise UserError(f"{where} '{name}' must be a finite number, got {v!r}")
+        if (name in _POSITIVE and not v > 0) or (name in _NON_NEGATIVE and not v >= 0):
+            raise UserError(f"{where} '{name}' must be {'> 0' if name in _POSITIVE else '>= 0'}, got {v!r}")
+        spec[name] = float(v)
+    return seed, spec
+
+
 class RSSField:
     """The ground-truth RSS field of a world's access points, fixed by a seed."""
 
     def __init__(self, world: World, params: FieldParams | None = None, seed: int | None = None):
-        spec = dict(world.field)
-        file_seed = spec.pop("seed", 0)
+        file_seed, overrides = field_settings(world)
         self.seed = int(file_seed if seed is None else seed)
-        known = {f.name for f in fields(FieldParams)}
-        unknown = set(spec) - known
-        if unknown:
-            raise UserError(f"world {world.name}: unknown field setting(s) {sorted(unknown)}; known: {sorted(known)}")
-        self.params = replace(params or FieldParams(), **spec)
+        self.params = replace(params or FieldParams(), **overrides)
         self.world = world
         self.aps = world.access_points
         rng = np.random.default_rng(self.seed)

@@ -29,6 +29,9 @@ WORLD_FILE = "world.json"
 #: where shipped worlds live (override with ROBOT_IPP_WORLDS)
 WORLDS_DIR = Path(os.environ.get("ROBOT_IPP_WORLDS", Path(__file__).resolve().parent.parent / "worlds"))
 KERNEL_NAMES = ("exponential", "matern32", "matern52", "rbf")
+MAX_EDGE_SAMPLES = 1000
+"""the most samples one edge may hold (longest edge / sample_interval): beyond it the GP's
+matrices of a single walk outgrow memory"""
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,6 +180,23 @@ def _array(spec: dict, key: str, wf: Path, cols: int, dtype=np.float64) -> np.nd
     return a
 
 
+def _real(v) -> float:
+    """A JSON number as a float; bools and strings are no numbers (TypeError)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError(v)
+    return float(v)
+
+
+def _on_plan(pts: np.ndarray, key: str, plan: FloorPlan, wf: Path) -> None:
+    """One line for the first of ``pts`` (a world file's ``key``) that lies off the floor plan's image."""
+    what = {"vertices": "vertex", "access_points": "access point", "pilot": "pilot location"}[key]
+    xmin, xmax, ymin, ymax = plan.extent
+    off = np.flatnonzero((pts[:, 0] < xmin) | (pts[:, 0] > xmax) | (pts[:, 1] < ymin) | (pts[:, 1] > ymax))
+    if len(off):
+        raise UserError(f"world file {wf}: {what} {off[0]} at {pts[off[0]].tolist()} lies off the floor plan "
+                        f"(x {xmin:g} to {xmax:g} m, y {ymin:g} to {ymax:g} m)")
+
+
 def world_from_spec(spec: dict, root: Path) -> World:
     """Build a World from a parsed world file; ``root`` is the folder the image path is relative to."""
     wf = root / WORLD_FILE
@@ -186,18 +206,27 @@ def world_from_spec(spec: dict, root: Path) -> World:
     if not isinstance(fp, dict) or "image" not in fp or "resolution" not in fp:
         raise UserError(f"world file {wf} needs \"floorplan\": {{\"image\", \"resolution\", \"origin\"}}")
     try:
-        resolution = float(fp["resolution"])
-        origin = tuple(float(v) for v in fp.get("origin", (0.0, 0.0)))
+        resolution = _real(fp["resolution"])
+        origin = tuple(_real(v) for v in fp.get("origin", (0.0, 0.0)))
     except (TypeError, ValueError):
         raise UserError(f"world file {wf}: floorplan resolution and origin must be numbers") from None
-    if len(origin) != 2:
-        raise UserError(f"world file {wf}: floorplan origin must be [x, y] in metres")
-    plan = load_floorplan(root / str(fp["image"]), resolution, origin)
+    if len(origin) != 2 or not all(np.isfinite(origin)):
+        raise UserError(f"world file {wf}: floorplan origin must be [x, y], two finite numbers of metres")
+    if not (resolution > 0 and np.isfinite(resolution)):
+        raise UserError(f"world file {wf}: floorplan resolution must be a finite number > 0 of metres per pixel, "
+                        f"got {resolution}")
+    if not isinstance(fp["image"], str) or not fp["image"]:
+        raise UserError(f"world file {wf}: floorplan image must be the file name of the floor plan, e.g. \"floorplan.png\"")
+    for key in ("name", "description"):
+        if key in spec and not isinstance(spec[key], str):
+            raise UserError(f"world file {wf}: '{key}' must be a string")
+    plan = load_floorplan(root / fp["image"], resolution, origin)
 
     vertices = _array(spec, "vertices", wf, 2)
     edges = _array(spec, "edges", wf, 2, dtype=np.float64)
     if len(vertices) == 0:
         raise UserError(f"world file {wf} has no vertices")
+    _on_plan(vertices, "vertices", plan, wf)
     if np.any(edges != np.round(edges)):
         raise UserError(f"world file {wf}: edge ends must be integer vertex ids")
     edges = edges.astype(np.int64)
@@ -214,15 +243,21 @@ def world_from_spec(spec: dict, root: Path) -> World:
         raise UserError(f"world file {wf}: two vertices of an edge share a position")
 
     try:
-        d = float(spec.get("sample_interval", 0))
+        d = _real(spec.get("sample_interval", 0))
     except (TypeError, ValueError):
         d = 0.0
-    if not (d > 0):
+    if not (d > 0 and np.isfinite(d)):
         raise UserError(f"world file {wf}: 'sample_interval' must be a positive distance in metres")
+    if len(lengths) and lengths.max() / d > MAX_EDGE_SAMPLES:
+        raise UserError(f"world file {wf}: 'sample_interval' {d:g} m puts {lengths.max() / d:.3g} samples on its longest "
+                        f"edge ({lengths.max():g} m); the most is {MAX_EDGE_SAMPLES}, so d must be at least "
+                        f"{lengths.max() / MAX_EDGE_SAMPLES:.3g} m")
     aps = _array(spec, "access_points", wf, 2)
     if len(aps) == 0:
         raise UserError(f"world file {wf} has no access points")
     pilot = _array(spec, "pilot", wf, 2)
+    for key, pts in (("access_points", aps), ("pilot", pilot)):
+        _on_plan(pts, key, plan, wf)
     kernel = spec.get("kernel", {"default": "fitted"})
     if not isinstance(kernel, dict):
         raise UserError(f"world file {wf}: 'kernel' must be an object such as {{\"default\": \"fitted\"}}")

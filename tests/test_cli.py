@@ -200,6 +200,21 @@ def test_malformed_world_file_and_disconnected_graph(capsys, tmp_path):
     assert rc == 2 and "disconnected" in err
 
 
+@pytest.mark.parametrize("argv", [
+    ["world", "show", "W"],
+    ["world", "render", "W", "--layer", "rss", "--out", "OUT.png"],
+    ["plan", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--kernel", "fitted"],
+])
+def test_a_bad_field_setting_is_one_line_in_the_commands_that_read_it(capsys, tmp_path, argv):
+    """`world show` checks the field settings too, though it draws nothing from them."""
+    folder = write_world(tmp_path / "w", small_spec(field={"seed": 3, "n_features": 0}))
+    argv = [str(folder) if a == "W" else str(tmp_path / a) if a.startswith("OUT") else a for a in argv]
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2 and out == ""
+    assert err == "robot-ipp: error: world small: field setting 'n_features' must be a whole number from 1 to 4096, got 0\n"
+    assert not (tmp_path / "OUT.png").exists()
+
+
 def test_console_script_no_traceback(tmp_path):
     """The installed entry point: bad input is one stderr line, exit 2, no traceback."""
     r = subprocess.run([sys.executable, "-m", "robot_ipp.cli", "reward", "--world", "area_one", "--path", "0,5"],

@@ -73,3 +73,36 @@ def test_field_overrides_and_unknown_keys(tmp_path):
     w = load_world(write_world(tmp_path / "x", small_spec(field={"seed": 3, "power": 20.0})))
     with pytest.raises(UserError, match="unknown field setting"):
         RSSField(w)
+
+
+@pytest.mark.parametrize("setting, message", [
+    ({"seed": "abc"}, "'seed' must be a whole number >= 0, got 'abc'"),
+    ({"seed": -1}, "'seed' must be a whole number >= 0"),
+    ({"seed": 1.5}, "'seed' must be a whole number >= 0"),
+    ({"seed": True}, "'seed' must be a whole number >= 0"),
+    ({"n_features": 0}, "'n_features' must be a whole number from 1 to 4096, got 0"),
+    ({"n_features": 8.0}, "'n_features' must be a whole number"),
+    ({"n_features": 5000}, "'n_features' must be a whole number from 1 to 4096"),
+    ({"noise_db": -1}, "'noise_db' must be >= 0, got -1"),
+    ({"noise_db": float("nan")}, "'noise_db' must be a finite number"),
+    ({"tx_power_dbm": "hi"}, "'tx_power_dbm' must be a finite number, got 'hi'"),
+    ({"tx_power_dbm": float("inf")}, "'tx_power_dbm' must be a finite number"),
+    ({"corr_los_m": 0}, "'corr_los_m' must be > 0, got 0"),
+    ({"d0_m": -1.0}, "'d0_m' must be > 0"),
+    ({"heavy_wall_db": False}, "'heavy_wall_db' must be a finite number"),
+])
+def test_bad_field_settings_are_one_line(tmp_path, setting, message):
+    w = load_world(write_world(tmp_path / "w", small_spec(field={"seed": 3, **setting})))
+    with pytest.raises(UserError, match=message):
+        RSSField(w)
+
+
+def test_field_settings_at_their_bounds_are_kept(tmp_path):
+    """The least values allowed give a field; whole numbers of dB are kept as floats."""
+    w = load_world(write_world(tmp_path / "w", small_spec(field={"seed": 0, "n_features": 1, "noise_db": 0,
+                                                                 "shadow_los_db": 0, "tx_power_dbm": -20})))
+    f = RSSField(w)
+    assert f.seed == 0 and f.params.n_features == 1 and f.params.noise_db == 0.0
+    assert isinstance(f.params.tx_power_dbm, float) and f.params.tx_power_dbm == -20.0
+    xy = w.vertices
+    assert np.array_equal(f.measure(xy, np.random.default_rng(1)), f.value(xy))  # no noise at noise_db 0

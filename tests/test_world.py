@@ -112,7 +112,19 @@ def test_load_by_path(tmp_path):
         ({"sample_interval": 0}, "sample_interval"),
         ({"vertices": "many"}, "'vertices' must be"),
         ({"access_points": []}, "no access points"),
-        ({"floorplan": {"image": "floorplan.png", "resolution": -1}}, "scale must be > 0"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": -1}}, "resolution must be a finite number > 0"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": float("inf")}}, "resolution must be a finite number > 0"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": "0.05"}}, "resolution and origin must be numbers"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": 0.05, "origin": [float("inf"), 0]}}, "two finite numbers"),
+        ({"floorplan": {"image": 5, "resolution": 0.05}}, "floorplan image must be the file name"),
+        ({"name": ["a"]}, "'name' must be a string"),
+        ({"description": 7}, "'description' must be a string"),
+        ({"sample_interval": float("inf")}, "'sample_interval' must be a positive distance"),
+        ({"sample_interval": "0.5"}, "'sample_interval' must be a positive distance"),
+        ({"sample_interval": 1e-6}, r"2e\+06 samples on its longest edge \(2 m\); the most is 1000, so d must be at least 0.002 m"),
+        ({"vertices": [[1.0, 1.0], [3.0, 1.0], [1.0, 3.0], [1e308, 3.0]]}, r"vertex 3 at \[1e\+308, 3.0\] lies off the floor plan"),
+        ({"access_points": [[-1e308, 3.0]]}, "access point 0 at .* lies off the floor plan"),
+        ({"pilot": [[2.0, 2.0], [2.0, -0.5], [4.0, 4.5]]}, "pilot location 1 at .* lies off the floor plan"),
         ({"floorplan": {"image": "nothere.png", "resolution": 0.05}}, "does not exist"),
         ({"floorplan": "plan.png"}, "needs \"floorplan\""),
     ],
@@ -121,6 +133,14 @@ def test_malformed_worlds(tmp_path, over, message):
     folder = write_world(tmp_path / "w", small_spec(**over))
     with pytest.raises(UserError, match=message):
         load_world(folder)
+
+
+def test_the_least_sample_interval_loads(tmp_path):
+    """MAX_EDGE_SAMPLES samples on the longest edge (2 m here) is allowed; the bound is not off by one."""
+    from robot_ipp.world import MAX_EDGE_SAMPLES
+
+    w = load_world(write_world(tmp_path / "w", small_spec(sample_interval=2.0 / MAX_EDGE_SAMPLES)))
+    assert w.sample_interval == 2.0 / MAX_EDGE_SAMPLES
 
 
 def test_invalid_json_and_unknown_world(tmp_path):
