@@ -65,11 +65,15 @@ def _writable(path: str | Path, folder: bool = False, direct: bool = False) -> P
     is one line now and not a traceback after the work. A folder is made and removed in the
     nearest existing ancestor, so nothing is left behind. ``direct``: the file is opened and
     written in place (not a temporary file renamed over it), so an existing writable file such as
-    /dev/stdout is enough."""
+    /dev/stdout is enough. A world's own world.json or floor plan is never an output."""
     import os
     import tempfile
 
+    from robot_ipp.world import check_not_world_file
+
     p = Path(path)
+    if not folder:
+        check_not_world_file(p)
     if os.path.exists(p) and os.path.isdir(p) != folder:
         raise UserError(f"cannot write {p}: it is {'a file' if folder else 'a folder'}; give the path of "
                         f"{'a folder' if folder else 'a file'}")
@@ -137,6 +141,7 @@ def cmd_world_render(args) -> None:
     from robot_ipp.world import load_world
 
     world = load_world(args.name)
+    _writable(args.out)
     pts, _, _ = map_grid(world)
     layer, label = None, ""
     if args.layer == "entropy":
@@ -345,6 +350,7 @@ def cmd_curves(args) -> None:
 
     from robot_ipp.plots import plot_curves
 
+    _writable(args.out)
     runs = []
     for item in args.runs:
         p = Path(item)
@@ -502,6 +508,8 @@ def cmd_inspect(args) -> None:
             _not_the_input(getattr(args, flag[2:]), args.recording, flag)
     if args.render:
         _writable(args.render)
+    if args.csv:
+        _writable(args.csv, direct=True)
     run = read_run(args.recording)
     st = run.status or {}
     info = {"recording": str(run.path), "topics": run.topics, "duration_s": run.duration_s,
@@ -510,8 +518,6 @@ def cmd_inspect(args) -> None:
             "metadata": sorted(run.metadata), "attachments": sorted(run.attachments)}
     if args.csv:
         import csv
-
-        _writable(args.csv, direct=True)
 
         k = run.samples_rss.shape[1] if run.samples_rss.size else 0
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
@@ -565,7 +571,7 @@ def cmd_validate(args) -> None:
     from robot_ipp.validate import summary_lines
 
     rec = Path(args.recording)
-    png = Path(args.png) if args.png else rec.with_suffix(".validation.png")
+    png = _writable(args.png) if args.png else rec.with_suffix(".validation.png")
     _not_the_input(png, rec, "--png")
     report = _validate(rec, args.seed, png)
     if args.json:

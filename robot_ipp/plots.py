@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from robot_ipp.errors import UserError  # noqa: E402
 from robot_ipp.floorplan import HEAVY, LIGHT  # noqa: E402
-from robot_ipp.world import World  # noqa: E402
+from robot_ipp.world import World, check_not_world_file  # noqa: E402
 
 
 def map_grid(world: World, n_points: int = 20000) -> tuple[np.ndarray, tuple[int, int], tuple[float, ...]]:
@@ -288,6 +288,12 @@ def plot_bench_runtime(summary: dict, out: str | Path) -> Path:
 
 
 def _save(fig, out: Path) -> Path:
+    """``fig`` as a PNG at ``out``, written beside and renamed; never over a world's own files."""
+    try:
+        check_not_world_file(out)
+    except UserError:
+        plt.close(fig)
+        raise
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.name + ".tmp.png")

@@ -153,6 +153,31 @@ def resolve_world_dir(name_or_path: str | Path) -> Path:
     raise UserError(f"unknown world '{name_or_path}'; use a shipped world ({known}) or the path of a folder with {WORLD_FILE}")
 
 
+def check_not_world_file(path: str | Path) -> None:
+    """A one-line UserError when an output ``path`` is a world's own ``world.json`` or the floor
+    plan it names: no command writes over them (a world naming an image outside its folder is not seen)."""
+    role = world_file_role(path)
+    if role is not None:
+        raise UserError(f"cannot write {path}: it is the {role} of the world in {Path(os.path.realpath(path)).parent}; "
+                        "give another path")
+
+
+def world_file_role(path: str | Path) -> str | None:
+    """What ``path`` is to a world whose folder holds it: "world file", "floor plan", or None."""
+    p = Path(os.path.realpath(path))  # a link to a world's file is that file to an output written through it
+    wf = p.parent / WORLD_FILE
+    if not wf.is_file():
+        return None
+    if p.name == WORLD_FILE:
+        return "world file"
+    try:
+        image = json.loads(wf.read_text())["floorplan"]["image"]
+        named = Path(os.path.realpath(p.parent / image))
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
+    return "floor plan" if named == p else None
+
+
 def load_world(name_or_path: str | Path) -> World:
     """Load and validate a world; every problem is a one-line UserError."""
     root = resolve_world_dir(name_or_path)

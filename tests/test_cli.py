@@ -215,6 +215,47 @@ def test_a_bad_field_setting_is_one_line_in_the_commands_that_read_it(capsys, tm
     assert not (tmp_path / "OUT.png").exists()
 
 
+@pytest.mark.parametrize("argv, target", [
+    (["plan", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--out", "W/world.json"],
+     "world file"),
+    (["plan", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--out",
+      "W/sub/../floorplan.png"], "floor plan"),
+    (["world", "render", "W", "--out", "W/floorplan.png"], "floor plan"),
+    (["world", "render", "W", "--out", "LINK"], "floor plan"),
+    (["world", "render", "W", "--out", "W/world.json"], "world file"),
+    (["curves", "W", "--out", "W/floorplan.png"], "floor plan"),
+    (["validate", "W/x.mcap", "--png", "W/floorplan.png"], "floor plan"),
+    (["inspect", "W/x.mcap", "--render", "W/floorplan.png"], "floor plan"),
+    (["inspect", "W/x.mcap", "--csv", "W/world.json"], "world file"),
+])
+def test_no_output_writes_over_a_worlds_own_files(capsys, tmp_path, argv, target):
+    """world.json and the floor plan it names are never an output, nor is a link to them: one
+    line and exit 2, both files byte for byte as they were."""
+    folder = write_world(tmp_path / "w", small_spec())
+    (folder / "sub").mkdir()
+    (tmp_path / "link.png").symlink_to(folder / "floorplan.png")
+    before = {f: f.read_bytes() for f in (folder / "world.json", folder / "floorplan.png")}
+    argv = [str(tmp_path / "link.png") if a == "LINK" else a.replace("W", str(folder)) for a in argv]
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2 and err.count("\n") == 1
+    assert err.startswith("robot-ipp: error: cannot write ") and f"it is the {target} of the world in {folder}" in err
+    assert {f: f.read_bytes() for f in before} == before
+
+
+def test_a_figure_is_never_saved_over_a_worlds_floor_plan(tmp_path):
+    """The figures' own writer refuses too (bench and validation figures reach it without the CLI)."""
+    import matplotlib.pyplot as plt
+
+    from robot_ipp.plots import _save
+
+    folder = write_world(tmp_path / "w", small_spec())
+    before = (folder / "floorplan.png").read_bytes()
+    with pytest.raises(UserError, match="it is the floor plan of the world in"):
+        _save(plt.figure(), folder / "floorplan.png")
+    assert (folder / "floorplan.png").read_bytes() == before and not plt.get_fignums()
+    assert _save(plt.figure(), folder / "other.png").is_file()  # beside them is fine
+
+
 def test_console_script_no_traceback(tmp_path):
     """The installed entry point: bad input is one stderr line, exit 2, no traceback."""
     r = subprocess.run([sys.executable, "-m", "robot_ipp.cli", "reward", "--world", "area_one", "--path", "0,5"],
