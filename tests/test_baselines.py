@@ -86,17 +86,20 @@ def test_baselines_reach_the_optimum_on_a_small_budget(model, optima):
 
 @pytest.mark.parametrize("end,budget", [(0, 22.0), (26, 25.0)])
 def test_brute_time_limit_returns_a_valid_incomplete_walk(model, optima, end, budget, monkeypatch):
-    """--time-limit: the search stops at its first look at the clock (every CHECK_EVERY nodes,
-    64 here) and returns the best walk so far: valid, marked incomplete, fewer walks than the
-    complete search, at most its optimum."""
+    """--time-limit: the clock is read after every node, so the search stops at the first node
+    past the limit (a fake clock that ticks 1 s a reading: 64.5 s is passed at node 65, long
+    before the CHECK_EVERY nodes of a progress report) and returns the best walk so far: valid,
+    marked incomplete, fewer walks than the complete search, at most its optimum."""
     from robot_ipp.planners import brute_force
 
-    monkeypatch.setattr(brute_force, "CHECK_EVERY", 64)
+    ticks = iter(range(10**9))
+    monkeypatch.setattr(brute_force, "_now", lambda: float(next(ticks)))
     problem = Problem(model, 0, end, budget)
     full = optima[(end, budget)]
-    assert full.extra["complete"] and full.extra["nodes"] > 64  # so the limit cuts the search short
-    res = run_planner("brute", problem, np.random.default_rng(0), make_options("brute", time_limit=0.0))
-    assert res.extra["complete"] is False and res.extra["nodes"] == 64
+    assert full.extra["complete"] and full.extra["nodes"] > 65  # so the limit cuts the search short
+    assert brute_force.CHECK_EVERY > 65
+    res = run_planner("brute", problem, np.random.default_rng(0), make_options("brute", time_limit=64.5))
+    assert res.extra["complete"] is False and res.extra["nodes"] == 65
     assert 0 < res.extra["walks"] < full.extra["walks"]
     assert res.cost == pytest.approx(check_answer(problem, res.path))
     assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9) and res.mi <= full.mi * (1 + 1e-9)
@@ -107,7 +110,8 @@ def test_brute_time_limit_before_any_walk_falls_back_to_the_shortest_walk(area_o
     shortest walk to v_t, a valid walk, still marked incomplete."""
     from robot_ipp.planners import brute_force
 
-    monkeypatch.setattr(brute_force, "CHECK_EVERY", 1)
+    ticks = iter(range(10**9))
+    monkeypatch.setattr(brute_force, "_now", lambda: float(next(ticks)))
     far = int(np.argmax(area_one.shortest[0]))
     problem = Problem(model, 0, far, float(area_one.shortest[0, far]) + 10.0)
     res = run_planner("brute", problem, np.random.default_rng(0), make_options("brute", time_limit=0.0))

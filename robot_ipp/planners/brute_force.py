@@ -4,7 +4,9 @@ A branch ends when it reaches v_t (as the paper's episodes do) or when no neighb
 reach v_t within the budget left (pruned with the shortest path to v_t). Walks are scored with
 the incremental evaluator, each child reusing its parent's state (mark / rewind), so a node costs
 one edge's samples. ``time_limit`` returns the best walk so far marked ``complete = False`` (the shortest walk to v_t
-if none had reached it yet); the limit is checked every ``CHECK_EVERY`` nodes.
+if none had reached it yet). The clock is read after every node, so the search stops within one
+node of the limit even where a node is slow (a node's evaluator step grows with the walk's
+samples); progress is reported every ``CHECK_EVERY`` nodes.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ from robot_ipp.errors import UserError
 from robot_ipp.planners import PlanResult, Problem, Progress
 
 CHECK_EVERY = 4096
-"""nodes between two looks at the clock (and progress reports)"""
+"""nodes between two progress reports"""
+
+_now = time.perf_counter
+"""the clock the time limit is read from (a test's fake clock replaces it)"""
 
 
 @dataclass(frozen=True)
@@ -33,7 +38,7 @@ class BruteOptions:
 def plan_brute(problem: Problem, rng: np.random.Generator, opts: BruteOptions, progress: Progress | None = None) -> PlanResult:
     if opts.time_limit is not None and not opts.time_limit >= 0:
         raise UserError(f"--time-limit must be >= 0 seconds, got {opts.time_limit}")
-    t0 = time.perf_counter()
+    t0 = _now()
     world, end, budget = problem.world, problem.end, problem.budget + BUDGET_EPS
     nbrs, el, sp = world.neighbours, world.edge_length, world.shortest
     ev = problem.model.evaluator(problem.start)
@@ -64,15 +69,14 @@ def plan_brute(problem: Problem, rng: np.random.Generator, opts: BruteOptions, p
             ev.rewind(mark)
         else:
             stack.append((ev.mark(), iter(nbrs[a])))
-        if nodes % CHECK_EVERY == 0:
-            if progress is not None:
-                progress(walks, 0, {"best_mi": best_f, "nodes": nodes})
-            if deadline is not None and time.perf_counter() > deadline:
-                complete = False
-                break
+        if progress is not None and nodes % CHECK_EVERY == 0:
+            progress(walks, 0, {"best_mi": best_f, "nodes": nodes})
+        if deadline is not None and _now() > deadline:
+            complete = False
+            break
     if best_path is None:  # stopped before any walk reached v_t: the shortest one (it fits: checked upstream)
         best_path = world.shortest_path(problem.start, end)
         best_f = problem.model.f_direct(best_path)
     cost = world.check_path(best_path)
-    return PlanResult(best_path, float(best_f), cost, time.perf_counter() - t0, None,
+    return PlanResult(best_path, float(best_f), cost, _now() - t0, None,
                       {"complete": complete, "walks": walks, "nodes": nodes}, walks)
