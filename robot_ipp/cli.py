@@ -289,14 +289,26 @@ def _progress_bar(quiet: bool, planner: str):
     return bar, bar
 
 
+#: the planner options of `plan` (and of `run`, which has some of them), as the options' field names
+PLAN_OPTIONS = ("episodes", "device", "checkpoint", "resume", "init_from", "init_replay", "time_limit", "generations",
+                "population", "depth", "split_step", "polish", "polish_share", "polish_from", "polish_shift",
+                "imitate_elites", "go_explore")
+
+
+def _plan_options(args) -> dict:
+    """The planner options given on the command line (None: not given)."""
+    return {k: getattr(args, k, None) for k in PLAN_OPTIONS}
+
+
 def cmd_plan(args) -> None:
     import time
 
-    from robot_ipp.planners import Problem, climb_on_top, get_planner, make_options, run_planner
+    from robot_ipp.planners import Problem, check_options_apply, climb_on_top, make_options, run_planner
     from robot_ipp.reward import RewardModel, world_kernel
     from robot_ipp.world import load_world, write_json_atomic
 
-    get_planner(args.planner)
+    given = _plan_options(args)
+    check_options_apply(args.planner, given)  # (an unknown planner is one line here too)
     world = load_world(args.world)
     kernel = world_kernel(world, args.kernel)
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
@@ -304,13 +316,8 @@ def cmd_plan(args) -> None:
     if args.checkpoint:
         _writable(args.checkpoint)
     with _StopFlag() as stop:
-        opts = make_options(args.planner, **climb_on_top(dict(  # --polish alone climbs on top of the episodes
-            episodes=args.episodes, device=args.device, checkpoint=args.checkpoint,
-            resume=args.resume, init_from=getattr(args, "init_from", None),
-            init_replay=getattr(args, "init_replay", None), time_limit=args.time_limit, generations=args.generations,
-            population=args.population, depth=args.depth, split_step=args.split_step,
-            polish=args.polish, polish_share=args.polish_share, polish_from=args.polish_from,
-            polish_shift=args.polish_shift, imitate_elites=args.imitate_elites, go_explore=args.go_explore, stop=stop)))
+        # --polish alone climbs on top of the episodes
+        opts = make_options(args.planner, **climb_on_top(given), stop=stop)
         bar, progress = _progress_bar(args.quiet, args.planner)
         t0 = time.perf_counter()
         try:
@@ -586,11 +593,11 @@ def cmd_run(args) -> None:
 
     from robot_ipp.env import check_problem
     from robot_ipp.log import check_no_part
-    from robot_ipp.planners import get_planner
+    from robot_ipp.planners import check_options_apply
     from robot_ipp.validate import summary_lines
     from robot_ipp.world import load_world, write_json_atomic
 
-    get_planner(args.planner)  # bad input is one line before the first progress line (no kernel fit yet)
+    check_options_apply(args.planner, _plan_options(args))  # bad input is one line before the first progress line
     check_problem(load_world(args.world), args.start, args.end, args.budget)
     name = args.name or f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
     if args.name is not None and (Path(name).name != name or name in ("", ".", "..")):

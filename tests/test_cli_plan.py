@@ -123,6 +123,30 @@ def test_plan_bad_input(capsys, argv, message):
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
 
 
+FOREIGN_OPTIONS = [
+    (["--planner", "greedy", "--population", "1"], "--population is not an option of the greedy planner; drop it"),
+    (["--planner", "ga", "--episodes", "10", "--depth", "3"], "--episodes, --depth are not options of the ga planner; drop them"),
+    (["--planner", "brute", "--generations", "5"], "--generations is not an option of the brute planner"),
+    (["--planner", "rg", "--time-limit", "5"], "--time-limit is not an option of the rg planner"),
+    (["--planner", "rl", "--time-limit", "5"], "--time-limit is not an option of the rl planner"),
+    (["--planner", "rl-naive", "--split-step", "1"], "--split-step is not an option of the rl-naive planner"),
+    (["--planner", "policy", "--episodes", "10"], "--episodes is not an option of the policy planner"),
+    (["--planner", "greedy", "--device", "cpu"], "--device is not an option of the greedy planner"),
+]
+
+
+@pytest.mark.parametrize("command, argv, message", [("plan", *c) for c in FOREIGN_OPTIONS]
+                         + [("run", *c) for c in FOREIGN_OPTIONS if "--time-limit" not in c[0]])  # run has no --time-limit
+def test_an_option_of_another_planner_is_refused_not_ignored(capsys, tmp_path, command, argv, message):
+    """Options the chosen planner has not are one line and exit 2 before any work, in `plan` and
+    in `run`; nothing is written."""
+    where = ["--out-dir", str(tmp_path / "runs")] if command == "run" else ["--out", str(tmp_path / "plan.json")]
+    rc, out, err = run(capsys, command, "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet",
+                       *argv, *where)
+    assert rc == 2 and out == "" and err.count("\n") == 1 and message in err
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_curves_bad_input(capsys, tmp_path):
     rc, _, err = run(capsys, "curves", str(tmp_path), "--out", str(tmp_path / "c.png"))
     assert rc == 2 and "no learning curve" in err

@@ -163,6 +163,19 @@ def make_options(name: str, **given: Any):
     return opts_cls(**kw)
 
 
+def check_options_apply(name: str, given: dict[str, Any]) -> None:
+    """A one-line UserError naming the options set in ``given`` (not None; keys as the CLI's flags
+    without their dashes) that the planner ``name`` has not, rather than ignoring them."""
+    _, opts_cls = get_planner(name).load()
+    names = {f.name for f in fields(opts_cls)}
+    foreign = ["--" + k.replace("_", "-") for k, v in given.items() if v is not None and k not in names]
+    if foreign:
+        one = len(foreign) == 1
+        raise UserError(f"{', '.join(foreign)} {'is not an option' if one else 'are not options'} of the {name} planner; "
+                        f"drop {'it' if one else 'them'} or choose the planner {'it belongs' if one else 'they belong'} to "
+                        "(see `robot-ipp plan --help`)")
+
+
 #: options that name files or callbacks of one run, not how it plans: left out of fingerprints
 RUN_ONLY_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume", "init_from"})
 
