@@ -100,6 +100,17 @@ def _not_the_input(out: str | Path, given: str | Path, flag: str) -> None:
         raise UserError(f"{flag} {out} is the input itself; give another path (it would be written over)")
 
 
+def _load_world(name: str):
+    """The world, its whole file checked: its field settings too, though not every command uses
+    the field (so that `run` does not plan for an hour before its simulation refuses them)."""
+    from robot_ipp.field import field_settings
+    from robot_ipp.world import load_world
+
+    world = load_world(name)
+    field_settings(world)
+    return world
+
+
 def _emit(obj: dict, as_json: bool, human: str) -> None:
     print(json.dumps(obj) if as_json else human)
 
@@ -118,12 +129,9 @@ def cmd_world_list(args) -> None:
 
 
 def cmd_world_show(args) -> None:
-    from robot_ipp.field import field_settings
     from robot_ipp.reward import world_kernel
-    from robot_ipp.world import load_world
 
-    world = load_world(args.name)
-    field_settings(world)  # the whole world file is checked, though show does not use its field
+    world = _load_world(args.name)
     kernel = world_kernel(world, args.kernel)
     out = world.to_json()
     out["kernel"] = kernel.to_json()
@@ -138,9 +146,8 @@ def cmd_world_render(args) -> None:
     from robot_ipp.field import RSSField
     from robot_ipp.plots import map_grid, render_map
     from robot_ipp.reward import entropy_of_variance, pilot_posterior, world_kernel
-    from robot_ipp.world import load_world
 
-    world = load_world(args.name)
+    world = _load_world(args.name)
     _writable(args.out)
     pts, _, _ = map_grid(world)
     layer, label = None, ""
@@ -197,9 +204,8 @@ def cmd_world_build(args) -> None:
 
 def cmd_reward(args) -> None:
     from robot_ipp.reward import RewardModel
-    from robot_ipp.world import load_world
 
-    world = load_world(args.world)
+    world = _load_world(args.world)
     path = _ids(args.path)
     cost = world.check_path(path)
     model = RewardModel.for_world(world, args.kernel)
@@ -305,11 +311,11 @@ def cmd_plan(args) -> None:
 
     from robot_ipp.planners import Problem, check_options_apply, climb_on_top, make_options, run_planner
     from robot_ipp.reward import RewardModel, world_kernel
-    from robot_ipp.world import load_world, write_json_atomic
+    from robot_ipp.world import write_json_atomic
 
     given = _plan_options(args)
     check_options_apply(args.planner, given)  # (an unknown planner is one line here too)
-    world = load_world(args.world)
+    world = _load_world(args.world)
     kernel = world_kernel(world, args.kernel)
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
     out = _writable(args.out) if args.out else None
@@ -595,10 +601,10 @@ def cmd_run(args) -> None:
     from robot_ipp.log import check_no_part
     from robot_ipp.planners import check_options_apply
     from robot_ipp.validate import summary_lines
-    from robot_ipp.world import load_world, write_json_atomic
+    from robot_ipp.world import write_json_atomic
 
     check_options_apply(args.planner, _plan_options(args))  # bad input is one line before the first progress line
-    check_problem(load_world(args.world), args.start, args.end, args.budget)
+    check_problem(_load_world(args.world), args.start, args.end, args.budget)
     name = args.name or f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
     if args.name is not None and (Path(name).name != name or name in ("", ".", "..")):
         raise UserError(f"--name must be a folder name inside --out-dir, not a path; got '{name}'")
@@ -739,9 +745,9 @@ def cmd_policy_train(args) -> None:
     from robot_ipp.planners.rl import RLOptions
     from robot_ipp.plots import plot_policy_evals
     from robot_ipp.reward import RewardModel, world_kernel
-    from robot_ipp.world import load_world, write_json_atomic
+    from robot_ipp.world import write_json_atomic
 
-    world = load_world(args.world)
+    world = _load_world(args.world)
     model = RewardModel(world, world_kernel(world, args.kernel))
     space = ConfigSpace(args.budgets[0], args.budgets[1], _id_list(args.starts, "--starts"), _id_list(args.ends, "--ends"),
                         args.tour_frac)

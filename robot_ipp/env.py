@@ -21,6 +21,9 @@ from robot_ipp.reward import RewardModel
 
 #: slack on budget comparisons [m]: path costs are sums of float edge lengths
 BUDGET_EPS = 1e-9
+MAX_WALK_SAMPLES = 10_000
+"""the most samples a walk within the budget may take (B / d + 1): the GP's state of a walk is a
+square matrix of them (10000: 0.8 GB); the paper's largest configuration takes 141"""
 
 
 def check_problem(world, start: int, end: int, budget: float) -> None:
@@ -30,6 +33,11 @@ def check_problem(world, start: int, end: int, budget: float) -> None:
             raise UserError(f"{name} vertex {v} is not in world {world.name} (ids 0-{world.n_vertices - 1})")
     if not (budget >= 0 and np.isfinite(budget)):
         raise UserError(f"budget must be a non-negative distance in metres, got {budget}")
+    n = budget / world.sample_interval + 1
+    if n > MAX_WALK_SAMPLES:
+        most = (MAX_WALK_SAMPLES - 1) * world.sample_interval
+        raise UserError(f"a budget of {budget:g} m is up to {n:.3g} samples at d = {world.sample_interval:g} m; the most is "
+                        f"{MAX_WALK_SAMPLES}, so the budget can be at most {most:g} m on world {world.name}")
     sp = world.shortest[start, end]
     if sp > budget + BUDGET_EPS:
         raise UserError(f"no path from {start} to {end} within {budget:g} m: the shortest is {sp:g} m; raise --budget")

@@ -1,5 +1,7 @@
-"""The one exception type that the CLI turns into a single line and exit code 2."""
+"""The one exception type that the CLI turns into a single line and exit code 2, and the type
+checks of values read from a user's JSON (world and plan files)."""
 
+import math
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -7,6 +9,27 @@ from contextlib import contextmanager
 
 class UserError(Exception):
     """Bad input from a user: the message says what is wrong and what to do."""
+
+
+def is_int(v) -> bool:
+    """A JSON integer (not a bool, not 8.0)."""
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def shown(v, width: int = 40) -> str:
+    """``repr(v)`` cut to ``width`` characters, for a message quoting a user's value."""
+    r = repr(v)
+    return r if len(r) <= width else r[: width - 3] + "..."
+
+
+def is_number(v) -> bool:
+    """A finite JSON number (not a bool; an integer too large for a float is not finite)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 @contextmanager

@@ -30,7 +30,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, is_int, is_number, shown
 from robot_ipp.world import World
 
 
@@ -69,6 +69,9 @@ _POSITIVE = frozenset({"d0_m", "corr_los_m", "corr_nlos_m"})
 _NON_NEGATIVE = frozenset({"shadow_los_db", "shadow_nlos_db", "noise_db", "exponent", "light_wall_db", "heavy_wall_db"})
 MAX_FEATURES = 4096
 """the most random Fourier features per shadowing field"""
+MAX_ABS_DB = 1e4
+"""the largest |RSS| [dBm] a field may give (real ones lie within about +-150): beyond it the
+settings are absurd and the GP's fit would overflow"""
 
 
 def field_settings(world: World) -> tuple[int, dict]:
@@ -77,21 +80,21 @@ def field_settings(world: World) -> tuple[int, dict]:
     spec = dict(world.field)
     where = f"world {world.name}: field setting"
     seed = spec.pop("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise UserError(f"{where} 'seed' must be a whole number >= 0, got {seed!r}")
+    if not (is_int(seed) and seed >= 0):
+        raise UserError(f"{where} 'seed' must be an integer >= 0, got {shown(seed)}")
     known = {f.name for f in fields(FieldParams)}
     unknown = set(spec) - known
     if unknown:
         raise UserError(f"world {world.name}: unknown field setting(s) {sorted(unknown)}; known: {sorted(known)}")
     for name, v in spec.items():
         if name == "n_features":
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_FEATURES:
-                raise UserError(f"{where} 'n_features' must be a whole number from 1 to {MAX_FEATURES}, got {v!r}")
+            if not (is_int(v) and 1 <= v <= MAX_FEATURES):
+                raise UserError(f"{where} 'n_features' must be an integer from 1 to {MAX_FEATURES}, got {shown(v)}")
             continue
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-            raise UserError(f"{where} '{name}' must be a finite number, got {v!r}")
+        if not is_number(v):
+            raise UserError(f"{where} '{name}' must be a finite number, got {shown(v)}")
         if (name in _POSITIVE and not v > 0) or (name in _NON_NEGATIVE and not v >= 0):
-            raise UserError(f"{where} '{name}' must be {'> 0' if name in _POSITIVE else '>= 0'}, got {v!r}")
+            raise UserError(f"{where} '{name}' must be {'> 0' if name in _POSITIVE else '>= 0'}, got {shown(v)}")
         spec[name] = float(v)
     return seed, spec
 
@@ -111,7 +114,8 @@ class RSSField:
         z = rng.standard_normal((k, 2, d, 2))
         g = np.abs(rng.standard_normal((k, 2, d, 1)))
         ell = np.array([self.params.corr_los_m, self.params.corr_nlos_m])[None, :, None, None]
-        self._omega = z / (ell * np.maximum(g, 1e-12))
+        with np.errstate(over="ignore"):  # an extreme corr_*_m: the values' own check says so in one line
+            self._omega = z / (ell * np.maximum(g, 1e-12))
         self._phase = rng.uniform(0.0, 2 * np.pi, (k, 2, d))
         self._sigma = np.array([self.params.shadow_los_db, self.params.shadow_nlos_db])
 
@@ -150,12 +154,21 @@ class RSSField:
         """Ground-truth RSS (N, k) [dBm] at points xy (N, 2) [m]."""
         xy = np.atleast_2d(np.asarray(xy, dtype=np.float64))
         walls = self.walls(xy)
-        return self.path_loss(xy, walls) + self.shadowing(xy, walls.sum(axis=2) > 0)
+        with np.errstate(all="ignore"):  # settings in range can still be extreme (1e300 dB): one line below
+            return self._finite(self.path_loss(xy, walls) + self.shadowing(xy, walls.sum(axis=2) > 0))
+
+    def _finite(self, v: np.ndarray) -> np.ndarray:
+        """``v``, or one line where extreme field settings made it overflow."""
+        if not np.all(np.isfinite(v)) or np.abs(v).max(initial=0.0) > MAX_ABS_DB:
+            raise UserError(f"world {self.world.name}: its field settings {self.world.field} give RSS values beyond "
+                            f"+-{MAX_ABS_DB:g} dB; use settings of the size of the FieldParams defaults")
+        return v
 
     def measure(self, xy: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Noisy readings (N, k) [dBm] at xy: ground truth plus N(0, noise_db^2) per reading."""
         v = self.value(xy)
-        return v + rng.normal(0.0, self.params.noise_db, v.shape)
+        with np.errstate(all="ignore"):
+            return self._finite(v + rng.normal(0.0, self.params.noise_db, v.shape))
 
 
 def pilot_data(world: World, field: RSSField | None = None) -> tuple[np.ndarray, np.ndarray]:

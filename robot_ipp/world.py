@@ -20,7 +20,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, is_number, shown
 from robot_ipp.floorplan import FREE, FloorPlan, load_floorplan, save_floorplan
 
 log = logging.getLogger(__name__)
@@ -30,8 +30,11 @@ WORLD_FILE = "world.json"
 WORLDS_DIR = Path(os.environ.get("ROBOT_IPP_WORLDS", Path(__file__).resolve().parent.parent / "worlds"))
 KERNEL_NAMES = ("exponential", "matern32", "matern52", "rbf")
 MAX_EDGE_SAMPLES = 1000
-"""the most samples one edge may hold (longest edge / sample_interval): beyond it the GP's
-matrices of a single walk outgrow memory"""
+"""the most that the longest edge / sample_interval may be: the samples one step adds to the GP
+(the samples of a whole walk are bounded by ``env.MAX_WALK_SAMPLES``)"""
+MAX_OFF_PLAN_M = 1000.0
+"""how far [m] beyond the floor plan's image an access point or a pilot location may lie (an AP
+next door or outdoors); vertices lie on it"""
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,27 +158,32 @@ def resolve_world_dir(name_or_path: str | Path) -> Path:
 
 def check_not_world_file(path: str | Path) -> None:
     """A one-line UserError when an output ``path`` is a world's own ``world.json`` or the floor
-    plan it names: no command writes over them (a world naming an image outside its folder is not seen)."""
-    role = world_file_role(path)
-    if role is not None:
-        raise UserError(f"cannot write {path}: it is the {role} of the world in {Path(os.path.realpath(path)).parent}; "
-                        "give another path")
+    plan it names: no command writes over them (a world naming an image outside its folder and
+    its subfolders is not seen)."""
+    found = world_file_role(path)
+    if found is not None:
+        raise UserError(f"cannot write {path}: it is the {found[0]} of the world in {found[1]}; give another path")
 
 
-def world_file_role(path: str | Path) -> str | None:
-    """What ``path`` is to a world whose folder holds it: "world file", "floor plan", or None."""
-    p = Path(os.path.realpath(path))  # a link to a world's file is that file to an output written through it
-    wf = p.parent / WORLD_FILE
-    if not wf.is_file():
-        return None
-    if p.name == WORLD_FILE:
-        return "world file"
-    try:
-        image = json.loads(wf.read_text())["floorplan"]["image"]
-        named = Path(os.path.realpath(p.parent / image))
-    except (OSError, ValueError, TypeError, KeyError):
-        return None
-    return "floor plan" if named == p else None
+def world_file_role(path: str | Path) -> tuple[str, Path] | None:
+    """What ``path`` is to a world: ("world file" or "floor plan", the world's folder), or None. Every folder above the
+    path (as given, and with its links resolved) that holds a world.json is asked, and each of
+    its two files is compared as named and as resolved, so a floor plan in a subfolder or a
+    world file or floor plan that is a link is found too."""
+    targets = {Path(os.path.abspath(path)), Path(os.path.realpath(path))}
+    for folder in {f for t in targets for f in t.parents}:
+        wf = folder / WORLD_FILE
+        if not wf.is_file():
+            continue
+        files = [("world file", wf)]
+        try:
+            files.append(("floor plan", folder / json.loads(wf.read_text())["floorplan"]["image"]))
+        except (OSError, ValueError, TypeError, KeyError):
+            pass
+        for role, f in files:
+            if {Path(os.path.abspath(f)), Path(os.path.realpath(f))} & targets:
+                return role, folder
+    return None
 
 
 def load_world(name_or_path: str | Path) -> World:
@@ -188,6 +196,8 @@ def load_world(name_or_path: str | Path) -> World:
         raise UserError(f"cannot read world file {wf}: {e}") from None
     except json.JSONDecodeError as e:
         raise UserError(f"world file {wf} is not valid JSON (line {e.lineno}: {e.msg}); fix or rebuild it") from None
+    except ValueError as e:  # e.g. an integer of more digits than Python converts
+        raise UserError(f"world file {wf} is not valid JSON ({e}); fix or rebuild it") from None
     return world_from_spec(spec, root)
 
 
@@ -196,7 +206,7 @@ def _array(spec: dict, key: str, wf: Path, cols: int, dtype=np.float64) -> np.nd
         raise UserError(f"world file {wf} has no '{key}'; see worlds/area_one/world.json for the format")
     try:
         a = np.asarray(spec[key], dtype=dtype)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise UserError(f"world file {wf}: '{key}' must be a list of {cols}-number lists") from None
     if a.size == 0:
         a = a.reshape(0, cols)
@@ -205,21 +215,32 @@ def _array(spec: dict, key: str, wf: Path, cols: int, dtype=np.float64) -> np.nd
     return a
 
 
-def _real(v) -> float:
-    """A JSON number as a float; bools and strings are no numbers (TypeError)."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise TypeError(v)
-    return float(v)
-
-
-def _on_plan(pts: np.ndarray, key: str, plan: FloorPlan, wf: Path) -> None:
-    """One line for the first of ``pts`` (a world file's ``key``) that lies off the floor plan's image."""
-    what = {"vertices": "vertex", "access_points": "access point", "pilot": "pilot location"}[key]
+def check_on_plan(pts: np.ndarray, plan: FloorPlan, margin: float, what: str) -> None:
+    """One line for the first of ``pts`` (named ``what`` and its index) that lies more than
+    ``margin`` [m] beyond the floor plan's image."""
     xmin, xmax, ymin, ymax = plan.extent
-    off = np.flatnonzero((pts[:, 0] < xmin) | (pts[:, 0] > xmax) | (pts[:, 1] < ymin) | (pts[:, 1] > ymax))
+    off = np.flatnonzero((pts[:, 0] < xmin - margin) | (pts[:, 0] > xmax + margin)
+                         | (pts[:, 1] < ymin - margin) | (pts[:, 1] > ymax + margin))
     if len(off):
-        raise UserError(f"world file {wf}: {what} {off[0]} at {pts[off[0]].tolist()} lies off the floor plan "
+        beyond = "off the floor plan" if margin == 0 else f"more than {margin:g} m off the floor plan"
+        raise UserError(f"{what} {off[0]} at {pts[off[0]].tolist()} lies {beyond} "
                         f"(x {xmin:g} to {xmax:g} m, y {ymin:g} to {ymax:g} m)")
+
+
+def check_sample_interval(d: float, longest: float, what: str, edge: str) -> None:
+    """One line when a sample interval ``d`` [m] (named ``what``) puts more than MAX_EDGE_SAMPLES
+    samples on an edge of ``longest`` [m] (named ``edge``)."""
+    if longest / d > MAX_EDGE_SAMPLES:
+        raise UserError(f"{what} {d:g} m is {longest / d:.3g} samples along {edge} ({longest:.3g} m); the most is "
+                        f"{MAX_EDGE_SAMPLES}, so it must be at least {longest / MAX_EDGE_SAMPLES:.3g} m")
+
+
+def _in_file(wf: Path, check, *args) -> None:
+    """``check(*args)``, its UserError prefixed with the world file's name."""
+    try:
+        check(*args)
+    except UserError as e:
+        raise UserError(f"world file {wf}: {e}") from None
 
 
 def world_from_spec(spec: dict, root: Path) -> World:
@@ -230,28 +251,24 @@ def world_from_spec(spec: dict, root: Path) -> World:
     fp = spec.get("floorplan")
     if not isinstance(fp, dict) or "image" not in fp or "resolution" not in fp:
         raise UserError(f"world file {wf} needs \"floorplan\": {{\"image\", \"resolution\", \"origin\"}}")
-    try:
-        resolution = _real(fp["resolution"])
-        origin = tuple(_real(v) for v in fp.get("origin", (0.0, 0.0)))
-    except (TypeError, ValueError):
-        raise UserError(f"world file {wf}: floorplan resolution and origin must be numbers") from None
-    if len(origin) != 2 or not all(np.isfinite(origin)):
+    resolution, origin = fp["resolution"], fp.get("origin", [0.0, 0.0])
+    if not (isinstance(origin, list) and len(origin) == 2 and all(is_number(v) for v in origin)):
         raise UserError(f"world file {wf}: floorplan origin must be [x, y], two finite numbers of metres")
-    if not (resolution > 0 and np.isfinite(resolution)):
+    if not (is_number(resolution) and resolution > 0):
         raise UserError(f"world file {wf}: floorplan resolution must be a finite number > 0 of metres per pixel, "
-                        f"got {resolution}")
+                        f"got {shown(resolution)}")
     if not isinstance(fp["image"], str) or not fp["image"]:
         raise UserError(f"world file {wf}: floorplan image must be the file name of the floor plan, e.g. \"floorplan.png\"")
     for key in ("name", "description"):
         if key in spec and not isinstance(spec[key], str):
             raise UserError(f"world file {wf}: '{key}' must be a string")
-    plan = load_floorplan(root / fp["image"], resolution, origin)
+    plan = load_floorplan(root / fp["image"], float(resolution), (float(origin[0]), float(origin[1])))
 
     vertices = _array(spec, "vertices", wf, 2)
     edges = _array(spec, "edges", wf, 2, dtype=np.float64)
     if len(vertices) == 0:
         raise UserError(f"world file {wf} has no vertices")
-    _on_plan(vertices, "vertices", plan, wf)
+    _in_file(wf, check_on_plan, vertices, plan, 0.0, "vertex")
     if np.any(edges != np.round(edges)):
         raise UserError(f"world file {wf}: edge ends must be integer vertex ids")
     edges = edges.astype(np.int64)
@@ -263,26 +280,25 @@ def world_from_spec(spec: dict, root: Path) -> World:
     edges = np.sort(edges, axis=1)
     if len(np.unique(edges, axis=0)) != len(edges):
         raise UserError(f"world file {wf}: an edge is listed twice")
-    lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    with np.errstate(over="ignore"):
+        lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    if not np.all(np.isfinite(lengths)):
+        raise UserError(f"world file {wf}: vertex coordinates too large to measure an edge; give them in metres")
     if np.any(lengths <= 0):
         raise UserError(f"world file {wf}: two vertices of an edge share a position")
 
-    try:
-        d = _real(spec.get("sample_interval", 0))
-    except (TypeError, ValueError):
-        d = 0.0
-    if not (d > 0 and np.isfinite(d)):
+    d = spec.get("sample_interval", 0)
+    if not (is_number(d) and d > 0):
         raise UserError(f"world file {wf}: 'sample_interval' must be a positive distance in metres")
-    if len(lengths) and lengths.max() / d > MAX_EDGE_SAMPLES:
-        raise UserError(f"world file {wf}: 'sample_interval' {d:g} m puts {lengths.max() / d:.3g} samples on its longest "
-                        f"edge ({lengths.max():g} m); the most is {MAX_EDGE_SAMPLES}, so d must be at least "
-                        f"{lengths.max() / MAX_EDGE_SAMPLES:.3g} m")
+    d = float(d)
+    if len(lengths):
+        _in_file(wf, check_sample_interval, d, float(lengths.max()), "'sample_interval'", "its longest edge")
     aps = _array(spec, "access_points", wf, 2)
     if len(aps) == 0:
         raise UserError(f"world file {wf} has no access points")
     pilot = _array(spec, "pilot", wf, 2)
-    for key, pts in (("access_points", aps), ("pilot", pilot)):
-        _on_plan(pts, key, plan, wf)
+    _in_file(wf, check_on_plan, aps, plan, MAX_OFF_PLAN_M, "access point")
+    _in_file(wf, check_on_plan, pilot, plan, MAX_OFF_PLAN_M, "pilot location")
     kernel = spec.get("kernel", {"default": "fitted"})
     if not isinstance(kernel, dict):
         raise UserError(f"world file {wf}: 'kernel' must be an object such as {{\"default\": \"fitted\"}}")
@@ -361,7 +377,13 @@ def build_world(
     """
     if not (params.spacing > 0):
         raise UserError(f"--spacing must be > 0 m, got {params.spacing}")
+    longest = params.spacing * (np.sqrt(2.0) if params.diagonal else 1.0)
+    check_sample_interval(params.sample_interval, longest, "--sample-interval",
+                          "a diagonal edge of the --spacing grid" if params.diagonal else "an edge of the --spacing grid")
     plan = load_floorplan(floorplan_path, resolution, origin)
+    for given, flag in ((access_points, "--aps"), (pilot, "--pilot")):
+        if given is not None:
+            check_on_plan(np.asarray(given, dtype=np.float64), plan, MAX_OFF_PLAN_M, f"{flag} point")
     xmin, xmax, ymin, ymax = plan.extent
     cells = ((xmax - xmin) / params.spacing) * ((ymax - ymin) / params.spacing)
     if not cells <= MAX_GRID_POINTS:

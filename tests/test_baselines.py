@@ -105,6 +105,23 @@ def test_brute_time_limit_returns_a_valid_incomplete_walk(model, optima, end, bu
     assert res.mi == pytest.approx(model.f_direct(res.path), rel=1e-9) and res.mi <= full.mi * (1 + 1e-9)
 
 
+def test_brute_reports_progress_every_check_every_nodes(model, optima, monkeypatch):
+    """Progress comes every CHECK_EVERY nodes (64 here), with or without a time limit, and its
+    best MI never falls."""
+    from robot_ipp.planners import brute_force
+
+    monkeypatch.setattr(brute_force, "CHECK_EVERY", 64)
+    problem = Problem(model, 0, 0, 22.0)
+    total = optima[(0, 22.0)].extra["nodes"]
+    for limit in (None, 1e6):
+        seen: list[tuple[int, float]] = []
+        res = run_planner("brute", problem, np.random.default_rng(0), make_options("brute", time_limit=limit),
+                          lambda walks, _, info, seen=seen: seen.append((info["nodes"], info["best_mi"])))
+        assert res.extra["complete"] and res.extra["nodes"] == total
+        assert [n for n, _ in seen] == list(range(64, total + 1, 64))
+        assert all(a <= b for (_, a), (_, b) in zip(seen, seen[1:]))
+
+
 def test_brute_time_limit_before_any_walk_falls_back_to_the_shortest_walk(area_one, model, monkeypatch):
     """A non-tour stopped before any walk reached v_t (here: at its first node) answers the
     shortest walk to v_t, a valid walk, still marked incomplete."""

@@ -120,6 +120,14 @@ def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_p
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--n-pilot", "2", "--out", "/tmp/x"], "at least 3 pilot"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--origin=nan,0", "--out", "/tmp/x"], "finite numbers"),
         (["world", "render", "area_one", "--layer", "rss", "--ap=-1"], "--ap must be"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--sample-interval", "0.001", "--out", "/tmp/x"],
+         "--sample-interval 0.001 m is 2e+03 samples along an edge of the --spacing grid (2 m); the most is 1000"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--diagonal", "--sample-interval", "0.002",
+          "--out", "/tmp/x"], "along a diagonal edge of the --spacing grid (2.83 m)"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--aps", "2000,1;1,1", "--out", "/tmp/x"],
+         "--aps point 0 at [2000.0, 1.0] lies more than 1000 m off the floor plan (x 0 to 10 m, y 0 to 6 m)"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--pilot", "1,1;2,2;3,-2000", "--out", "/tmp/x"],
+         "--pilot point 2 at [3.0, -2000.0] lies more than 1000 m off the floor plan"),
         (["frobnicate"], "invalid choice"),
     ],
 )
@@ -204,15 +212,21 @@ def test_malformed_world_file_and_disconnected_graph(capsys, tmp_path):
     ["world", "show", "W"],
     ["world", "render", "W", "--layer", "rss", "--out", "OUT.png"],
     ["plan", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--kernel", "fitted"],
+    ["plan", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--kernel", "paper"],
+    ["reward", "--world", "W", "--path", "0,1"],
+    ["run", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--kernel", "paper",
+     "--out-dir", "OUT"],
 ])
-def test_a_bad_field_setting_is_one_line_in_the_commands_that_read_it(capsys, tmp_path, argv):
-    """`world show` checks the field settings too, though it draws nothing from them."""
+def test_a_bad_field_setting_is_one_line_in_every_command(capsys, tmp_path, argv):
+    """Every command that loads a world checks its field settings, also those that draw nothing
+    from the field (`world show`, planning with the paper kernel), so that `run` does not plan
+    before its simulation refuses them."""
     folder = write_world(tmp_path / "w", small_spec(field={"seed": 3, "n_features": 0}))
     argv = [str(folder) if a == "W" else str(tmp_path / a) if a.startswith("OUT") else a for a in argv]
     rc, out, err = run(capsys, *argv)
     assert rc == 2 and out == ""
-    assert err == "robot-ipp: error: world small: field setting 'n_features' must be a whole number from 1 to 4096, got 0\n"
-    assert not (tmp_path / "OUT.png").exists()
+    assert err == "robot-ipp: error: world small: field setting 'n_features' must be an integer from 1 to 4096, got 0\n"
+    assert not (tmp_path / "OUT.png").exists() and not (tmp_path / "OUT").exists()
 
 
 @pytest.mark.parametrize("argv, target", [
@@ -227,19 +241,35 @@ def test_a_bad_field_setting_is_one_line_in_the_commands_that_read_it(capsys, tm
     (["validate", "W/x.mcap", "--png", "W/floorplan.png"], "floor plan"),
     (["inspect", "W/x.mcap", "--render", "W/floorplan.png"], "floor plan"),
     (["inspect", "W/x.mcap", "--csv", "W/world.json"], "world file"),
+    (["world", "render", "S", "--out", "S/maps/plan.png"], "floor plan"),  # a floor plan in a subfolder
+    (["world", "render", "L", "--out", "L/floorplan.png"], "floor plan"),  # a world whose floor plan is a link
+    (["plan", "--world", "L", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--out",
+      "L/world.json"], "world file"),  # a world whose world file is a link
 ])
 def test_no_output_writes_over_a_worlds_own_files(capsys, tmp_path, argv, target):
-    """world.json and the floor plan it names are never an output, nor is a link to them: one
-    line and exit 2, both files byte for byte as they were."""
+    """world.json and the floor plan it names are never an output, nor a link to them, nor (in a
+    world made of links) the link: one line and exit 2, every file byte for byte as it was."""
     folder = write_world(tmp_path / "w", small_spec())
     (folder / "sub").mkdir()
     (tmp_path / "link.png").symlink_to(folder / "floorplan.png")
-    before = {f: f.read_bytes() for f in (folder / "world.json", folder / "floorplan.png")}
-    argv = [str(tmp_path / "link.png") if a == "LINK" else a.replace("W", str(folder)) for a in argv]
+    sub = write_world(tmp_path / "s", small_spec(floorplan={"image": "maps/plan.png", "resolution": 0.05}))
+    (sub / "maps").mkdir()
+    (sub / "floorplan.png").rename(sub / "maps" / "plan.png")
+    linked = tmp_path / "l"
+    linked.mkdir()
+    (linked / "floorplan.png").symlink_to(folder / "floorplan.png")
+    (tmp_path / "shared.json").write_text((folder / "world.json").read_text())
+    (linked / "world.json").symlink_to(tmp_path / "shared.json")
+    files = [folder / "world.json", folder / "floorplan.png", sub / "maps" / "plan.png", tmp_path / "shared.json"]
+    before = {f: f.read_bytes() for f in files}
+    subs = {"W": folder, "S": sub, "L": linked}
+    argv = [str(tmp_path / "link.png") if a == "LINK" else str(subs[a[0]]) + a[1:] if a[:1] in subs and a[1:2] in ("", "/")
+            else a for a in argv]
     rc, out, err = run(capsys, *argv)
     assert rc == 2 and err.count("\n") == 1
-    assert err.startswith("robot-ipp: error: cannot write ") and f"it is the {target} of the world in {folder}" in err
-    assert {f: f.read_bytes() for f in before} == before
+    assert err.startswith("robot-ipp: error: cannot write ") and f"it is the {target} of the world in " in err
+    assert {f: f.read_bytes() for f in files} == before
+    assert (linked / "floorplan.png").is_symlink() and (linked / "world.json").is_symlink()
 
 
 def test_a_figure_is_never_saved_over_a_worlds_floor_plan(tmp_path):

@@ -124,14 +124,14 @@ def test_plan_bad_input(capsys, argv, message):
 
 
 FOREIGN_OPTIONS = [
-    (["--planner", "greedy", "--population", "1"], "--population is not an option of the greedy planner; drop it"),
-    (["--planner", "ga", "--episodes", "10", "--depth", "3"], "--episodes, --depth are not options of the ga planner; drop them"),
-    (["--planner", "brute", "--generations", "5"], "--generations is not an option of the brute planner"),
-    (["--planner", "rg", "--time-limit", "5"], "--time-limit is not an option of the rg planner"),
-    (["--planner", "rl", "--time-limit", "5"], "--time-limit is not an option of the rl planner"),
-    (["--planner", "rl-naive", "--split-step", "1"], "--split-step is not an option of the rl-naive planner"),
-    (["--planner", "policy", "--episodes", "10"], "--episodes is not an option of the policy planner"),
-    (["--planner", "greedy", "--device", "cpu"], "--device is not an option of the greedy planner"),
+    (["--planner", "greedy", "--population", "1"], "--population (ga) is not an option of the greedy planner; drop it"),
+    (["--planner", "ga", "--episodes", "10", "--depth", "3"], "--episodes (rl, rl-naive), --depth (rg) are not options of the ga planner; drop them"),
+    (["--planner", "brute", "--generations", "5"], "--generations (ga) is not an option of the brute planner"),
+    (["--planner", "rg", "--time-limit", "5"], "--time-limit (brute) is not an option of the rg planner"),
+    (["--planner", "rl", "--time-limit", "5"], "--time-limit (brute) is not an option of the rl planner"),
+    (["--planner", "rl-naive", "--split-step", "1"], "--split-step (rg) is not an option of the rl-naive planner"),
+    (["--planner", "policy", "--episodes", "10"], "--episodes (rl, rl-naive) is not an option of the policy planner"),
+    (["--planner", "greedy", "--device", "cpu"], "--device (rl, rl-naive, policy) is not an option of the greedy planner"),
 ]
 
 
@@ -145,6 +145,21 @@ def test_an_option_of_another_planner_is_refused_not_ignored(capsys, tmp_path, c
                        *argv, *where)
     assert rc == 2 and out == "" and err.count("\n") == 1 and message in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_plan_options_are_every_planner_flag_of_the_parser():
+    """cmd_plan passes PLAN_OPTIONS on to the planner (and checks them): every flag of `plan` that
+    is no flag of the problem or the output is in it, and every entry is some planner's option."""
+    from dataclasses import fields
+
+    from robot_ipp.cli import PLAN_OPTIONS, build_parser
+    from robot_ipp.planners import REGISTRY
+
+    ns = build_parser().parse_args(["plan", "--world", "w", "--start", "0", "--end", "0", "--budget", "1"])
+    not_planner = {"cmd", "func", "world", "start", "end", "budget", "planner", "seed", "out", "json", "quiet", "kernel"}
+    assert set(vars(ns)) - not_planner == set(PLAN_OPTIONS)
+    every = {f.name for spec in REGISTRY.values() for f in fields(spec.load()[1])}
+    assert set(PLAN_OPTIONS) <= every
 
 
 def test_curves_bad_input(capsys, tmp_path):

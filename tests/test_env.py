@@ -82,3 +82,14 @@ def test_reset_options_retarget_the_environment(model, area_one):
     assert all(area_one.edge_length[(0, a)] + sp[a, 26] <= 31.0 for a in env.valid_actions())
     with pytest.raises(UserError, match="no path from 0 to 26"):
         env.reset(options={"end": 26, "budget": 5.0})
+
+
+def test_a_budget_of_more_samples_than_the_gp_can_hold_is_one_line(area_one):
+    """B / d + 1 samples at most MAX_WALK_SAMPLES: the largest budget allowed passes, a larger one
+    (a typo of 1e6 m, say) is refused before any planner allocates its matrices."""
+    from robot_ipp.env import MAX_WALK_SAMPLES, check_problem
+
+    most = (MAX_WALK_SAMPLES - 1) * area_one.sample_interval
+    check_problem(area_one, 0, 0, most)
+    with pytest.raises(UserError, match=f"the most is {MAX_WALK_SAMPLES}, so the budget can be at most {most:g} m"):
+        check_problem(area_one, 0, 0, most + area_one.sample_interval)

@@ -76,13 +76,13 @@ def test_field_overrides_and_unknown_keys(tmp_path):
 
 
 @pytest.mark.parametrize("setting, message", [
-    ({"seed": "abc"}, "'seed' must be a whole number >= 0, got 'abc'"),
-    ({"seed": -1}, "'seed' must be a whole number >= 0"),
-    ({"seed": 1.5}, "'seed' must be a whole number >= 0"),
-    ({"seed": True}, "'seed' must be a whole number >= 0"),
-    ({"n_features": 0}, "'n_features' must be a whole number from 1 to 4096, got 0"),
-    ({"n_features": 8.0}, "'n_features' must be a whole number"),
-    ({"n_features": 5000}, "'n_features' must be a whole number from 1 to 4096"),
+    ({"seed": "abc"}, "'seed' must be an integer >= 0, got 'abc'"),
+    ({"seed": -1}, "'seed' must be an integer >= 0"),
+    ({"seed": 1.5}, "'seed' must be an integer >= 0"),
+    ({"seed": True}, "'seed' must be an integer >= 0"),
+    ({"n_features": 0}, "'n_features' must be an integer from 1 to 4096, got 0"),
+    ({"n_features": 8.0}, "'n_features' must be an integer"),
+    ({"n_features": 5000}, "'n_features' must be an integer from 1 to 4096"),
     ({"noise_db": -1}, "'noise_db' must be >= 0, got -1"),
     ({"noise_db": float("nan")}, "'noise_db' must be a finite number"),
     ({"tx_power_dbm": "hi"}, "'tx_power_dbm' must be a finite number, got 'hi'"),

@@ -114,17 +114,27 @@ def test_load_by_path(tmp_path):
         ({"access_points": []}, "no access points"),
         ({"floorplan": {"image": "floorplan.png", "resolution": -1}}, "resolution must be a finite number > 0"),
         ({"floorplan": {"image": "floorplan.png", "resolution": float("inf")}}, "resolution must be a finite number > 0"),
-        ({"floorplan": {"image": "floorplan.png", "resolution": "0.05"}}, "resolution and origin must be numbers"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": "0.05"}}, "resolution must be a finite number > 0 of metres per pixel, got '0.05'"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": 10**400}}, "resolution must be a finite number > 0"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": 0.05, "origin": [10**400, 0]}}, "two finite numbers"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": 0.05, "origin": 0}}, "two finite numbers"),
+        ({"sample_interval": 10**400}, "'sample_interval' must be a positive distance"),
+        ({"vertices": [[1.0, 1.0], [3.0, 1.0], [1.0, 3.0], [10**400, 3.0]]}, "'vertices' must be a list of 2-number lists"),
+        ({"floorplan": {"image": "floorplan.png", "resolution": 1e306},
+          "vertices": [[1e306, 1e306], [1.7e308, 1e306], [1e306, 1.1e308], [1.7e308, 1.1e308]]},
+         "vertex coordinates too large to measure an edge"),
         ({"floorplan": {"image": "floorplan.png", "resolution": 0.05, "origin": [float("inf"), 0]}}, "two finite numbers"),
         ({"floorplan": {"image": 5, "resolution": 0.05}}, "floorplan image must be the file name"),
         ({"name": ["a"]}, "'name' must be a string"),
         ({"description": 7}, "'description' must be a string"),
         ({"sample_interval": float("inf")}, "'sample_interval' must be a positive distance"),
         ({"sample_interval": "0.5"}, "'sample_interval' must be a positive distance"),
-        ({"sample_interval": 1e-6}, r"2e\+06 samples on its longest edge \(2 m\); the most is 1000, so d must be at least 0.002 m"),
+        ({"sample_interval": 1e-6}, r"'sample_interval' 1e-06 m is 2e\+06 samples along its longest edge \(2 m\); the most is 1000, "
+                                    "so it must be at least 0.002 m"),
         ({"vertices": [[1.0, 1.0], [3.0, 1.0], [1.0, 3.0], [1e308, 3.0]]}, r"vertex 3 at \[1e\+308, 3.0\] lies off the floor plan"),
-        ({"access_points": [[-1e308, 3.0]]}, "access point 0 at .* lies off the floor plan"),
-        ({"pilot": [[2.0, 2.0], [2.0, -0.5], [4.0, 4.5]]}, "pilot location 1 at .* lies off the floor plan"),
+        ({"access_points": [[-1e308, 3.0]]}, "access point 0 at .* lies more than 1000 m off the floor plan"),
+        ({"pilot": [[2.0, 2.0], [2.0, -1001.0], [4.0, 4.5]]}, r"pilot location 1 at \[2.0, -1001.0\] lies more than 1000 m off "
+                                                          r"the floor plan \(x 0 to 10 m, y 0 to 6 m\)"),
         ({"floorplan": {"image": "nothere.png", "resolution": 0.05}}, "does not exist"),
         ({"floorplan": "plan.png"}, "needs \"floorplan\""),
     ],
@@ -143,10 +153,23 @@ def test_the_least_sample_interval_loads(tmp_path):
     assert w.sample_interval == 2.0 / MAX_EDGE_SAMPLES
 
 
+def test_access_points_and_pilots_may_lie_near_the_floor_plan(tmp_path):
+    """An AP next door (up to MAX_OFF_PLAN_M beyond the image) and a pilot just outside it load;
+    the field is still finite there."""
+    from robot_ipp.field import RSSField
+
+    w = load_world(write_world(tmp_path / "w", small_spec(access_points=[[8.0, 3.0], [1010.0, 3.0]],
+                                                          pilot=[[2.0, 2.0], [1.5, 4.0], [-3.0, 4.5]])))
+    assert np.isfinite(RSSField(w).value(np.vstack([w.vertices, w.pilot]))).all()
+
+
 def test_invalid_json_and_unknown_world(tmp_path):
     folder = write_world(tmp_path / "w", small_spec())
     (folder / "world.json").write_text("{ not json")
     with pytest.raises(UserError, match="not valid JSON"):
+        load_world(folder)
+    (folder / "world.json").write_text('{"sample_interval": 1' + "0" * 5000 + "}")  # more digits than Python reads
+    with pytest.raises(UserError, match="not valid JSON .*Exceeds the limit"):
         load_world(folder)
     with pytest.raises(UserError, match="unknown world 'atlantis'"):
         load_world("atlantis")

@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
@@ -19,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from robot_ipp.env import BUDGET_EPS, check_problem
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, is_int, is_number
 from robot_ipp.reward import RewardModel
 from robot_ipp.world import World, load_world
 
@@ -51,12 +50,6 @@ def check_plan(plan, where: str) -> tuple[World, list[int]]:
     UserError line naming ``where`` (the plan file, or the recording it is attached to) if not."""
     if not isinstance(plan, dict) or any(k not in plan for k in PLAN_KEYS):
         raise UserError(f"{where} is not a robot-ipp plan: it needs the keys {', '.join(PLAN_KEYS)}")
-
-    def is_int(v) -> bool:
-        return isinstance(v, int) and not isinstance(v, bool)
-
-    def is_number(v) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
     bad = [k for k, ok in (("planner", isinstance(plan["planner"], str)), ("world", isinstance(plan["world"], str)),
                            ("world_dir", isinstance(plan.get("world_dir", ""), (str, type(None)))),
@@ -165,15 +158,18 @@ def make_options(name: str, **given: Any):
 
 def check_options_apply(name: str, given: dict[str, Any]) -> None:
     """A one-line UserError naming the options set in ``given`` (not None; keys as the CLI's flags
-    without their dashes) that the planner ``name`` has not, rather than ignoring them."""
-    _, opts_cls = get_planner(name).load()
-    names = {f.name for f in fields(opts_cls)}
-    foreign = ["--" + k.replace("_", "-") for k, v in given.items() if v is not None and k not in names]
+    without their dashes) that the planner ``name`` has not, each with the planners that have it,
+    rather than ignoring them."""
+    def has(planner: str) -> set[str]:
+        return {f.name for f in fields(get_planner(planner).load()[1])}
+
+    foreign = [k for k, v in given.items() if v is not None and k not in has(name)]
     if foreign:
+        named = [f"--{k.replace('_', '-')} ({', '.join(p for p in REGISTRY if k in has(p)) or 'no planner'})"
+                 for k in foreign]
         one = len(foreign) == 1
-        raise UserError(f"{', '.join(foreign)} {'is not an option' if one else 'are not options'} of the {name} planner; "
-                        f"drop {'it' if one else 'them'} or choose the planner {'it belongs' if one else 'they belong'} to "
-                        "(see `robot-ipp plan --help`)")
+        raise UserError(f"{', '.join(named)} {'is not an option' if one else 'are not options'} of the {name} planner; "
+                        f"drop {'it' if one else 'them'}")
 
 
 #: options that name files or callbacks of one run, not how it plans: left out of fingerprints
