@@ -166,10 +166,11 @@ def check_not_world_file(path: str | Path) -> None:
 
 
 def world_file_role(path: str | Path) -> tuple[str, Path] | None:
-    """What ``path`` is to a world: ("world file" or "floor plan", the world's folder), or None. Every folder above the
-    path (as given, and with its links resolved) that holds a world.json is asked, and each of
-    its two files is compared as named and as resolved, so a floor plan in a subfolder or a
-    world file or floor plan that is a link is found too."""
+    """What ``path`` is to a world: ("world file" or "floor plan", the world's folder), or None.
+
+    Every folder above the path (as given, and with its links resolved) that holds a world.json
+    is asked, and each of its two files is compared as named and as resolved, so a floor plan in
+    a subfolder, or a world file or floor plan that is a link, is found too."""
     targets = {Path(os.path.abspath(path)), Path(os.path.realpath(path))}
     for folder in {f for t in targets for f in t.parents}:
         wf = folder / WORLD_FILE
