@@ -93,11 +93,22 @@ def _writable(path: str | Path, folder: bool = False, direct: bool = False) -> P
     return p
 
 
-def _not_the_input(out: str | Path, given: str | Path, flag: str) -> None:
-    """An output path that would write over the recording (or plan) it is made from: one line."""
-    out, given = Path(out), Path(given)
-    if out.exists() and given.exists() and out.resolve() == given.resolve():
-        raise UserError(f"{flag} {out} is the input itself; give another path (it would be written over)")
+def _apart(outputs: dict[str, str | Path | None], inputs: dict[str, str | Path | None]) -> None:
+    """One line when two outputs of a command name one file (one would be lost), or an output
+    names one of its inputs (it would be written over); flags map to paths, None: not given."""
+    import os
+
+    seen: dict[str, str] = {}
+    for flag, p in outputs.items():
+        if p is not None:
+            key = os.path.realpath(p)
+            if key in seen:
+                raise UserError(f"{seen[key]} and {flag} name the same file {p}; give each its own path")
+            seen[key] = flag
+    for flag, p in inputs.items():
+        if p is not None and os.path.realpath(p) in seen:
+            raise UserError(f"{seen[os.path.realpath(p)]} {p} is the input itself ({flag}); give another path "
+                            "(it would be written over)")
 
 
 def _load_world(name: str):
@@ -321,6 +332,10 @@ def cmd_plan(args) -> None:
     out = _writable(args.out) if args.out else None
     if args.checkpoint:
         _writable(args.checkpoint)
+    curve = out and curve_path(out)
+    _apart({"--out": out, "its learning curve": curve, "--checkpoint": args.checkpoint},
+           {"--init-from": getattr(args, "init_from", None)})
+    _apart({"--out": out, "its learning curve": curve}, {"--resume": args.resume})  # --checkpoint may be it: it goes on
     with _StopFlag() as stop:
         # --polish alone climbs on top of the episodes
         opts = make_options(args.planner, **climb_on_top(given), stop=stop)
@@ -352,6 +367,8 @@ def cmd_plan(args) -> None:
         write_json_atomic(out, plan)
         if res.extra.get("curve"):
             write_curve_csv(curve_path(out), res.extra["curve"])
+        else:  # an earlier plan's curve beside it would be read (and labelled) as this plan's
+            curve_path(out).unlink(missing_ok=True)
     human = (f"{args.planner} on {world.name} <{args.start}, {args.end}, {args.budget:g} m>: f_D = {res.mi:.6f} nats, "
              f"cost {res.cost:.2f} m, {len(res.path)} vertices, {time.perf_counter() - t0:.1f} s\npath: "
              + ",".join(map(str, res.path)) + (f"\nwrote {out}" if out else ""))
@@ -504,7 +521,7 @@ def _mission_line(res, out: Path) -> str:
 def cmd_simulate(args) -> None:
     plan, world, kernel = read_plan(args.plan)
     out = _writable(args.out)
-    _not_the_input(out, args.plan, "--out")
+    _apart({"--out": out}, {"--plan": args.plan})
     res = simulate_plan(plan, world, kernel, out, args.seed, mission_params(args), args.quiet, Path(args.plan).read_bytes())
     print(_mission_line(res, out))
     if res.status == "interrupted":
@@ -516,9 +533,7 @@ def cmd_simulate(args) -> None:
 def cmd_inspect(args) -> None:
     from robot_ipp.log import read_run
 
-    for flag in ("--csv", "--render"):
-        if getattr(args, flag[2:]):
-            _not_the_input(getattr(args, flag[2:]), args.recording, flag)
+    _apart({"--csv": args.csv, "--render": args.render}, {"recording": args.recording})
     if args.render:
         _writable(args.render)
     if args.csv:
@@ -585,7 +600,7 @@ def cmd_validate(args) -> None:
 
     rec = Path(args.recording)
     png = _writable(args.png) if args.png else rec.with_suffix(".validation.png")
-    _not_the_input(png, rec, "--png")
+    _apart({"--png": png}, {"recording": rec})
     report = _validate(rec, args.seed, png)
     if args.json:
         print(json.dumps(report))

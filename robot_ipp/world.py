@@ -188,8 +188,9 @@ def world_file_role(path: str | Path) -> tuple[str, Path] | None:
 
 
 def load_world(name_or_path: str | Path) -> World:
-    """Load and validate a world; every problem is a one-line UserError."""
-    root = resolve_world_dir(name_or_path)
+    """Load and validate a world; every problem is a one-line UserError. Its ``root`` is absolute,
+    so a plan's ``world_dir`` names the same folder from any working folder."""
+    root = Path(os.path.abspath(resolve_world_dir(name_or_path)))
     wf = root / WORLD_FILE
     try:
         spec = json.loads(wf.read_text())

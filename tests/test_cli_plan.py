@@ -147,6 +147,56 @@ def test_an_option_of_another_planner_is_refused_not_ignored(capsys, tmp_path, c
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--planner", "policy", "--init-from", "IN", "--out", "IN"], "--out IN is the input itself (--init-from)"),
+    (["--planner", "rl", "--episodes", "20", "--init-from", "IN", "--checkpoint", "IN"],
+     "--checkpoint IN is the input itself (--init-from)"),
+    (["--planner", "rl", "--episodes", "20", "--resume", "IN", "--out", "IN"], "--out IN is the input itself (--resume)"),
+    (["--planner", "rl", "--episodes", "20", "--checkpoint", "OUT", "--out", "OUT"], "--out and --checkpoint name the same file"),
+    (["--planner", "rl", "--episodes", "20", "--checkpoint", "CURVE", "--out", "OUT"],
+     "its learning curve and --checkpoint name the same file"),
+])
+def test_plan_never_writes_one_file_over_another_of_the_same_command(capsys, tmp_path, argv, message):
+    """An output naming the checkpoint or policy a plan starts from, or two outputs naming one
+    file: one line, exit 2, the input byte for byte as it was."""
+    given = tmp_path / "in.pt"
+    given.write_bytes(b"a trained policy")
+    subs = {"IN": str(given), "OUT": str(tmp_path / "x.json"), "CURVE": str(tmp_path / "x.curve.csv")}
+    rc, out, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet",
+                       *[subs.get(a, a) for a in argv])
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert message.replace("IN", str(given)) in err
+    assert given.read_bytes() == b"a trained policy" and sorted(p.name for p in tmp_path.iterdir()) == ["in.pt"]
+
+
+def test_a_plan_without_a_curve_removes_an_earlier_plans_curve(capsys, tmp_path):
+    """Re-planning into the same --out with a planner that keeps no curve: the old curve goes,
+    so `curves` never labels an RL curve with the greedy plan now beside it."""
+    out = tmp_path / "p.json"
+    common = ["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet", "--out", str(out)]
+    assert run(capsys, *common, "--planner", "rl", "--episodes", "300")[0] == 0
+    assert (tmp_path / "p.curve.csv").is_file()
+    assert run(capsys, *common, "--planner", "greedy")[0] == 0
+    assert not (tmp_path / "p.curve.csv").exists() and json.loads(out.read_text())["planner"] == "greedy"
+
+
+def test_a_plans_world_folder_is_absolute(capsys, tmp_path, monkeypatch):
+    """A world given by a relative path is written as an absolute world_dir, so the plan reads
+    the same world from any other folder (it used to fall back on the shipped world of its name)."""
+    from robot_ipp.planners import plan_world
+    from tests.conftest import small_spec, write_world
+
+    monkeypatch.chdir(tmp_path)
+    write_world(tmp_path / "w", small_spec(name="area_one"))  # a shipped world's name, another world
+    assert run(capsys, "plan", "--world", "w", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy",
+               "--quiet", "--out", "p.json")[0] == 0
+    plan = json.loads((tmp_path / "p.json").read_text())
+    assert plan["world_dir"] == str(tmp_path / "w")
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert plan_world(plan).root == tmp_path / "w" and plan_world(plan).n_vertices == 4
+
+
 def test_plan_options_are_every_planner_flag_of_the_parser():
     """cmd_plan passes PLAN_OPTIONS on to the planner (and checks them): every flag of `plan` that
     is no flag of the problem or the output is in it, and every entry is some planner's option."""

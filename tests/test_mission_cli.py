@@ -246,6 +246,12 @@ def test_an_output_over_its_own_input_is_refused(mission, capsys, argv):
     assert {rec: rec.read_bytes(), plan: plan.read_bytes()} == before
 
 
+def test_two_outputs_of_inspect_naming_one_file_are_refused(mission, tmp_path, capsys):
+    rc, _, err = run(capsys, "inspect", mission[2], "--csv", tmp_path / "x", "--render", tmp_path / "x")
+    assert rc == 2 and err == f"robot-ipp: error: --csv and --render name the same file {tmp_path / 'x'}; give each its own path\n"
+    assert not (tmp_path / "x").exists()
+
+
 def test_simulate_keeps_a_killed_runs_part(mission, tmp_path, capsys):
     """A .part beside --out is a killed run's recording: refused, not written over."""
     out = tmp_path / "again.mcap"

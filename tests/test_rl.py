@@ -276,6 +276,26 @@ def test_cuda_request_without_gpu_is_a_user_error(model):
         run_planner("rl", Problem(model, 0, 0, 20.0), np.random.default_rng(0), make_options("rl", episodes=10, device="cuda"))
 
 
+@pytest.mark.parametrize("name, message", [("mps", "runs on cpu or cuda, not mps"), ("meta", "not meta"),
+                                           ("xla", "not xla"), ("gpu", "unknown torch device 'gpu'")])
+def test_a_device_torch_knows_but_robot_ipp_does_not_run_on_is_one_line(name, message):
+    from robot_ipp.planners.rl import resolve_device
+
+    with pytest.raises(UserError, match=message):
+        resolve_device(name)
+    assert resolve_device("cpu") == torch.device("cpu")
+
+
+def test_a_cuda_index_beyond_the_gpus_is_one_line(monkeypatch):
+    from robot_ipp.planners.rl import resolve_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
+    assert resolve_device("cuda:0") == torch.device("cuda:0")
+    with pytest.raises(UserError, match=r"--device cuda:5: torch sees 1 CUDA GPU\(s\) here \(cuda:0 to cuda:0\)"):
+        resolve_device("cuda:5")
+
+
 def test_per_episode_exploration_rates():
     """eps_spread = 1: every episode of a round at the schedule's rate; otherwise geometric from it
     down to rate / eps_spread; below 1 is refused in one line."""

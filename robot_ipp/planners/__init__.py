@@ -163,7 +163,8 @@ def check_options_apply(name: str, given: dict[str, Any]) -> None:
     def has(planner: str) -> set[str]:
         return {f.name for f in fields(get_planner(planner).load()[1])}
 
-    foreign = [k for k, v in given.items() if v is not None and k not in has(name)]
+    own = has(name)  # (an unknown planner is one line here)
+    foreign = [k for k, v in given.items() if v is not None and k not in own]
     if foreign:
         named = [f"--{k.replace('_', '-')} ({', '.join(p for p in REGISTRY if k in has(p)) or 'no planner'})"
                  for k in foreign]

@@ -547,12 +547,20 @@ def normalised_coords(problem: Problem) -> torch.Tensor:
 
 
 def resolve_device(name: str) -> torch.device:
-    if name.startswith("cuda") and not torch.cuda.is_available():
-        raise UserError("--device cuda asked for, but torch sees no CUDA GPU here; use --device cpu")
+    """``--device``: cpu, or cuda / cuda:N where torch sees that GPU; anything else is one line."""
     try:
-        return torch.device(name)
+        dev = torch.device(name)
     except RuntimeError:
         raise UserError(f"unknown torch device '{name}'; use cpu or cuda") from None
+    if dev.type not in ("cpu", "cuda"):
+        raise UserError(f"--device {name}: robot-ipp runs on cpu or cuda, not {dev.type}; use --device cpu or cuda")
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise UserError("--device cuda asked for, but torch sees no CUDA GPU here; use --device cpu")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise UserError(f"--device {name}: torch sees {torch.cuda.device_count()} CUDA GPU(s) here (cuda:0 to "
+                            f"cuda:{torch.cuda.device_count() - 1})")
+    return dev
 
 
 # ------------------------------------------------------------------------- training state
