@@ -316,7 +316,8 @@ class RunLog:
 
 
 def _unreadable(path: Path, e: Exception) -> UserError:
-    hint = f"; salvage it with: robot-ipp recover {path} -o FIXED.mcap" if path.name.endswith(".part") else ""
+    hint = (f"; salvage it with: robot-ipp recover {path} -o FIXED.mcap" if path.name.endswith(".part")
+            else f"; if it was cut short, salvage it with: robot-ipp recover {path} -o FIXED.mcap")
     return UserError(f"{path} is not a readable MCAP recording ({type(e).__name__}: {e}){hint}")
 
 
@@ -412,8 +413,9 @@ def recover(broken: str | Path, out: str | Path) -> dict:
         except Exception:  # noqa: BLE001 -- the truncated or damaged tail breaks the parser in many ways
             pass  # everything before it is kept
         w.finish()
-    if counts["messages"] == 0 and counts["channels"] == 0 and counts["attachments"] == 0:
+    if counts["messages"] == 0:  # a file of no messages is no recording to inspect or validate
         tmp.unlink(missing_ok=True)
-        raise UserError(f"nothing to salvage in {broken}: not an MCAP file, or killed before its first chunk")
+        raise UserError(f"nothing to salvage in {broken}: no message before the damage (not an MCAP file, or killed "
+                        "before its first chunk)")
     os.replace(tmp, out)
     return counts

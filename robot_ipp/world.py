@@ -32,6 +32,13 @@ KERNEL_NAMES = ("exponential", "matern32", "matern52", "rbf")
 MAX_EDGE_SAMPLES = 1000
 """the most that the longest edge / sample_interval may be: the samples one step adds to the GP
 (the samples of a whole walk are bounded by ``env.MAX_WALK_SAMPLES``)"""
+MAX_VERTICES = 5000
+"""the most vertices a world may have: every reward is an MI over all of them (an n x n GP
+covariance; 5000: 0.2 GB, and `reward` about 6 s)"""
+MAX_ACCESS_POINTS = 256
+MAX_PILOT = 2000
+"""the most access points and pilot locations a world may have (each AP a shadowing field, the
+pilots the kernel's fit)"""
 MAX_OFF_PLAN_M = 1000.0
 """how far [m] beyond the floor plan's image an access point or a pilot location may lie (an AP
 next door or outdoors); vertices lie on it"""
@@ -271,6 +278,9 @@ def world_from_spec(spec: dict, root: Path) -> World:
     if len(vertices) == 0:
         raise UserError(f"world file {wf} has no vertices")
     _in_file(wf, check_on_plan, vertices, plan, 0.0, "vertex")
+    if len(vertices) > MAX_VERTICES:
+        raise UserError(f"world file {wf} has {len(vertices)} vertices; the most is {MAX_VERTICES} (rebuild it with a "
+                        "larger --spacing)")
     if np.any(edges != np.round(edges)):
         raise UserError(f"world file {wf}: edge ends must be integer vertex ids")
     edges = edges.astype(np.int64)
@@ -301,6 +311,9 @@ def world_from_spec(spec: dict, root: Path) -> World:
     pilot = _array(spec, "pilot", wf, 2)
     _in_file(wf, check_on_plan, aps, plan, MAX_OFF_PLAN_M, "access point")
     _in_file(wf, check_on_plan, pilot, plan, MAX_OFF_PLAN_M, "pilot location")
+    for key, pts, most in (("access points", aps, MAX_ACCESS_POINTS), ("pilot locations", pilot, MAX_PILOT)):
+        if len(pts) > most:
+            raise UserError(f"world file {wf} has {len(pts)} {key}; the most is {most}")
     kernel = spec.get("kernel", {"default": "fitted"})
     if not isinstance(kernel, dict):
         raise UserError(f"world file {wf}: 'kernel' must be an object such as {{\"default\": \"fitted\"}}")
@@ -382,6 +395,11 @@ def build_world(
     longest = params.spacing * (np.sqrt(2.0) if params.diagonal else 1.0)
     check_sample_interval(params.sample_interval, longest, "--sample-interval",
                           "a diagonal edge of the --spacing grid" if params.diagonal else "an edge of the --spacing grid")
+    for n, given, flag, most in ((params.n_aps, access_points, "--n-aps", MAX_ACCESS_POINTS),
+                                 (params.n_pilot, pilot, "--n-pilot", MAX_PILOT)):
+        count, flag = (n, flag) if given is None else (len(given), {"--n-aps": "--aps", "--n-pilot": "--pilot"}[flag])
+        if count > most:
+            raise UserError(f"{flag}: {count} {'points' if given is not None else 'asked for'}; the most is {most}")
     plan = load_floorplan(floorplan_path, resolution, origin)
     for given, flag in ((access_points, "--aps"), (pilot, "--pilot")):
         if given is not None:
@@ -421,6 +439,10 @@ def build_world(
     keep = sorted(max(nx.connected_components(g), key=len))
     if len(keep) < 2:
         raise UserError(f"floor plan {floorplan_path}: no two grid points are joined by line of sight; lower --spacing")
+    if len(keep) > MAX_VERTICES:
+        raise UserError(f"a {params.spacing:g} m grid on {Path(floorplan_path).name} gives {len(keep)} connected vertices; "
+                        f"the most is {MAX_VERTICES}: raise --spacing (to about "
+                        f"{params.spacing * np.sqrt(len(keep) / MAX_VERTICES) * 1.05:.2g} m) or check --scale")
     if len(keep) < len(verts):
         log.info("world build: kept the largest connected part, %d of %d vertices", len(keep), len(verts))
     remap = {old: new for new, old in enumerate(keep)}
@@ -428,10 +450,14 @@ def build_world(
     edges = [(remap[a], remap[b]) for a, b in edges if a in remap and b in remap]
 
     free_pts = _free_points(plan, params.clearance, rng, 4000)
+    for n, given, flag in ((params.n_aps, access_points, "--n-aps"), (params.n_pilot, pilot, "--n-pilot")):
+        if given is None and n > len(free_pts):
+            raise UserError(f"{flag} {n}: the floor plan has only {len(free_pts)} free pixels with {params.clearance:g} m "
+                            "clearance to place them on; ask for fewer")
     if access_points is None:
         access_points = _farthest_points(free_pts, params.n_aps, rng)
     if pilot is None:
-        pilot = free_pts[rng.choice(len(free_pts), size=min(params.n_pilot, len(free_pts)), replace=False)]
+        pilot = free_pts[rng.choice(len(free_pts), size=params.n_pilot, replace=False)]
     out = Path(out_dir)
     spec = {
         "name": name or out.name,

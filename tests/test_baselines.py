@@ -292,6 +292,11 @@ def test_plan_cli_runs_every_baseline(capsys, name, extra):
 
 
 @pytest.mark.parametrize("argv,message", [(["--planner", "rg", "--split-step", "0"], "--split-step > 0"),
+                                          (["--planner", "rg", "--split-step", "inf"], "a finite --split-step > 0 m"),
+                                          (["--planner", "rg", "--split-step", "1e-9"],
+                                           "at most 10000 splits (at least 0.0025 m here), got 1e-09"),
+                                          (["--planner", "rg", "--depth", "1000"], "--depth from 0 to 6 (the paper: 2"),
+                                          (["--planner", "rg", "--depth", "-1"], "--depth from 0 to 6"),
                                           (["--planner", "ga", "--population", "1"], "--population >= 2"),
                                           (["--planner", "greedy", "--budget", "5"], "no path from 0 to 26")])
 def test_plan_cli_baseline_bad_input(capsys, argv, message):

@@ -208,6 +208,23 @@ def test_recover_refuses_garbage(tmp_path, capsys):
     assert rc == 2 and "nothing to salvage" in err and not (tmp_path / "o.mcap").exists()
 
 
+def test_recover_refuses_a_recording_cut_before_its_first_message(mission, tmp_path, capsys):
+    """The header, schemas and channels of a real recording but none of its messages: recover
+    used to write a file that inspect then refused; it is one line now and writes nothing."""
+    import struct
+
+    data = mission[2].read_bytes()
+    pos = 8  # past the magic; records are opcode (u8), length (u64 LE), body: cut inside the first chunk (0x06)
+    while data[pos] != 0x06:
+        pos += 9 + struct.unpack("<Q", data[pos + 1 : pos + 9])[0]
+    assert pos > 100  # the header, metadata and attachments come before it, and survive
+    cut = tmp_path / "early.mcap.part"
+    cut.write_bytes(data[: pos + 100])
+    rc, _, err = run(capsys, "recover", cut, "-o", tmp_path / "o.mcap")
+    assert rc == 2 and "nothing to salvage" in err and "no message before the damage" in err
+    assert not (tmp_path / "o.mcap").exists() and not (tmp_path / "o.mcap.tmp").exists()
+
+
 def test_run_plans_simulates_and_validates(tmp_path, capsys):
     rc, out, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 26, "--budget", 22, "--planner",
                        "brute", "--out-dir", tmp_path, "--name", "r", "--json", "--quiet")
@@ -228,6 +245,7 @@ def test_truncated_recording_is_one_line_exit_2_and_recoverable(mission, tmp_pat
     cut.write_bytes(data[: len(data) // 2])
     rc, _, err = run(capsys, "inspect", cut)
     assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert f"if it was cut short, salvage it with: robot-ipp recover {cut} -o FIXED.mcap" in err
     rc, _, err = run(capsys, "recover", cut, "-o", tmp_path / "new" / "fixed.mcap")  # a folder not made yet
     assert rc == 0, err
     r = read_run(tmp_path / "new" / "fixed.mcap")

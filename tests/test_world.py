@@ -133,6 +133,8 @@ def test_load_by_path(tmp_path):
                                     "so it must be at least 0.002 m"),
         ({"vertices": [[1.0, 1.0], [3.0, 1.0], [1.0, 3.0], [1e308, 3.0]]}, r"vertex 3 at \[1e\+308, 3.0\] lies off the floor plan"),
         ({"access_points": [[-1e308, 3.0]]}, "access point 0 at .* lies more than 1000 m off the floor plan"),
+        ({"access_points": [[8.0, 3.0]] * 257}, "has 257 access points; the most is 256"),
+        ({"pilot": [[2.0, 2.0]] * 2001}, "has 2001 pilot locations; the most is 2000"),
         ({"pilot": [[2.0, 2.0], [2.0, -1001.0], [4.0, 4.5]]}, r"pilot location 1 at \[2.0, -1001.0\] lies more than 1000 m off "
                                                           r"the floor plan \(x 0 to 10 m, y 0 to 6 m\)"),
         ({"floorplan": {"image": "nothere.png", "resolution": 0.05}}, "does not exist"),

@@ -25,6 +25,7 @@ is tried once. Depth I = 2 (the paper's setting) by default; the cost grows as (
 from __future__ import annotations
 
 import bisect
+import math
 import time
 from dataclasses import dataclass
 
@@ -34,6 +35,11 @@ from robot_ipp.env import BUDGET_EPS
 from robot_ipp.errors import UserError
 from robot_ipp.planners import PlanResult, Problem, Progress
 from robot_ipp.planners.walks import WalkSpace
+
+MAX_DEPTH = 6
+"""the deepest recursion --depth may ask for"""
+MAX_SPLITS = 10_000
+"""the most budget splits (B / --split-step) a recursion level may try"""
 
 
 @dataclass(frozen=True)
@@ -48,8 +54,12 @@ class RGOptions:
 
 class _RecursiveGreedy:
     def __init__(self, problem: Problem, opts: RGOptions):
-        if opts.depth < 0 or not opts.split_step > 0:
-            raise UserError(f"rg needs --depth >= 0 and --split-step > 0, got {opts.depth} and {opts.split_step}")
+        if not 0 <= opts.depth <= MAX_DEPTH:
+            raise UserError(f"rg needs --depth from 0 to {MAX_DEPTH} (the paper: 2; each level multiplies the work by "
+                            f"the vertices times the budget splits), got {opts.depth}")
+        if not (opts.split_step > 0 and math.isfinite(opts.split_step)) or problem.budget / opts.split_step > MAX_SPLITS:
+            raise UserError(f"rg needs a finite --split-step > 0 m that cuts the budget into at most {MAX_SPLITS} "
+                            f"splits (at least {problem.budget / MAX_SPLITS:.3g} m here), got {opts.split_step}")
         self.space = WalkSpace(problem)
         self.dist = self.space.dist
         self.end = problem.end
