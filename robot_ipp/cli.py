@@ -24,8 +24,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parse_ids(text: str, flag: str, example: str) -> list[int]:
+    tokens = text.replace(" ", "").split(",") if text.strip() else []
     try:
-        return [int(t) for t in text.replace(" ", "").split(",") if t != ""]
+        if "" in tokens:  # "0,,1" or "0,1,": a missing id, not one to drop
+            raise ValueError(text)
+        return [int(t) for t in tokens]
     except ValueError:
         raise UserError(f"{flag} must be comma-separated vertex ids such as {example}, got '{text}'") from None
 
@@ -60,12 +63,29 @@ def _seed(text: str) -> int:
     return seed
 
 
-def _writable(path: str | Path, folder: bool = False, direct: bool = False) -> Path:
+#: what a file begins with, by the kind of file robot-ipp writes
+_KINDS = {"an MCAP recording": (b"\x89MCAP",), "a PNG figure": (b"\x89PNG",),
+          "a checkpoint": (b"PK\x03\x04",), "a JSON file": (b"{", b"[")}
+
+
+def _kind_of(path: Path) -> str | None:
+    """Which of robot-ipp's kinds of file ``path`` holds (by its first bytes), or None."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(16).lstrip()
+    except OSError:
+        return None
+    return next((k for k, magics in _KINDS.items() if head.startswith(magics)), None)
+
+
+def _writable(path: str | Path, folder: bool = False, direct: bool = False, kind: str | None = None) -> Path:
     """``path`` (a file; with ``folder``, a folder), checked before any long work, so a bad --out
     is one line now and not a traceback after the work. A folder is made and removed in the
     nearest existing ancestor, so nothing is left behind. ``direct``: the file is opened and
     written in place (not a temporary file renamed over it), so an existing writable file such as
-    /dev/stdout is enough. A world's own world.json or floor plan is never an output."""
+    /dev/stdout is enough. A world's own world.json or floor plan is never an output. ``kind``
+    (a key of _KINDS, or "a CSV table"): what is written; a file of another of those kinds
+    already there (a recording, a checkpoint, ...) is not written over."""
     import os
     import tempfile
 
@@ -74,6 +94,9 @@ def _writable(path: str | Path, folder: bool = False, direct: bool = False) -> P
     p = Path(path)
     if not folder:
         check_not_world_file(p)
+    there = _kind_of(p) if kind is not None and os.path.isfile(p) else None
+    if there is not None and there != kind:
+        raise UserError(f"cannot write {p}: it is {there}, and this writes {kind}; give another path")
     if os.path.exists(p) and os.path.isdir(p) != folder:
         raise UserError(f"cannot write {p}: it is {'a file' if folder else 'a folder'}; give the path of "
                         f"{'a folder' if folder else 'a file'}")
@@ -159,7 +182,7 @@ def cmd_world_render(args) -> None:
     from robot_ipp.reward import entropy_of_variance, pilot_posterior, world_kernel
 
     world = _load_world(args.name)
-    _writable(args.out)
+    _writable(args.out, kind="a PNG figure")
     pts, _, _ = map_grid(world)
     layer, label = None, ""
     if args.layer == "entropy":
@@ -329,9 +352,9 @@ def cmd_plan(args) -> None:
     world = _load_world(args.world)
     kernel = world_kernel(world, args.kernel)
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
-    out = _writable(args.out) if args.out else None
+    out = _writable(args.out, kind="a JSON file") if args.out else None
     if args.checkpoint:
-        _writable(args.checkpoint)
+        _writable(args.checkpoint, kind="a checkpoint")
     curve = out and curve_path(out)
     _apart({"--out": out, "its learning curve": curve, "--checkpoint": args.checkpoint},
            {"--init-from": getattr(args, "init_from", None)})
@@ -380,7 +403,7 @@ def cmd_curves(args) -> None:
 
     from robot_ipp.plots import plot_curves
 
-    _writable(args.out)
+    _writable(args.out, kind="a PNG figure")
     runs = []
     for item in args.runs:
         p = Path(item)
@@ -391,8 +414,11 @@ def cmd_curves(args) -> None:
             try:
                 with f.open() as fh:
                     rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
-            except (ValueError, KeyError, TypeError):
-                raise UserError(f"{f} is not a learning-curve CSV (columns {', '.join(CURVE_FIELDS)})") from None
+                if not rows or not set(CURVE_FIELDS) <= set(rows[0]):
+                    raise ValueError(f)
+            except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+                raise UserError(f"{f} is not a learning-curve CSV (a header of {', '.join(CURVE_FIELDS)} and a row "
+                                "of numbers per epoch)") from None
             label = f.name.removesuffix(".curve.csv")
             plan_file = f.with_name(label + ".json")
             if plan_file.is_file():
@@ -520,8 +546,8 @@ def _mission_line(res, out: Path) -> str:
 
 def cmd_simulate(args) -> None:
     plan, world, kernel = read_plan(args.plan)
-    out = _writable(args.out)
-    _apart({"--out": out}, {"--plan": args.plan})
+    _apart({"--out": args.out}, {"--plan": args.plan})
+    out = _writable(args.out, kind="an MCAP recording")
     res = simulate_plan(plan, world, kernel, out, args.seed, mission_params(args), args.quiet, Path(args.plan).read_bytes())
     print(_mission_line(res, out))
     if res.status == "interrupted":
@@ -535,9 +561,9 @@ def cmd_inspect(args) -> None:
 
     _apart({"--csv": args.csv, "--render": args.render}, {"recording": args.recording})
     if args.render:
-        _writable(args.render)
+        _writable(args.render, kind="a PNG figure")
     if args.csv:
-        _writable(args.csv, direct=True)
+        _writable(args.csv, direct=True, kind="a CSV table")
     run = read_run(args.recording)
     st = run.status or {}
     info = {"recording": str(run.path), "topics": run.topics, "duration_s": run.duration_s,
@@ -582,7 +608,7 @@ def cmd_inspect(args) -> None:
 def cmd_recover(args) -> None:
     from robot_ipp.log import recover
 
-    c = recover(args.broken, _writable(args.out))
+    c = recover(args.broken, _writable(args.out, kind="an MCAP recording"))
     note = "the input was complete" if c["complete"] else "cut at the last complete chunk"
     print(f"recovered {c['messages']} messages on {c['channels']} channels, {c['attachments']} attachments, "
           f"{c['metadata']} metadata records ({note}); wrote {args.out}")
@@ -599,8 +625,9 @@ def cmd_validate(args) -> None:
     from robot_ipp.validate import summary_lines
 
     rec = Path(args.recording)
-    png = _writable(args.png) if args.png else rec.with_suffix(".validation.png")
+    png = Path(args.png) if args.png else rec.with_suffix(".validation.png")
     _apart({"--png": png}, {"recording": rec})
+    _writable(png, kind="a PNG figure")
     report = _validate(rec, args.seed, png)
     if args.json:
         print(json.dumps(report))
@@ -766,7 +793,7 @@ def cmd_policy_train(args) -> None:
     model = RewardModel(world, world_kernel(world, args.kernel))
     space = ConfigSpace(args.budgets[0], args.budgets[1], _id_list(args.starts, "--starts"), _id_list(args.ends, "--ends"),
                         args.tour_frac)
-    out = _writable(args.out)
+    out = _writable(args.out, kind="a checkpoint")
     with _StopFlag() as stop:
         opts = RLOptions(episodes=args.episodes, device=args.device or "cpu", stop=stop)
         bar, progress = _progress_bar(args.quiet, "rl")

@@ -47,7 +47,11 @@ def free_grid(world: World, cell: float = 0.5, clearance: float = 0.05) -> np.nd
     return pts[world.floorplan.clearance_at(pts) > clearance]
 
 
-def _errors(post: GPPosterior, pts: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+def _errors(post: GPPosterior, pts: np.ndarray, truth: np.ndarray) -> tuple[float | None, float | None]:
+    """RMSE and MAE [dB] of the posterior mean at ``pts``; None where there are none (a floor plan
+    too small for one free grid cell: JSON has no NaN)."""
+    if len(pts) == 0:
+        return None, None
     mu, _ = post.predict(pts, full_cov=False)
     err = mu - truth
     return float(np.sqrt(np.mean(err**2))), float(np.mean(np.abs(err)))
@@ -168,7 +172,8 @@ def summary_lines(r: dict) -> list[str]:
         f"MI realised {r['realized_mi']:.4f} nats",
         f"entropy of y_V: {r['entropy_before']:.2f} -> {r['entropy_after']:.2f} nats (pilot only -> pilot + samples)",
         f"RMSE at vertices: {r['rmse_before']:.2f} -> {r['rmse_after']:.2f} dB; on the free-space grid "
-        f"{r['grid_rmse_before']:.2f} -> {r['grid_rmse_after']:.2f} dB",
+        + (f"{r['grid_rmse_before']:.2f} -> {r['grid_rmse_after']:.2f} dB" if r["grid_rmse_before"] is not None
+           else "none (no free grid cell of 0.5 m)"),
         "same budget, other walks (MI / entropy after / RMSE after): "
         + "; ".join(f"{k} {v['realized_mi']:.3f} / {v['entropy_after']:.2f} / {v['rmse_after']:.2f} dB"
                     for k, v in c.items()),

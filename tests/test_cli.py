@@ -107,6 +107,8 @@ def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_p
         (["reward", "--world", "area_one", "--path", "0,27"], "vertex 27 is not in world"),
         (["reward", "--world", "area_one", "--path", ""], "path is empty"),
         (["reward", "--world", "area_one", "--path", "0,a"], "comma-separated vertex ids"),
+        (["reward", "--world", "area_one", "--path", "0,,1"], "comma-separated vertex ids such as 0,1,3,1,0, got '0,,1'"),
+        (["reward", "--world", "area_one", "--path", "0,1,"], "comma-separated vertex ids"),
         (["world", "show", "area_one", "--kernel", "best"], "invalid choice"),
         (["world", "render", "area_one", "--layer", "rss", "--ap", "99"], "--ap must be"),
         (["world", "build", "--floorplan", "/nonexistent.png", "--scale", "0.05", "--out", "/tmp/x"], "does not exist"),
@@ -278,6 +280,41 @@ def test_no_output_writes_over_a_worlds_own_files(capsys, tmp_path, argv, target
     assert err.startswith("robot-ipp: error: cannot write ") and f"it is the {target} of the world in " in err
     assert {f: f.read_bytes() for f in files} == before
     assert (linked / "floorplan.png").is_symlink() and (linked / "world.json").is_symlink()
+
+
+@pytest.mark.parametrize("argv, there, writes", [
+    (["plan", *PLAN_ARGS, "--planner", "greedy", "--out", "REC"], "an MCAP recording", "a JSON file"),
+    (["plan", *PLAN_ARGS, "--planner", "rl", "--episodes", "20", "--checkpoint", "PLAN"], "a JSON file", "a checkpoint"),
+    (["world", "render", "area_one", "--out", "CK"], "a checkpoint", "a PNG figure"),
+    (["world", "render", "area_one", "--out", "REC"], "an MCAP recording", "a PNG figure"),
+    (["curves", "TMP", "--out", "REC"], "an MCAP recording", "a PNG figure"),
+    (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--episodes", "10", "--out", "FIG"],
+     "a PNG figure", "a checkpoint"),
+    (["simulate", "--plan", "PLAN", "--out", "CK"], "a checkpoint", "an MCAP recording"),
+    (["recover", "REC", "-o", "PLAN"], "a JSON file", "an MCAP recording"),
+])
+def test_an_output_never_replaces_another_kind_of_robot_ipp_file(capsys, tmp_path, argv, there, writes):
+    """A recording, checkpoint, plan or figure already at an output's path, of another kind than
+    the output (a figure over a recording, a plan over a checkpoint): one line, kept as it was."""
+    files = {"REC": (tmp_path / "keep.mcap", b"\x89MCAP0\r\n" + bytes(100)),
+             "CK": (tmp_path / "keep.pt", b"PK\x03\x04" + bytes(100)),
+             "PLAN": (tmp_path / "keep.json", None),  # a real plan (simulate reads it first)
+             "FIG": (tmp_path / "keep.png", b"\x89PNG\r\n\x1a\n" + bytes(100))}
+    assert run(capsys, "plan", *PLAN_ARGS, "--planner", "greedy", "--quiet", "--out", str(files["PLAN"][0]))[0] == 0
+    files["PLAN"] = (files["PLAN"][0], files["PLAN"][0].read_bytes())
+    for f, data in files.values():
+        f.write_bytes(data)
+    argv = [str(files[a][0]) if a in files else str(tmp_path) if a == "TMP" else a for a in argv]
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2 and err.count("\n") == 1 and f"it is {there}, and this writes {writes}; give another path" in err
+    assert all(f.read_bytes() == data for f, data in files.values())
+
+
+def test_an_output_of_the_same_kind_is_written_over(capsys, tmp_path):
+    out = tmp_path / "p.json"
+    out.write_text(json.dumps({"an": "older plan"}))
+    assert run(capsys, "plan", *PLAN_ARGS, "--planner", "greedy", "--quiet", "--out", str(out))[0] == 0
+    assert json.loads(out.read_text())["planner"] == "greedy"
 
 
 def test_a_figure_is_never_saved_over_a_worlds_floor_plan(tmp_path):

@@ -216,9 +216,14 @@ def test_curves_bad_input(capsys, tmp_path):
     rc, _, err = run(capsys, "curves", str(tmp_path), "--out", str(tmp_path / "c.png"))
     assert rc == 2 and "no learning curve" in err
     bad = tmp_path / "x.curve.csv"
-    bad.write_text("epoch,avg_reward\n1,abc\n")
-    rc, _, err = run(capsys, "curves", str(bad))
-    assert rc == 2 and "not a learning-curve CSV" in err
+    header = "epoch,episodes,avg_reward,valid_frac,best_mi,epsilon,wall_s\n"
+    for text in ("epoch,avg_reward\n1,abc\n", "", "garbage\n", header, "epoch,avg_reward\n1,2\n", header + "1,2,3\n"):
+        bad.write_text(text)  # bad numbers, empty, no header, no rows, missing columns, a short row
+        rc, _, err = run(capsys, "curves", str(bad), "--out", str(tmp_path / "c.png"))
+        assert rc == 2 and "not a learning-curve CSV" in err and err.count("\n") == 1, text
+    assert not (tmp_path / "c.png").exists()
+    bad.write_text(header + "1,50,0.5,1.0,20.5,0.3,1.2\n")
+    assert run(capsys, "curves", str(bad), "--out", str(tmp_path / "c.png"))[0] == 0 and (tmp_path / "c.png").is_file()
 
 
 def test_progress_bar_shows_rate_and_best_mi(capsys):

@@ -87,6 +87,20 @@ def test_validate_json_shows_the_information_is_real(mission, capsys):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_validate_without_a_free_grid_cell_writes_null_not_nan(mission, capsys, monkeypatch):
+    """A floor plan too small for one free 0.5 m cell: the grid's errors are null in the JSON
+    (json.loads of NaN is no standard JSON) and "none" in the summary, with no warning line."""
+    from robot_ipp import validate
+
+    monkeypatch.setattr(validate, "free_grid", lambda world, *a, **k: np.zeros((0, 2)))
+    rc, out, err = run(capsys, "validate", mission[2], "--json", "--png", mission[0] / "v0.png")
+    assert rc == 0 and err == ""
+    v = json.loads(out, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert v["grid_rmse_before"] is None and v["grid_rmse_after"] is None and v["grid_mae_after"] is None
+    assert v["rmse_after"] < v["rmse_before"]
+    assert "on the free-space grid none (no free grid cell of 0.5 m)" in "\n".join(validate.summary_lines(v))
+
+
 def test_inspect_text_csv_and_render(mission, capsys):
     d, _, rec = mission
     rc, out, err = run(capsys, "inspect", rec, "--csv", d / "s.csv", "--render", d / "r.png")
