@@ -20,9 +20,14 @@ import numpy as np
 
 from robot_ipp.errors import UserError
 
+# OpenCV's own warnings (an image format it cannot read, say) would be a second line before ours
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+
 FREE, LIGHT, HEAVY = 0, 1, 2
 #: grey level written for each label by ``save_floorplan``
 GREY = {FREE: 255, LIGHT: 128, HEAVY: 0}
+MAX_COORD_M = 1e6
+"""how far [m] from (0, 0) a floor plan may reach: float64 keeps sub-millimetre distances there"""
 #: grey < HEAVY_BELOW is a heavy wall, grey < LIGHT_BELOW a light wall, else free
 HEAVY_BELOW = 64
 LIGHT_BELOW = 192
@@ -198,7 +203,11 @@ def load_floorplan(path: str | Path, resolution: float, origin=(0.0, 0.0)) -> Fl
     labels = np.full(grey.shape, FREE, dtype=np.uint8)
     labels[grey < LIGHT_BELOW] = LIGHT
     labels[grey < HEAVY_BELOW] = HEAVY
-    return FloorPlan(labels=labels, resolution=float(resolution), origin=(float(origin[0]), float(origin[1])))
+    plan = FloorPlan(labels=labels, resolution=float(resolution), origin=(float(origin[0]), float(origin[1])))
+    if not max(abs(v) for v in plan.extent) <= MAX_COORD_M:
+        raise UserError(f"floor plan {path}: its origin [{plan.origin[0]:g}, {plan.origin[1]:g}] m and scale {resolution:g} m/px put it beyond "
+                        f"+-{MAX_COORD_M:g} m of (0, 0), where distances lose their centimetres; use local coordinates")
+    return plan
 
 
 def save_floorplan(path: str | Path, labels: np.ndarray) -> None:

@@ -292,10 +292,7 @@ def world_from_spec(spec: dict, root: Path) -> World:
     edges = np.sort(edges, axis=1)
     if len(np.unique(edges, axis=0)) != len(edges):
         raise UserError(f"world file {wf}: an edge is listed twice")
-    with np.errstate(over="ignore"):
-        lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
-    if not np.all(np.isfinite(lengths)):
-        raise UserError(f"world file {wf}: vertex coordinates too large to measure an edge; give them in metres")
+    lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)  # on the plan: finite
     if np.any(lengths <= 0):
         raise UserError(f"world file {wf}: two vertices of an edge share a position")
 

@@ -89,3 +89,16 @@ def test_missing_and_unreadable_plan(tmp_path):
     (tmp_path / "bad.png").write_bytes(b"not an image")
     with pytest.raises(UserError, match="not a readable image"):
         load_floorplan(tmp_path / "bad.png", 0.05)
+
+
+def test_an_image_opencv_cannot_read_is_one_line_with_no_opencv_warning(tmp_path, capfd):
+    """A 32-bit float TIFF: OpenCV logs a warning of its own on stderr while failing; it is
+    silenced, so the error is the one line."""
+    import cv2
+
+    f = tmp_path / "f.tiff"
+    cv2.imwrite(str(f), np.random.default_rng(0).random((20, 20)).astype(np.float32))
+    capfd.readouterr()
+    with pytest.raises(UserError, match="is not a readable image"):
+        load_floorplan(f, 0.05)
+    assert capfd.readouterr().err == ""
