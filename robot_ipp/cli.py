@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_ipp import __version__
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, no_file
 
 
 class _Parser(argparse.ArgumentParser):
@@ -445,7 +445,7 @@ def read_plan(path: str | Path):
     if path.is_dir():
         raise UserError(f"plan file {path} is a folder; give the plan JSON written by `robot-ipp plan --out`")
     if not path.is_file():
-        raise UserError(f"plan file {path} does not exist; write one with `robot-ipp plan ... --out {path}`")
+        raise UserError(f"{no_file(path, 'plan file')}; write one with `robot-ipp plan ... --out {path}`")
     try:
         plan = json.loads(path.read_text())
     except (ValueError, UnicodeDecodeError):

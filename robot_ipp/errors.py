@@ -11,6 +11,14 @@ class UserError(Exception):
     """Bad input from a user: the message says what is wrong and what to do."""
 
 
+def no_file(path, what: str) -> str:
+    """Why ``path`` (a ``what``: "recording", "checkpoint", ...) is not a file to read: a folder,
+    or nothing there."""
+    import os
+
+    return f"{what} {path} is a folder, not a file" if os.path.isdir(path) else f"{what} {path} does not exist"
+
+
 def is_int(v) -> bool:
     """A JSON integer (not a bool, not 8.0)."""
     return isinstance(v, int) and not isinstance(v, bool)

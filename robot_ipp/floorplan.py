@@ -18,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, no_file
 
 # OpenCV's own warnings (an image format it cannot read, say) would be a second line before ours
 cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
@@ -196,7 +196,7 @@ def load_floorplan(path: str | Path, resolution: float, origin=(0.0, 0.0)) -> Fl
     if not (resolution > 0):
         raise UserError(f"floor-plan scale must be > 0 m/px, got {resolution}; pass the metres per pixel of the image")
     if not path.is_file():
-        raise UserError(f"floor plan {path} does not exist; pass the path of a PNG/JPEG image")
+        raise UserError(f"{no_file(path, 'floor plan')}; pass the path of a PNG/JPEG image")
     grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if grey is None:
         raise UserError(f"floor plan {path} is not a readable image; save it as PNG (walls dark on light)")

@@ -57,7 +57,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, no_file
 from robot_ipp.sim.records import GridSnapshot, MissionResult, MissionSink, Sample
 from robot_ipp.world import World
 
@@ -325,7 +325,7 @@ def read_run(path: str | Path) -> RunLog:
     """Read a complete recording (one-line UserError if it is missing or damaged)."""
     path = Path(path)
     if not path.is_file():
-        raise UserError(f"recording {path} does not exist")
+        raise UserError(no_file(path, "recording"))
     meta: dict[str, dict] = {}
     att: dict[str, bytes] = {}
     topics: dict[str, int] = {}
@@ -379,7 +379,7 @@ def recover(broken: str | Path, out: str | Path) -> dict:
     """
     broken, out = Path(broken), Path(out)
     if not broken.is_file():
-        raise UserError(f"{broken} does not exist")
+        raise UserError(no_file(broken, "recording"))
     if broken.resolve() == out.resolve():
         raise UserError("recover writes a new file: give -o a different path")
     counts = {"messages": 0, "attachments": 0, "metadata": 0, "channels": 0, "complete": False}

@@ -331,6 +331,20 @@ def test_a_figure_is_never_saved_over_a_worlds_floor_plan(tmp_path):
     assert _save(plt.figure(), folder / "other.png").is_file()  # beside them is fine
 
 
+@pytest.mark.parametrize("argv, what", [
+    (["inspect", "D"], "recording"),
+    (["recover", "D", "-o", "OUT"], "recording"),
+    (["world", "build", "--floorplan", "D", "--scale", "0.05", "--out", "OUT"], "floor plan"),
+    (["plan", *PLAN_ARGS, "--planner", "rl", "--episodes", "10", "--init-from", "D"], "checkpoint"),
+])
+def test_an_input_that_is_a_folder_is_called_one(capsys, tmp_path, argv, what):
+    """Not "does not exist", which it does."""
+    d = tmp_path / "d.mcap"
+    d.mkdir()
+    rc, _, err = run(capsys, *[str(d) if a == "D" else str(tmp_path / "out") if a == "OUT" else a for a in argv])
+    assert rc == 2 and err.startswith(f"robot-ipp: error: {what} {d} is a folder, not a file") and err.count("\n") == 1
+
+
 def test_console_script_no_traceback(tmp_path):
     """The installed entry point: bad input is one stderr line, exit 2, no traceback."""
     r = subprocess.run([sys.executable, "-m", "robot_ipp.cli", "reward", "--world", "area_one", "--path", "0,5"],

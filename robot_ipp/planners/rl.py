@@ -58,7 +58,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from robot_ipp.env import IPPEnv
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, no_file
 from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress
 from robot_ipp.planners.local_search import Climb, hill_climb
 from robot_ipp.planners.replay import PrioritizedReplay
@@ -704,7 +704,7 @@ def load_checkpoint(path: str | Path) -> dict:
     """Read a checkpoint written by ``save_checkpoint``; one-line UserError if it is not one."""
     path = Path(path)
     if not path.is_file():
-        raise UserError(f"checkpoint {path} does not exist")
+        raise UserError(no_file(path, "checkpoint"))
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many types for a damaged file
