@@ -27,7 +27,7 @@ def _parse_ids(text: str, flag: str, example: str) -> list[int]:
     tokens = text.replace(" ", "").split(",") if text.strip() else []
     try:
         if "" in tokens:  # "0,,1" or "0,1,": a missing id, not one to drop
-            raise ValueError(text)
+            raise UserError(f"{flag} has an empty item in '{text}'; give comma-separated vertex ids such as {example}")
         return [int(t) for t in tokens]
     except ValueError:
         raise UserError(f"{flag} must be comma-separated vertex ids such as {example}, got '{text}'") from None
@@ -94,7 +94,8 @@ def _writable(path: str | Path, folder: bool = False, direct: bool = False, kind
     p = Path(path)
     if not folder:
         check_not_world_file(p)
-    there = _kind_of(p) if kind is not None and os.path.isfile(p) else None
+    device = direct and os.path.abspath(p).startswith(("/dev/", "/proc/"))  # a pipe or terminal, or >> into a file
+    there = _kind_of(p) if kind is not None and os.path.isfile(p) and not device else None
     if there is not None and there != kind:
         raise UserError(f"cannot write {p}: it is {there}, and this writes {kind}; give another path")
     if os.path.exists(p) and os.path.isdir(p) != folder:
@@ -135,13 +136,14 @@ def _apart(outputs: dict[str, str | Path | None], inputs: dict[str, str | Path |
 
 
 def _load_world(name: str):
-    """The world, its whole file checked: its field settings too, though not every command uses
-    the field (so that `run` does not plan for an hour before its simulation refuses them)."""
-    from robot_ipp.field import field_settings
+    """The world, its whole file checked: its field settings too, and the RSS they give at its
+    vertices and pilot locations, though not every command uses the field (so that `run` does
+    not plan for an hour before its simulation refuses them)."""
+    from robot_ipp.field import RSSField
     from robot_ipp.world import load_world
 
     world = load_world(name)
-    field_settings(world)
+    RSSField(world).value(np.vstack([world.vertices, world.pilot]))
     return world
 
 
@@ -211,6 +213,8 @@ def cmd_world_build(args) -> None:
 
     origin = (0.0, 0.0) if args.origin is None else tuple(_points(args.origin, "--origin")[0])
     _writable(args.out, folder=True)
+    if (Path(args.out) / "world.json").is_file() and not args.force:
+        raise UserError(f"--out {args.out} already holds a world; pass --force to replace it, or choose another folder")
     params = BuildParams(spacing=args.spacing, clearance=args.clearance, diagonal=args.diagonal,
                          sample_interval=args.sample_interval, n_aps=args.n_aps, n_pilot=args.n_pilot)
     import math
@@ -237,11 +241,13 @@ def cmd_world_build(args) -> None:
 
 
 def cmd_reward(args) -> None:
+    from robot_ipp.env import check_walk_samples
     from robot_ipp.reward import RewardModel
 
     world = _load_world(args.world)
     path = _ids(args.path)
     cost = world.check_path(path)
+    check_walk_samples(world, cost, "--path, a walk of")
     model = RewardModel.for_world(world, args.kernel)
     mi = model.f_direct(path)
     n = len(model.samples(path))
@@ -356,6 +362,8 @@ def cmd_plan(args) -> None:
     if args.checkpoint:
         _writable(args.checkpoint, kind="a checkpoint")
     curve = out and curve_path(out)
+    if curve:
+        _writable(curve, kind="a CSV table")
     _apart({"--out": out, "its learning curve": curve, "--checkpoint": args.checkpoint},
            {"--init-from": getattr(args, "init_from", None)})
     _apart({"--out": out, "its learning curve": curve}, {"--resume": args.resume})  # --checkpoint may be it: it goes on
@@ -794,6 +802,8 @@ def cmd_policy_train(args) -> None:
     space = ConfigSpace(args.budgets[0], args.budgets[1], _id_list(args.starts, "--starts"), _id_list(args.ends, "--ends"),
                         args.tour_frac)
     out = _writable(args.out, kind="a checkpoint")
+    evals = _writable(out.with_name(out.stem + ".evals.json"), kind="a JSON file")
+    evals_png = _writable(out.with_name(out.stem + ".evals.png"), kind="a PNG figure")
     with _StopFlag() as stop:
         opts = RLOptions(episodes=args.episodes, device=args.device or "cpu", stop=stop)
         bar, progress = _progress_bar(args.quiet, "rl")
@@ -802,10 +812,9 @@ def cmd_policy_train(args) -> None:
         finally:
             if bar is not None:
                 bar.close()
-    evals = out.with_name(out.stem + ".evals.json")
     write_json_atomic(evals, {"world": world.name, "space": vars(space), "episodes": res.episodes, "wall_s": res.wall_s,
                               "evals": res.evals})
-    png = plot_policy_evals(res.evals, out.with_name(out.stem + ".evals.png"))
+    png = plot_policy_evals(res.evals, evals_png)
     if res.interrupted:
         print(f"robot-ipp: interrupted after {res.episodes} episodes; the policy so far is in {out} (it plans and "
               "fine-tunes as it is)", file=sys.stderr)
@@ -861,6 +870,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--seed", type=_seed, default=0)
     q.add_argument("--name", default=None)
     q.add_argument("--out", required=True, help="world folder to write")
+    q.add_argument("--force", action="store_true", help="replace the world already in --out")
     q.set_defaults(func=cmd_world_build)
 
     from robot_ipp.planners import REGISTRY

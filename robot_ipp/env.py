@@ -26,6 +26,15 @@ MAX_WALK_SAMPLES = 10_000
 square matrix of them (10000: 0.8 GB); the paper's largest configuration takes 141"""
 
 
+def check_walk_samples(world, length: float, what: str) -> None:
+    """One line when a walk of ``length`` [m] (named ``what``) takes more than MAX_WALK_SAMPLES samples."""
+    n = length / world.sample_interval + 1
+    if n > MAX_WALK_SAMPLES:
+        most = (MAX_WALK_SAMPLES - 1) * world.sample_interval
+        raise UserError(f"{what} {length:g} m is up to {n:.3g} samples at d = {world.sample_interval:g} m; the most is "
+                        f"{MAX_WALK_SAMPLES}, so it can be at most {most:g} m on world {world.name}")
+
+
 def check_problem(world, start: int, end: int, budget: float) -> None:
     """One-line UserError when no valid path exists for <v_s, v_t, B> on ``world``."""
     for name, v in (("start", start), ("end", end)):
@@ -33,11 +42,7 @@ def check_problem(world, start: int, end: int, budget: float) -> None:
             raise UserError(f"{name} vertex {v} is not in world {world.name} (ids 0-{world.n_vertices - 1})")
     if not (budget >= 0 and np.isfinite(budget)):
         raise UserError(f"budget must be a non-negative distance in metres, got {budget}")
-    n = budget / world.sample_interval + 1
-    if n > MAX_WALK_SAMPLES:
-        most = (MAX_WALK_SAMPLES - 1) * world.sample_interval
-        raise UserError(f"a budget of {budget:g} m is up to {n:.3g} samples at d = {world.sample_interval:g} m; the most is "
-                        f"{MAX_WALK_SAMPLES}, so the budget can be at most {most:g} m on world {world.name}")
+    check_walk_samples(world, budget, "a budget of")
     sp = world.shortest[start, end]
     if sp > budget + BUDGET_EPS:
         raise UserError(f"no path from {start} to {end} within {budget:g} m: the shortest is {sp:g} m; raise --budget")

@@ -26,8 +26,9 @@ cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 FREE, LIGHT, HEAVY = 0, 1, 2
 #: grey level written for each label by ``save_floorplan``
 GREY = {FREE: 255, LIGHT: 128, HEAVY: 0}
-MAX_COORD_M = 1e6
-"""how far [m] from (0, 0) a floor plan may reach: float64 keeps sub-millimetre distances there"""
+MAX_COORD_M = 1e4
+"""how far [m] from (0, 0) a floor plan may reach: far from its origin the simulation's physics
+loses precision, and a drive there differs from the same drive at home"""
 #: grey < HEAVY_BELOW is a heavy wall, grey < LIGHT_BELOW a light wall, else free
 HEAVY_BELOW = 64
 LIGHT_BELOW = 192
@@ -206,7 +207,8 @@ def load_floorplan(path: str | Path, resolution: float, origin=(0.0, 0.0)) -> Fl
     plan = FloorPlan(labels=labels, resolution=float(resolution), origin=(float(origin[0]), float(origin[1])))
     if not max(abs(v) for v in plan.extent) <= MAX_COORD_M:
         raise UserError(f"floor plan {path}: its origin [{plan.origin[0]:g}, {plan.origin[1]:g}] m and scale {resolution:g} m/px put it beyond "
-                        f"+-{MAX_COORD_M:g} m of (0, 0), where distances lose their centimetres; use local coordinates")
+                        f"+-{MAX_COORD_M:g} m of (0, 0), where the simulation loses precision; use local coordinates "
+                        "(metres from a corner of the plan)")
     return plan
 
 

@@ -316,8 +316,13 @@ class RunLog:
 
 
 def _unreadable(path: Path, e: Exception) -> UserError:
+    try:
+        with open(path, "rb") as fh:
+            mcap = fh.read(5) == b"\x89MCAP"
+    except OSError:
+        mcap = False
     hint = (f"; salvage it with: robot-ipp recover {path} -o FIXED.mcap" if path.name.endswith(".part")
-            else f"; if it was cut short, salvage it with: robot-ipp recover {path} -o FIXED.mcap")
+            else f"; if it was cut short, salvage it with: robot-ipp recover {path} -o FIXED.mcap" if mcap else "")
     return UserError(f"{path} is not a readable MCAP recording ({type(e).__name__}: {e}){hint}")
 
 

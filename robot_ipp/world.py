@@ -178,8 +178,10 @@ def world_file_role(path: str | Path) -> tuple[str, Path] | None:
     Every folder above the path (as given, and with its links resolved) that holds a world.json
     is asked, and each of its two files is compared as named and as resolved, so a floor plan in
     a subfolder, or a world file or floor plan that is a link, is found too."""
-    targets = {Path(os.path.abspath(path)), Path(os.path.realpath(path))}
-    for folder in {f for t in targets for f in t.parents}:
+    given, resolved = Path(os.path.abspath(path)), Path(os.path.realpath(path))
+    targets = {given, resolved}
+    folders = list(dict.fromkeys([*given.parents, *resolved.parents]))  # nearest first, the path as given first
+    for folder in folders:
         wf = folder / WORLD_FILE
         if not wf.is_file():
             continue

@@ -79,6 +79,18 @@ def test_world_build_command(capsys, two_rooms_png, tmp_path):
 
 
 
+def test_world_build_replaces_a_world_only_with_force(capsys, two_rooms_png, tmp_path):
+    """A world already at --out (a shipped world's copy, say, with its paper kernel) is kept
+    unless --force is given."""
+    out = write_world(tmp_path / "w", small_spec())
+    before = (out / "world.json").read_bytes()
+    argv = ["world", "build", "--floorplan", str(two_rooms_png), "--scale", "0.05", "--spacing", "1.0", "--out", str(out)]
+    rc, _, err = run(capsys, *argv)
+    assert rc == 2 and err == f"robot-ipp: error: --out {out} already holds a world; pass --force to replace it, or choose another folder\n"
+    assert (out / "world.json").read_bytes() == before
+    assert run(capsys, *argv, "--force")[0] == 0 and (out / "world.json").read_bytes() != before
+
+
 def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_png, tmp_path, monkeypatch):
     """The new world is built and checked beside the target: a build that fails at its check
     leaves the world at --out byte for byte, and no half-built folder."""
@@ -93,7 +105,7 @@ def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_p
         raise UserError(f"{folder}: edge 17-18 crosses a wall")
 
     monkeypatch.setattr(world_mod, "load_world", refuse)
-    rc, _, err = run(capsys, *argv[:-2], "--spacing", "0.8", "--out", str(out))
+    rc, _, err = run(capsys, *argv[:-2], "--spacing", "0.8", "--out", str(out), "--force")
     assert rc == 2 and err.count("\n") == 1 and "crosses a wall" in err
     assert {f.name: f.read_bytes() for f in out.iterdir()} == before
     assert sorted(f.name for f in tmp_path.iterdir()) == sorted(["mine", two_rooms_png.name])
@@ -107,8 +119,8 @@ def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_p
         (["reward", "--world", "area_one", "--path", "0,27"], "vertex 27 is not in world"),
         (["reward", "--world", "area_one", "--path", ""], "path is empty"),
         (["reward", "--world", "area_one", "--path", "0,a"], "comma-separated vertex ids"),
-        (["reward", "--world", "area_one", "--path", "0,,1"], "comma-separated vertex ids such as 0,1,3,1,0, got '0,,1'"),
-        (["reward", "--world", "area_one", "--path", "0,1,"], "comma-separated vertex ids"),
+        (["reward", "--world", "area_one", "--path", "0,,1"], "--path has an empty item in '0,,1'; give comma-separated vertex ids such as 0,1,3,1,0"),
+        (["reward", "--world", "area_one", "--path", "0,1,"], "--path has an empty item in '0,1,'"),
         (["world", "show", "area_one", "--kernel", "best"], "invalid choice"),
         (["world", "render", "area_one", "--layer", "rss", "--ap", "99"], "--ap must be"),
         (["world", "build", "--floorplan", "/nonexistent.png", "--scale", "0.05", "--out", "/tmp/x"], "does not exist"),
@@ -227,36 +239,41 @@ def test_malformed_world_file_and_disconnected_graph(capsys, tmp_path):
     ["run", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--kernel", "paper",
      "--out-dir", "OUT"],
 ])
-def test_a_bad_field_setting_is_one_line_in_every_command(capsys, tmp_path, argv):
-    """Every command that loads a world checks its field settings, also those that draw nothing
-    from the field (`world show`, planning with the paper kernel), so that `run` does not plan
-    before its simulation refuses them."""
-    folder = write_world(tmp_path / "w", small_spec(field={"seed": 3, "n_features": 0}))
+@pytest.mark.parametrize("setting, message", [
+    ({"n_features": 0}, "world small: field setting 'n_features' must be an integer from 1 to 4096, got 0"),
+    ({"tx_power_dbm": 1e5}, "world small: its field settings {'seed': 3, 'tx_power_dbm': 100000.0} give RSS values beyond "
+                            "+-10000 dB; use settings of the size of the FieldParams defaults"),
+])
+def test_a_bad_field_setting_is_one_line_in_every_command(capsys, tmp_path, argv, setting, message):
+    """Every command that loads a world checks its field settings, and the RSS they give at its
+    vertices and pilots, also those that draw nothing from the field (`world show`, planning with
+    the paper kernel), so that `run` does not plan before its simulation refuses them."""
+    folder = write_world(tmp_path / "w", small_spec(field={"seed": 3, **setting}))
     argv = [str(folder) if a == "W" else str(tmp_path / a) if a.startswith("OUT") else a for a in argv]
     rc, out, err = run(capsys, *argv)
     assert rc == 2 and out == ""
-    assert err == "robot-ipp: error: world small: field setting 'n_features' must be an integer from 1 to 4096, got 0\n"
+    assert err == f"robot-ipp: error: {message}\n"
     assert not (tmp_path / "OUT.png").exists() and not (tmp_path / "OUT").exists()
 
 
-@pytest.mark.parametrize("argv, target", [
+@pytest.mark.parametrize("argv, target, owner", [
     (["plan", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--out", "W/world.json"],
-     "world file"),
+     "world file", "W"),
     (["plan", "--world", "W", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--out",
-      "W/sub/../floorplan.png"], "floor plan"),
-    (["world", "render", "W", "--out", "W/floorplan.png"], "floor plan"),
-    (["world", "render", "W", "--out", "LINK"], "floor plan"),
-    (["world", "render", "W", "--out", "W/world.json"], "world file"),
-    (["curves", "W", "--out", "W/floorplan.png"], "floor plan"),
-    (["validate", "W/x.mcap", "--png", "W/floorplan.png"], "floor plan"),
-    (["inspect", "W/x.mcap", "--render", "W/floorplan.png"], "floor plan"),
-    (["inspect", "W/x.mcap", "--csv", "W/world.json"], "world file"),
-    (["world", "render", "S", "--out", "S/maps/plan.png"], "floor plan"),  # a floor plan in a subfolder
-    (["world", "render", "L", "--out", "L/floorplan.png"], "floor plan"),  # a world whose floor plan is a link
+      "W/sub/../floorplan.png"], "floor plan", "W"),
+    (["world", "render", "W", "--out", "W/floorplan.png"], "floor plan", "W"),
+    (["world", "render", "W", "--out", "LINK"], "floor plan", "W"),
+    (["world", "render", "W", "--out", "W/world.json"], "world file", "W"),
+    (["curves", "W", "--out", "W/floorplan.png"], "floor plan", "W"),
+    (["validate", "W/x.mcap", "--png", "W/floorplan.png"], "floor plan", "W"),
+    (["inspect", "W/x.mcap", "--render", "W/floorplan.png"], "floor plan", "W"),
+    (["inspect", "W/x.mcap", "--csv", "W/world.json"], "world file", "W"),
+    (["world", "render", "S", "--out", "S/maps/plan.png"], "floor plan", "S"),  # a floor plan in a subfolder
+    (["world", "render", "L", "--out", "L/floorplan.png"], "floor plan", "L"),  # a world whose floor plan is a link
     (["plan", "--world", "L", "--start", "0", "--end", "3", "--budget", "6", "--planner", "greedy", "--out",
-      "L/world.json"], "world file"),  # a world whose world file is a link
+      "L/world.json"], "world file", "L"),  # a world whose world file is a link
 ])
-def test_no_output_writes_over_a_worlds_own_files(capsys, tmp_path, argv, target):
+def test_no_output_writes_over_a_worlds_own_files(capsys, tmp_path, argv, target, owner):
     """world.json and the floor plan it names are never an output, nor a link to them, nor (in a
     world made of links) the link: one line and exit 2, every file byte for byte as it was."""
     folder = write_world(tmp_path / "w", small_spec())
@@ -277,7 +294,7 @@ def test_no_output_writes_over_a_worlds_own_files(capsys, tmp_path, argv, target
             else a for a in argv]
     rc, out, err = run(capsys, *argv)
     assert rc == 2 and err.count("\n") == 1
-    assert err.startswith("robot-ipp: error: cannot write ") and f"it is the {target} of the world in " in err
+    assert err.startswith("robot-ipp: error: cannot write ") and f"it is the {target} of the world in {subs[owner]};" in err
     assert {f: f.read_bytes() for f in files} == before
     assert (linked / "floorplan.png").is_symlink() and (linked / "world.json").is_symlink()
 
@@ -308,6 +325,25 @@ def test_an_output_never_replaces_another_kind_of_robot_ipp_file(capsys, tmp_pat
     rc, out, err = run(capsys, *argv)
     assert rc == 2 and err.count("\n") == 1 and f"it is {there}, and this writes {writes}; give another path" in err
     assert all(f.read_bytes() == data for f, data in files.values())
+
+
+def test_a_stream_written_in_place_is_not_judged_by_the_file_behind_it(tmp_path):
+    """`inspect --csv /dev/stdout >> log.json` appends and loses nothing: a path under /dev or
+    /proc written in place is not refused for the kind of file it leads to; the file's own name is."""
+    import os
+
+    from robot_ipp.cli import _writable
+
+    log = tmp_path / "log.json"
+    log.write_text('{"older": "lines"}\n')
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND)
+    try:
+        stream = f"/proc/self/fd/{fd}"
+        assert str(_writable(stream, direct=True, kind="a CSV table")) == stream
+    finally:
+        os.close(fd)
+    with pytest.raises(UserError, match="it is a JSON file, and this writes a CSV table"):
+        _writable(log, direct=True, kind="a CSV table")
 
 
 def test_an_output_of_the_same_kind_is_written_over(capsys, tmp_path):
@@ -343,6 +379,29 @@ def test_an_input_that_is_a_folder_is_called_one(capsys, tmp_path, argv, what):
     d.mkdir()
     rc, _, err = run(capsys, *[str(d) if a == "D" else str(tmp_path / "out") if a == "OUT" else a for a in argv])
     assert rc == 2 and err.startswith(f"robot-ipp: error: {what} {d} is a folder, not a file") and err.count("\n") == 1
+
+
+def test_the_learning_curve_beside_a_plan_is_checked_before_planning(capsys, tmp_path):
+    (tmp_path / "q.curve.csv").mkdir()
+    rc, _, err = run(capsys, "plan", *PLAN_ARGS, "--planner", "greedy", "--quiet", "--out", str(tmp_path / "q.json"))
+    assert rc == 2 and "it is a folder; give the path of a file" in err and not (tmp_path / "q.json").exists()
+
+
+def test_reward_of_a_walk_of_more_samples_than_the_gp_holds_is_one_line(capsys):
+    path = ",".join(["0", "1"] * 2500)  # 4999 steps of 2.5 m: 25000 samples at d = 0.5 m
+    rc, _, err = run(capsys, "reward", "--world", "area_one", "--path", path)
+    assert rc == 2 and "--path, a walk of 12497.5 m is up to 2.5e+04 samples" in err and err.count("\n") == 1
+
+
+def test_an_unreadable_file_is_pointed_to_recover_only_when_it_is_an_mcap(capsys, tmp_path):
+    plan = tmp_path / "p.json"
+    plan.write_text("{}")
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(b"\x89MCAP0\r\n" + bytes(40))
+    rc, _, err = run(capsys, "inspect", str(plan))
+    assert rc == 2 and "recover" not in err and "is not a readable MCAP recording" in err
+    rc, _, err = run(capsys, "inspect", str(cut))
+    assert rc == 2 and "if it was cut short, salvage it with: robot-ipp recover" in err
 
 
 def test_console_script_no_traceback(tmp_path):

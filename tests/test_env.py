@@ -91,5 +91,5 @@ def test_a_budget_of_more_samples_than_the_gp_can_hold_is_one_line(area_one):
 
     most = (MAX_WALK_SAMPLES - 1) * area_one.sample_interval
     check_problem(area_one, 0, 0, most)
-    with pytest.raises(UserError, match=f"the most is {MAX_WALK_SAMPLES}, so the budget can be at most {most:g} m"):
+    with pytest.raises(UserError, match=f"the most is {MAX_WALK_SAMPLES}, so it can be at most {most:g} m"):
         check_problem(area_one, 0, 0, most + area_one.sample_interval)

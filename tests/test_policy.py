@@ -107,6 +107,7 @@ def test_config_space_draws_and_refusals(area_one):
     assert all(20.0 <= b <= 40.0 and area_one.shortest[s, t] <= b for s, t, b in draws)
     for space, msg in ((ConfigSpace(40.0, 20.0), "budgets must be"), (ConfigSpace(10, 20, starts=(99,)), "--starts"),
                        (ConfigSpace(10, 20, tour_frac=1.5), "--tour-frac"),
+                       (ConfigSpace(4000, 5100), r"--budgets HI 5100 m is up to 1.02e\+04 samples .* at most 4999.5 m"),
                        (ConfigSpace(1.0, 1.5, starts=(0,), ends=(26,), tour_frac=0.0), "raise the budgets")):
         with pytest.raises(UserError, match=msg):
             space.check(area_one)

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from robot_ipp.env import BUDGET_EPS, IPPEnv, max_walk_len
+from robot_ipp.env import BUDGET_EPS, IPPEnv, check_walk_samples, max_walk_len
 from robot_ipp.errors import UserError
 from robot_ipp.planners import PlanResult, Problem, Progress, rl
 from robot_ipp.planners.local_search import hill_climb
@@ -53,6 +53,7 @@ class ConfigSpace:
         n = world.n_vertices
         if not (0 < self.budget_lo <= self.budget_hi and np.isfinite(self.budget_hi)):
             raise UserError(f"budgets must be 0 < LO <= HI metres, got {self.budget_lo:g} {self.budget_hi:g}")
+        check_walk_samples(world, self.budget_hi, "--budgets HI")
         if not 0.0 <= self.tour_frac <= 1.0:
             raise UserError(f"--tour-frac must be in [0, 1], got {self.tour_frac:g}")
         for name, ids in (("starts", self.starts), ("ends", self.ends)):
