@@ -655,7 +655,8 @@ def cmd_run(args) -> None:
 
     check_options_apply(args.planner, _plan_options(args))  # bad input is one line before the first progress line
     check_problem(_load_world(args.world), args.start, args.end, args.budget)
-    name = args.name or f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
+    name = args.name or (f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
+                         + (f"_s{args.seed}" if args.seed else ""))  # another seed is another run, not this one again
     if args.name is not None and (Path(name).name != name or name in ("", ".", "..")):
         raise UserError(f"--name must be a folder name inside --out-dir, not a path; got '{name}'")
     folder = _writable(Path(args.out_dir) / name, folder=True)
@@ -979,7 +980,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--init-from", default=None,
                    help="policy: the policy checkpoint to plan with; rl: fine-tune from this checkpoint")
     q.add_argument("--out-dir", default="recordings", help="the run goes into OUT_DIR/NAME/")
-    q.add_argument("--name", default=None, help="run folder name (default: from the configuration)")
+    q.add_argument("--name", default=None, help="run folder name (default: from the configuration, and the seed when it is not 0)")
     q.add_argument("--json", action="store_true", help="print the validation report as JSON")
     baseline_opts(q)
     kernel_opt(q)

@@ -239,6 +239,18 @@ def test_recover_refuses_a_recording_cut_before_its_first_message(mission, tmp_p
     assert not (tmp_path / "o.mcap").exists() and not (tmp_path / "o.mcap.tmp").exists()
 
 
+def test_runs_of_other_seeds_get_their_own_folders(tmp_path, capsys):
+    """The default run folder names the seed when it is not 0, so a rerun with another --seed does
+    not replace the first run (seed 0 keeps the name the README shows)."""
+    for seed in ("0", "7"):
+        rc, _, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 0, "--budget", 5, "--planner",
+                         "greedy", "--seed", seed, "--out-dir", tmp_path, "--quiet")
+        assert rc == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["area_one_0_0_B5_greedy", "area_one_0_0_B5_greedy_s7"]
+    for folder in tmp_path.iterdir():
+        assert json.loads((folder / "plan.json").read_text())["seed"] == (7 if folder.name.endswith("_s7") else 0)
+
+
 def test_run_plans_simulates_and_validates(tmp_path, capsys):
     rc, out, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 26, "--budget", 22, "--planner",
                        "brute", "--out-dir", tmp_path, "--name", "r", "--json", "--quiet")
