@@ -8,6 +8,7 @@ import pytest
 
 from robot_ipp.bench.paper import PROFILES, best_at, cell_id, make_cells, markdown_table, run_paper, summarise, sweep
 from robot_ipp.cli import main
+from robot_ipp.errors import UserError
 
 
 def fake_run(cell: dict) -> dict:
@@ -308,3 +309,23 @@ def test_bench_ctrl_c_or_sigterm_keeps_finished_cells_and_exits_130(tmp_path, st
     files = list((out / "cells").glob("*.json"))
     assert files and all("mi" in json.loads(f.read_text()) for f in files)
     assert not job_alive(proc, wait_s=5)  # no worker is left running its cell
+
+
+def test_a_ray_address_nothing_answers_at_is_one_line_at_once():
+    """Ray would retry for minutes, filling stderr; a closed port is refused in one line."""
+    import socket
+
+    from robot_ipp.bench.runner import check_ray_address
+
+    with socket.socket() as s:  # a port that was free a moment ago and has no listener now
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(UserError, match=f"--ray-address 127.0.0.1:{port}: no Ray cluster answers there"):
+        check_ray_address(f"127.0.0.1:{port}")
+    with pytest.raises(UserError, match="no Ray cluster answers there"):
+        check_ray_address(f"ray://127.0.0.1:{port}")
+    check_ray_address("auto")  # left to Ray
+    with socket.socket() as s:  # something listening: passes
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        check_ray_address(f"127.0.0.1:{s.getsockname()[1]}")

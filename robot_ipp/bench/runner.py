@@ -96,12 +96,30 @@ def _indexed(job):
     return i, fn(cell)
 
 
+def check_ray_address(address: str, timeout_s: float = 5.0) -> None:
+    """One line when nothing answers at a ``--ray-address`` of the form [ray://]HOST:PORT (Ray
+    itself would retry for minutes and fill stderr); "auto" and other forms are left to Ray."""
+    import socket
+
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as e:
+        raise UserError(f"--ray-address {address}: no Ray cluster answers there ({e.strerror or e}); start one with "
+                        "`ray start --head`, or drop --ray-address for a local one") from None
+
+
 def _run_ray(fn, cells, workers, address):
     try:
         import ray
     except ImportError:
         raise UserError("--backend ray needs Ray: pip install 'robot-ipp[ray]'") from None
     started = not ray.is_initialized()
+    if started and address:
+        check_ray_address(address)
     if started:
         kw = {"address": address} if address else {"num_cpus": workers, "include_dashboard": False}
         ray.init(runtime_env={"env_vars": {var: "1" for var in _THREAD_VARS}}, log_to_driver=False, **kw)
