@@ -26,6 +26,8 @@ cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 FREE, LIGHT, HEAVY = 0, 1, 2
 #: grey level written for each label by ``save_floorplan``
 GREY = {FREE: 255, LIGHT: 128, HEAVY: 0}
+MAX_PIXELS = 10**8
+"""the most pixels a floor plan may have (10000 x 10000): its clearance map alone takes 4 bytes a pixel"""
 MAX_COORD_M = 1e4
 """how far [m] from (0, 0) a floor plan may reach: far from its origin the simulation's physics
 loses precision, and a drive there differs from the same drive at home"""
@@ -201,6 +203,9 @@ def load_floorplan(path: str | Path, resolution: float, origin=(0.0, 0.0)) -> Fl
     grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if grey is None:
         raise UserError(f"floor plan {path} is not a readable image; save it as PNG (walls dark on light)")
+    if grey.size > MAX_PIXELS:
+        raise UserError(f"floor plan {path} has {grey.shape[1]} x {grey.shape[0]} pixels, more than {MAX_PIXELS:.0e}; "
+                        "scale it down (and --scale up with it)")
     labels = np.full(grey.shape, FREE, dtype=np.uint8)
     labels[grey < LIGHT_BELOW] = LIGHT
     labels[grey < HEAVY_BELOW] = HEAVY

@@ -102,3 +102,16 @@ def test_an_image_opencv_cannot_read_is_one_line_with_no_opencv_warning(tmp_path
     with pytest.raises(UserError, match="is not a readable image"):
         load_floorplan(f, 0.05)
     assert capfd.readouterr().err == ""
+
+
+def test_a_floor_plan_of_more_pixels_than_allowed_is_one_line(tmp_path, monkeypatch):
+    """MAX_PIXELS lowered so that a small image is over it: one line naming its size."""
+    from robot_ipp import floorplan
+
+    f = tmp_path / "big.png"
+    save_floorplan(f, two_rooms_labels())  # 200 x 120 pixels
+    monkeypatch.setattr(floorplan, "MAX_PIXELS", 200 * 120 - 1)
+    with pytest.raises(UserError, match="has 200 x 120 pixels, more than 2e\\+04; scale it down"):
+        load_floorplan(f, 0.05)
+    monkeypatch.setattr(floorplan, "MAX_PIXELS", 200 * 120)
+    assert load_floorplan(f, 0.05).shape == (120, 200)
