@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     from robot_ipp.bench import paper
     from robot_ipp.bench.policy import PROFILES, make_cells, rl_reference
     from robot_ipp.bench.runner import check_workers, run_cells
-    from robot_ipp.errors import UserError
+    from robot_ipp.errors import UserError, one_line_exit
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bench-policy", type=Path, default=ROOT / "results" / "policy",
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--png", type=Path, default=ROOT / "results" / "policy_climb.png")
     args = ap.parse_args(argv)
-    try:
+    with one_line_exit("policy_climb", "interrupted; nothing written"):
         if args.trials < 1 or min(args.seeds) < 0 or len(set(args.seeds)) < len(args.seeds):
             raise UserError("--trials must be >= 1 and --seeds distinct non-negative integers")
         if not all(0 <= k <= args.trials for k in args.at):
@@ -99,12 +99,6 @@ def main(argv: list[str] | None = None) -> int:
             for _, row in run_cells(run_one, cells, args.workers):
                 rows.append(row)
                 bar.update(1)
-    except UserError as e:
-        print(f"policy_climb: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("policy_climb: interrupted; nothing written", file=sys.stderr)
-        return 130
 
     from robot_ipp.plots import plot_policy_climb
 

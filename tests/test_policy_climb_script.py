@@ -44,7 +44,9 @@ def test_bad_input_is_one_line_and_exit_2_before_any_climb(tmp_path, capsys, arg
     before any bar or climb, and no figure written."""
     (tmp_path / "cells").mkdir()
     argv = [str(tmp_path) if a == "BENCH" else a for a in argv]
-    rc = policy_climb.main(["--bench-policy", str(tmp_path), "--worlds", "area_one", "--png", str(tmp_path / "x.png"), *argv])
+    with pytest.raises(SystemExit) as exit_:
+        policy_climb.main(["--bench-policy", str(tmp_path), "--worlds", "area_one", "--png", str(tmp_path / "x.png"), *argv])
+    rc = exit_.value.code
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and message.replace("BENCH", str(tmp_path)) in err[0], err
     assert not (tmp_path / "x.png").exists()
