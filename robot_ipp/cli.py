@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_ipp import __version__
-from robot_ipp.errors import UserError, no_file
+from robot_ipp.errors import UserError, file_kind, no_file
 
 
 class _Parser(argparse.ArgumentParser):
@@ -63,28 +63,13 @@ def _seed(text: str) -> int:
     return seed
 
 
-#: what a file begins with, by the kind of file robot-ipp writes
-_KINDS = {"an MCAP recording": (b"\x89MCAP",), "a PNG figure": (b"\x89PNG",),
-          "a checkpoint": (b"PK\x03\x04",), "a JSON file": (b"{", b"[")}
-
-
-def _kind_of(path: Path) -> str | None:
-    """Which of robot-ipp's kinds of file ``path`` holds (by its first bytes), or None."""
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(16).lstrip()
-    except OSError:
-        return None
-    return next((k for k, magics in _KINDS.items() if head.startswith(magics)), None)
-
-
 def _writable(path: str | Path, folder: bool = False, direct: bool = False, kind: str | None = None) -> Path:
     """``path`` (a file; with ``folder``, a folder), checked before any long work, so a bad --out
     is one line now and not a traceback after the work. A folder is made and removed in the
     nearest existing ancestor, so nothing is left behind. ``direct``: the file is opened and
     written in place (not a temporary file renamed over it), so an existing writable file such as
     /dev/stdout is enough. A world's own world.json or floor plan is never an output. ``kind``
-    (a key of _KINDS, or "a CSV table"): what is written; a file of another of those kinds
+    (a key of errors.FILE_KINDS, or "a CSV table"): what is written; a file of another of those kinds
     already there (a recording, a checkpoint, ...) is not written over."""
     import os
     import tempfile
@@ -95,7 +80,7 @@ def _writable(path: str | Path, folder: bool = False, direct: bool = False, kind
     if not folder:
         check_not_world_file(p)
     device = direct and os.path.abspath(p).startswith(("/dev/", "/proc/"))  # a pipe or terminal, or >> into a file
-    there = _kind_of(p) if kind is not None and os.path.isfile(p) and not device else None
+    there = file_kind(p) if kind is not None and os.path.isfile(p) and not device else None
     if there is not None and there != kind:
         raise UserError(f"cannot write {p}: it is {there}, and this writes {kind}; give another path")
     if os.path.exists(p) and os.path.isdir(p) != folder:

@@ -1,5 +1,6 @@
-"""The one exception type that the CLI turns into a single line and exit code 2, and the type
-checks of values read from a user's JSON (world and plan files)."""
+"""The one exception type that the CLI turns into a single line and exit code 2, and the checks
+of what a user gives: the types of values read from JSON (world and plan files), and what a
+path is (a folder, nothing, or which kind of robot-ipp file)."""
 
 import math
 import sys
@@ -17,6 +18,21 @@ def no_file(path, what: str) -> str:
     import os
 
     return f"{what} {path} is a folder, not a file" if os.path.isdir(path) else f"{what} {path} does not exist"
+
+
+#: what a file begins with, by the kind of file robot-ipp writes
+FILE_KINDS = {"an MCAP recording": (b"\x89MCAP",), "a PNG figure": (b"\x89PNG",),
+              "a checkpoint": (b"PK\x03\x04",), "a JSON file": (b"{", b"[")}
+
+
+def file_kind(path) -> str | None:
+    """Which of FILE_KINDS ``path`` holds (by its first bytes), or None (unreadable, or another kind)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(16).lstrip()
+    except OSError:
+        return None
+    return next((k for k, magics in FILE_KINDS.items() if head.startswith(magics)), None)
 
 
 def is_int(v) -> bool:

@@ -57,7 +57,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
-from robot_ipp.errors import UserError, no_file
+from robot_ipp.errors import UserError, file_kind, no_file
 from robot_ipp.sim.records import GridSnapshot, MissionResult, MissionSink, Sample
 from robot_ipp.world import World
 
@@ -316,11 +316,7 @@ class RunLog:
 
 
 def _unreadable(path: Path, e: Exception) -> UserError:
-    try:
-        with open(path, "rb") as fh:
-            mcap = fh.read(5) == b"\x89MCAP"
-    except OSError:
-        mcap = False
+    mcap = file_kind(path) == "an MCAP recording"
     hint = (f"; salvage it with: robot-ipp recover {path} -o FIXED.mcap" if path.name.endswith(".part")
             else f"; if it was cut short, salvage it with: robot-ipp recover {path} -o FIXED.mcap" if mcap else "")
     return UserError(f"{path} is not a readable MCAP recording ({type(e).__name__}: {e}){hint}")
