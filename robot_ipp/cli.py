@@ -435,10 +435,8 @@ def read_plan(path: str | Path):
     from robot_ipp.reward import world_kernel
 
     path = Path(path)
-    if path.is_dir():
-        raise UserError(f"plan file {path} is a folder; give the plan JSON written by `robot-ipp plan --out`")
     if not path.is_file():
-        raise UserError(f"{no_file(path, 'plan file')}; write one with `robot-ipp plan ... --out {path}`")
+        raise UserError(f"{no_file(path, 'plan file')}; give the plan JSON that `robot-ipp plan ... --out` writes")
     try:
         plan = json.loads(path.read_text())
     except (ValueError, UnicodeDecodeError):

@@ -372,6 +372,7 @@ def test_a_figure_is_never_saved_over_a_worlds_floor_plan(tmp_path):
     (["recover", "D", "-o", "OUT"], "recording"),
     (["world", "build", "--floorplan", "D", "--scale", "0.05", "--out", "OUT"], "floor plan"),
     (["plan", *PLAN_ARGS, "--planner", "rl", "--episodes", "10", "--init-from", "D"], "checkpoint"),
+    (["simulate", "--plan", "D", "--out", "OUT"], "plan file"),
 ])
 def test_an_input_that_is_a_folder_is_called_one(capsys, tmp_path, argv, what):
     """Not "does not exist", which it does."""
