@@ -320,18 +320,16 @@ def _progress_bar(quiet: bool, planner: str):
     return bar, bar
 
 
-#: the planner options of `plan` (and of `run`, which has some of them), as the options' field names
-PLAN_OPTIONS = ("episodes", "device", "checkpoint", "resume", "init_from", "init_replay", "time_limit", "generations",
-                "population", "depth", "split_step", "polish", "polish_share", "polish_from", "polish_shift",
-                "imitate_elites", "go_explore")
-
-
 def _plan_options(args) -> dict:
     """The planner options given on the command line (None: not given)."""
+    from robot_ipp.planners import PLAN_OPTIONS
+
     return {k: getattr(args, k, None) for k in PLAN_OPTIONS}
 
 
-def cmd_plan(args) -> None:
+def cmd_plan(args, loaded=None) -> None:
+    """`robot-ipp plan`; ``loaded``: (world, kernel) of ``args.world`` and ``args.kernel``, when
+    the caller (`run`) has loaded and checked them already."""
     import time
 
     from robot_ipp.planners import Problem, check_options_apply, climb_on_top, make_options, run_planner
@@ -340,8 +338,11 @@ def cmd_plan(args) -> None:
 
     given = _plan_options(args)
     check_options_apply(args.planner, given)  # (an unknown planner is one line here too)
-    world = _load_world(args.world)
-    kernel = world_kernel(world, args.kernel)
+    if loaded is None:
+        world = _load_world(args.world)
+        kernel = world_kernel(world, args.kernel)
+    else:
+        world, kernel = loaded
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
     out = _writable(args.out, kind="a JSON file") if args.out else None
     if args.checkpoint:
@@ -633,11 +634,14 @@ def cmd_run(args) -> None:
     from robot_ipp.env import check_problem
     from robot_ipp.log import check_no_part
     from robot_ipp.planners import check_options_apply
+    from robot_ipp.reward import world_kernel
     from robot_ipp.validate import summary_lines
     from robot_ipp.world import write_json_atomic
 
     check_options_apply(args.planner, _plan_options(args))  # bad input is one line before the first progress line
-    check_problem(_load_world(args.world), args.start, args.end, args.budget)
+    world = _load_world(args.world)  # once: the plan step and the simulation use it as it is
+    check_problem(world, args.start, args.end, args.budget)
+    kernel = world_kernel(world, args.kernel)
     name = args.name or (f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
                          + (f"_s{args.seed}" if args.seed else ""))  # another seed is another run, not this one again
     if args.name is not None and (Path(name).name != name or name in ("", ".", "..")):
@@ -654,11 +658,11 @@ def cmd_run(args) -> None:
                                       "polish_from": None, "polish_shift": None, "imitate_elites": None, "go_explore": None})
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        cmd_plan(plan_args)
+        cmd_plan(plan_args, (world, kernel))
     say(buf.getvalue().strip())
     for stale in ("validation.json", "validation.png"):  # an earlier run's, of another plan now
         (folder / stale).unlink(missing_ok=True)
-    plan, world, kernel = read_plan(plan_path)
+    plan = json.loads(plan_path.read_text())  # as cmd_plan wrote it, of this world and kernel
     say(f"[2/3] driving the plan in pybullet ({params.robot}, {params.follower} follower)")
     res = simulate_plan(plan, world, kernel, rec, args.seed, params, args.quiet, plan_path.read_bytes())
     say(_mission_line(res, rec))

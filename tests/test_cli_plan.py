@@ -106,16 +106,16 @@ def test_plan_rl_imitate_elites_and_go_explore_reach_the_planner(capsys, tmp_pat
         (["--start", "0", "--end", "99", "--budget", "50"], "end vertex 99 is not in world"),
         (["--start", "-1", "--end", "0", "--budget", "50"], "start vertex -1 is not in world"),
         (["--start", "0", "--end", "0", "--budget", "20", "--planner", "astar"], "unknown planner 'astar'"),
-        (["--start", "0", "--end", "0", "--budget", "20", "--episodes", "0"], "--episodes must be >= 1"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--episodes", "0"], "episodes (--episodes) must be >= 1"),
         (["--start", "0", "--end", "0", "--budget", "20", "--resume", "/nonexistent.pt"], "does not exist"),
-        (["--start", "0", "--end", "0", "--budget", "20", "--polish", "-5"], "polish must be an integer >= 0"),
-        (["--start", "0", "--end", "0", "--budget", "20", "--polish-share", "1"], "polish_share must be in [0, 1)"),
-        (["--start", "0", "--end", "0", "--budget", "20", "--imitate-elites", "0"], "imitate_elites must be an integer >= 1"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish", "-5"], "polish (--polish) must be an integer >= 0"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish-share", "1"], "polish_share (--polish-share) must be in [0, 1)"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--imitate-elites", "0"], "imitate_elites (--imitate-elites) must be an integer >= 1"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish", "9", "--polish-share", "0.3"],
          "not both: polish_share is 0.3; set it to 0"),
-        (["--start", "0", "--end", "0", "--budget", "20", "--go-explore", "-1"], "go_explore must be an integer >= 0"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--go-explore", "-1"], "go_explore (--go-explore) must be an integer >= 0"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish-from", "all"], "--polish-from: invalid choice: 'all'"),
-        (["--start", "0", "--end", "0", "--budget", "20", "--polish-shift", "2"], "polish_shift must be in [0, 1]"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish-shift", "2"], "polish_shift (--polish-shift) must be in [0, 1]"),
     ],
 )
 def test_plan_bad_input(capsys, argv, message):
@@ -202,8 +202,8 @@ def test_plan_options_are_every_planner_flag_of_the_parser():
     is no flag of the problem or the output is in it, and every entry is some planner's option."""
     from dataclasses import fields
 
-    from robot_ipp.cli import PLAN_OPTIONS, build_parser
-    from robot_ipp.planners import REGISTRY
+    from robot_ipp.cli import build_parser
+    from robot_ipp.planners import PLAN_OPTIONS, REGISTRY
 
     ns = build_parser().parse_args(["plan", "--world", "w", "--start", "0", "--end", "0", "--budget", "1"])
     not_planner = {"cmd", "func", "world", "start", "end", "budget", "planner", "seed", "out", "json", "quiet", "kernel"}

@@ -123,7 +123,7 @@ def test_set_values_and_cells():
         {"episodes": 5000, "polish": 100, "polish_share": 0.0}
     with pytest.raises(UserError, match="not both"):
         rl_variants.make_cells("area_one", [0], [30.0], [0], {"polish": 100, "polish_share": 0.3})
-    with pytest.raises(UserError, match="imitate_elites must be an integer >= 1"):
+    with pytest.raises(UserError, match=r"imitate_elites \(--imitate-elites\) must be an integer >= 1"):
         rl_variants.make_cells("area_one", [0], [30.0], [0], {"imitate_elites": 0})
     # the defaults are the bench paper's own cells, so those runs are shared
     mine = rl_variants.make_cells("area_one", [26], [40.0], [3], {})[0]

@@ -251,6 +251,28 @@ def test_runs_of_other_seeds_get_their_own_folders(tmp_path, capsys):
         assert json.loads((folder / "plan.json").read_text())["seed"] == (7 if folder.name.endswith("_s7") else 0)
 
 
+def test_run_loads_and_checks_its_world_once(tmp_path, capsys, monkeypatch):
+    """`run` hands the world it loaded and checked (the field at every vertex and pilot too) to its
+    plan and simulation steps rather than loading it again in each; only its validation step reads
+    the world again, as `validate` does, from the plan attached to the recording."""
+    import robot_ipp.planners
+    import robot_ipp.world
+
+    loads = []
+    real = robot_ipp.world.load_world
+
+    def counted(*a, **k):
+        loads.append(a)
+        return real(*a, **k)
+
+    monkeypatch.setattr(robot_ipp.world, "load_world", counted)
+    monkeypatch.setattr(robot_ipp.planners, "load_world", counted)
+    rc, _, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 0, "--budget", 5, "--planner",
+                     "greedy", "--out-dir", tmp_path, "--quiet")
+    assert rc == 0, err
+    assert loads == [("area_one",), (str(robot_ipp.world.WORLDS_DIR / "area_one"),)]
+
+
 def test_run_plans_simulates_and_validates(tmp_path, capsys):
     rc, out, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 26, "--budget", 22, "--planner",
                        "brute", "--out-dir", tmp_path, "--name", "r", "--json", "--quiet")

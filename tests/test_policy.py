@@ -168,7 +168,7 @@ def test_zero_shot_with_a_climb_is_the_rollout_then_hill_climb(model, policy):
     stop = make_options("policy", init_from=str(out), polish=300, stop=lambda: asked.append(1) or len(asked) > 40)
     cut = run_planner("policy", problem, np.random.default_rng(7), stop)
     assert cut.extra["interrupted"] and cut.extra["polish"]["trials"] == 40 and cut.effort == 41
-    with pytest.raises(UserError, match="polish must be an integer >= 0"):
+    with pytest.raises(UserError, match=r"polish \(--polish\) must be an integer >= 0"):
         run_planner("policy", problem, np.random.default_rng(0), make_options("policy", init_from=str(out), polish=-1))
 
 
@@ -207,7 +207,7 @@ def test_policy_cli_train_plan_and_bad_input(tmp_path, capsys):
                       (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--ends", "0,x", "--out", str(out)],
                        "comma-separated"),
                       (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--episodes", "0", "--out", str(out)],
-                       "--episodes must be >= 1, got 0"),  # not the default 20000
+                       "episodes (--episodes) must be >= 1, got 0"),  # not the default 20000
                       (["policy", "train", "--world", "area_one", "--budgets", "20", "30", "--eval-every", "0", "--out", str(out)],
                        "--eval-every must be an integer >= 1"),
                       (["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "30", "--planner", "policy"],

@@ -173,6 +173,20 @@ def check_options_apply(name: str, given: dict[str, Any]) -> None:
                         f"drop {'it' if one else 'them'}")
 
 
+#: the planner options that `robot-ipp plan` (and `run`, some of them) has as flags: each is the
+#: flag's name without its dashes
+PLAN_OPTIONS = ("episodes", "device", "checkpoint", "resume", "init_from", "init_replay", "time_limit", "generations",
+                "population", "depth", "split_step", "polish", "polish_share", "polish_from", "polish_shift",
+                "imitate_elites", "go_explore")
+
+
+def option_name(name: str) -> str:
+    """An option as its error lines name it: with its flag, where `plan` has one
+    (``polish_share (--polish-share)``), so that both the CLI's users and those who set it by name
+    (``rl_variants --set``, the library) recognise it."""
+    return f"{name} (--{name.replace('_', '-')})" if name in PLAN_OPTIONS else name
+
+
 #: options that name files or callbacks of one run, not how it plans: left out of fingerprints
 RUN_ONLY_OPTIONS = frozenset({"stop", "checkpoint", "checkpoint_every", "resume", "init_from"})
 

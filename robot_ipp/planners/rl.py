@@ -59,7 +59,7 @@ from torch import nn
 
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError, no_file
-from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress
+from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress, option_name
 from robot_ipp.planners.local_search import Climb, hill_climb
 from robot_ipp.planners.replay import PrioritizedReplay
 
@@ -1106,32 +1106,33 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
 def check_count(name: str, v, least: int, what: str = "") -> None:
     """One-line UserError unless ``v`` is an integer (not a bool) >= ``least``; ``what`` says what it counts."""
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
-        raise UserError(f"{name} must be an integer >= {least}{what}, got {v!r}")
+        raise UserError(f"{option_name(name)} must be an integer >= {least}{what}, got {v!r}")
 
 
 def check_options(opts: RLOptions) -> None:
     if opts.exploration not in ("constrained", "naive"):
         raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
     if opts.episodes < 1:
-        raise UserError(f"--episodes must be >= 1, got {opts.episodes}")
+        raise UserError(f"{option_name('episodes')} must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
     for name, least, what in (("go_explore", 0, ""), ("archive_cells", 1, ""), ("polish", 0, " (local-search trials)"),
                               ("imitate_elites", 1, " (basins whose best walks are imitated)")):
         check_count(name, getattr(opts, name), least, what)
     if not 0.0 <= opts.polish_share < 1.0:
-        raise UserError(f"polish_share must be in [0, 1) (a share of the run's episodes), got {opts.polish_share}")
+        raise UserError(f"{option_name('polish_share')} must be in [0, 1) (a share of the run's episodes), got {opts.polish_share}")
     if opts.polish_share and opts.polish:
-        raise UserError(f"give polish (trials on top of the episodes) or polish_share (trials taken from them), not "
-                        f"both: polish_share is {opts.polish_share}; set it to 0 to climb on top of the episodes")
+        raise UserError(f"give {option_name('polish')} (trials on top of the episodes) or {option_name('polish_share')} "
+                        f"(trials taken from them), not both: polish_share is {opts.polish_share}; set it to 0 to climb "
+                        "on top of the episodes")
     if not opts.go_explore_min_steps >= 0.0:
         raise UserError(f"go_explore_min_steps must be >= 0 (steps of the mean edge length), got {opts.go_explore_min_steps}")
     if not 0.0 <= opts.go_explore_end <= 1.0:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
     if not 0.0 <= opts.polish_shift <= 1.0:
-        raise UserError(f"polish_shift must be in [0, 1] (the share of climbing trials that move budget), got {opts.polish_shift}")
+        raise UserError(f"{option_name('polish_shift')} must be in [0, 1] (the share of climbing trials that move budget), got {opts.polish_shift}")
     if opts.polish_from not in ("best", "elites"):
-        raise UserError(f"polish_from must be 'best' or 'elites', got {opts.polish_from!r}")
+        raise UserError(f"{option_name('polish_from')} must be 'best' or 'elites', got {opts.polish_from!r}")
     if opts.go_explore_from not in ("archive", "best", "elites"):
         raise UserError(f"go_explore_from must be 'archive', 'best' or 'elites', got {opts.go_explore_from!r}")
     if not 0.0 <= opts.go_explore_start <= opts.go_explore_end:
