@@ -204,12 +204,8 @@ def cmd_world_build(args) -> None:
                          sample_interval=args.sample_interval, n_aps=args.n_aps, n_pilot=args.n_pilot)
     import math
 
-    for flag, v, least in (("--sample-interval", args.sample_interval, 0.0), ("--spacing", args.spacing, 0.0),
-                           ("--scale", args.scale, 0.0)):
-        if not (v > least and math.isfinite(v)):
-            raise UserError(f"{flag} must be a finite number > {least:g}, got {v}")
-    if not (args.clearance >= 0 and math.isfinite(args.clearance)):
-        raise UserError(f"--clearance must be a finite number >= 0 m, got {args.clearance}")
+    if not (args.scale > 0 and math.isfinite(args.scale)):  # build_world checks the rest of BuildParams
+        raise UserError(f"--scale must be a finite number > 0 m per pixel, got {args.scale}")
     if args.n_aps < 1:
         raise UserError(f"--n-aps must be >= 1, got {args.n_aps}")
     pilot = _points(args.pilot, "--pilot")

@@ -238,12 +238,18 @@ def check_on_plan(pts: np.ndarray, plan: FloorPlan, margin: float, what: str) ->
                         f"(x {xmin:g} to {xmax:g} m, y {ymin:g} to {ymax:g} m)")
 
 
-def check_sample_interval(d: float, longest: float, what: str, edge: str) -> None:
+def check_sample_interval(d: float, longest: float, what: str, edge: str, plan: FloorPlan) -> None:
     """One line when a sample interval ``d`` [m] (named ``what``) puts more than MAX_EDGE_SAMPLES
-    samples on an edge of ``longest`` [m] (named ``edge``)."""
+    samples on an edge of ``longest`` [m] (named ``edge``), or is longer than the diagonal of the
+    floor ``plan``: a walk would then be sampled at its start and hardly anywhere else."""
     if longest / d > MAX_EDGE_SAMPLES:
         raise UserError(f"{what} {d:g} m is {longest / d:.3g} samples along {edge} ({longest:.3g} m); the most is "
                         f"{MAX_EDGE_SAMPLES}, so it must be at least {longest / MAX_EDGE_SAMPLES:.3g} m")
+    xmin, xmax, ymin, ymax = plan.extent
+    diagonal = float(np.hypot(xmax - xmin, ymax - ymin))
+    if not d <= diagonal:
+        raise UserError(f"{what} {d:g} m is longer than the floor plan's diagonal ({diagonal:.3g} m): a walk would be "
+                        f"sampled at its start and hardly anywhere else; give at most {diagonal:.3g} m")
 
 
 def _in_file(wf: Path, check, *args) -> None:
@@ -303,7 +309,7 @@ def world_from_spec(spec: dict, root: Path) -> World:
         raise UserError(f"world file {wf}: 'sample_interval' must be a positive distance in metres")
     d = float(d)
     if len(lengths):
-        _in_file(wf, check_sample_interval, d, float(lengths.max()), "'sample_interval'", "its longest edge")
+        _in_file(wf, check_sample_interval, d, float(lengths.max()), "'sample_interval'", "its longest edge", plan)
     aps = _array(spec, "access_points", wf, 2)
     if len(aps) == 0:
         raise UserError(f"world file {wf} has no access points")
@@ -389,17 +395,21 @@ def build_world(
     with line of sight; only the largest connected part is kept. Access points default to
     farthest-point samples of the free space, pilot locations to random free points (seeded).
     """
-    if not (params.spacing > 0):
-        raise UserError(f"--spacing must be > 0 m, got {params.spacing}")
-    longest = params.spacing * (np.sqrt(2.0) if params.diagonal else 1.0)
-    check_sample_interval(params.sample_interval, longest, "--sample-interval",
-                          "a diagonal edge of the --spacing grid" if params.diagonal else "an edge of the --spacing grid")
+    for flag, v in (("--spacing", params.spacing), ("--sample-interval", params.sample_interval)):
+        if not (is_number(v) and v > 0):
+            raise UserError(f"{flag} must be a finite number > 0 m, got {v}")
+    if not (is_number(params.clearance) and params.clearance >= 0):
+        raise UserError(f"--clearance must be a finite number >= 0 m, got {params.clearance}")
     for n, given, flag, most in ((params.n_aps, access_points, "--n-aps", MAX_ACCESS_POINTS),
                                  (params.n_pilot, pilot, "--n-pilot", MAX_PILOT)):
         count, flag = (n, flag) if given is None else (len(given), {"--n-aps": "--aps", "--n-pilot": "--pilot"}[flag])
         if count > most:
             raise UserError(f"{flag}: {count} {'points' if given is not None else 'asked for'}; the most is {most}")
     plan = load_floorplan(floorplan_path, resolution, origin)
+    longest = params.spacing * (np.sqrt(2.0) if params.diagonal else 1.0)
+    check_sample_interval(params.sample_interval, longest, "--sample-interval",
+                          "a diagonal edge of the --spacing grid" if params.diagonal else "an edge of the --spacing grid",
+                          plan)
     for given, flag in ((access_points, "--aps"), (pilot, "--pilot")):
         if given is not None:
             check_on_plan(np.asarray(given, dtype=np.float64), plan, MAX_OFF_PLAN_M, f"{flag} point")

@@ -138,6 +138,13 @@ def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_p
          "--sample-interval 0.001 m is 2e+03 samples along an edge of the --spacing grid (2 m); the most is 1000"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--diagonal", "--sample-interval", "0.002",
           "--out", "/tmp/x"], "along a diagonal edge of the --spacing grid (2.83 m)"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--sample-interval", "1e9", "--out", "/tmp/x"],
+         "--sample-interval 1e+09 m is longer than the floor plan's diagonal (11.7 m): a walk would be sampled at its "
+         "start and hardly anywhere else; give at most 11.7 m"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--sample-interval", "inf", "--out", "/tmp/x"],
+         "--sample-interval must be a finite number > 0 m, got inf"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--spacing", "nan", "--out", "/tmp/x"],
+         "--spacing must be a finite number > 0 m, got nan"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--aps", "2000,1;1,1", "--out", "/tmp/x"],
          "--aps point 0 at [2000.0, 1.0] lies more than 1000 m off the floor plan (x 0 to 10 m, y 0 to 6 m)"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--pilot", "1,1;2,2;3,-2000", "--out", "/tmp/x"],

@@ -134,6 +134,9 @@ def test_load_by_path(tmp_path):
         ({"sample_interval": "0.5"}, "'sample_interval' must be a positive distance"),
         ({"sample_interval": 1e-6}, r"'sample_interval' 1e-06 m is 2e\+06 samples along its longest edge \(2 m\); the most is 1000, "
                                     "so it must be at least 0.002 m"),
+        ({"sample_interval": 12.0}, r"'sample_interval' 12 m is longer than the floor plan's diagonal \(11.7 m\): a walk "
+                                    "would be sampled at its start and hardly anywhere else; give at most 11.7 m"),
+        ({"sample_interval": 1e300}, "longer than the floor plan's diagonal"),
         ({"vertices": [[1.0, 1.0], [3.0, 1.0], [1.0, 3.0], [1e308, 3.0]]}, r"vertex 3 at \[1e\+308, 3.0\] lies off the floor plan"),
         ({"access_points": [[-1e308, 3.0]]}, "access point 0 at .* lies more than 1000 m off the floor plan"),
         ({"access_points": [[8.0, 3.0]] * 257}, "has 257 access points; the most is 256"),
@@ -156,6 +159,12 @@ def test_the_least_sample_interval_loads(tmp_path):
 
     w = load_world(write_world(tmp_path / "w", small_spec(sample_interval=2.0 / MAX_EDGE_SAMPLES)))
     assert w.sample_interval == 2.0 / MAX_EDGE_SAMPLES
+
+
+def test_the_largest_sample_interval_loads(tmp_path):
+    """A sample interval as long as the floor plan's diagonal (10 m x 6 m here) is allowed."""
+    d = float(np.hypot(10.0, 6.0))
+    assert load_world(write_world(tmp_path / "w", small_spec(sample_interval=d))).sample_interval == d
 
 
 def test_access_points_and_pilots_may_lie_near_the_floor_plan(tmp_path):
@@ -201,7 +210,7 @@ def test_world_build_given_points_and_bad_input(two_rooms_png, tmp_path):
     assert w.access_points.tolist() == aps.tolist()
     with pytest.raises(UserError, match="scale must be > 0"):
         build_world(two_rooms_png, 0.0, tmp_path / "c", BuildParams(), np.random.default_rng(0))
-    with pytest.raises(UserError, match="spacing must be > 0"):
+    with pytest.raises(UserError, match="--spacing must be a finite number > 0 m, got 0"):
         build_world(two_rooms_png, 0.05, tmp_path / "c", BuildParams(spacing=0), np.random.default_rng(0))
     with pytest.raises(UserError, match="fewer than 2 grid points"):
         build_world(two_rooms_png, 0.05, tmp_path / "c", BuildParams(spacing=1.0, clearance=5.0), np.random.default_rng(0))
