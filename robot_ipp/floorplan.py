@@ -28,9 +28,10 @@ FREE, LIGHT, HEAVY = 0, 1, 2
 GREY = {FREE: 255, LIGHT: 128, HEAVY: 0}
 MAX_PIXELS = 10**8
 """the most pixels a floor plan may have (10000 x 10000): its clearance map alone takes 4 bytes a pixel"""
-MAX_COORD_M = 1e4
-"""how far [m] from (0, 0) a floor plan may reach: far from its origin the simulation's physics
-loses precision, and a drive there differs from the same drive at home"""
+MAX_COORD_M = 1e7
+"""how far [m] from (0, 0) a floor plan may reach: as far as projected coordinates on Earth go
+(UTM northings reach 10 000 km); the simulation shifts pybullet's origin to the plan
+(``sim.physics``), so a plan there drives as it does at home"""
 #: grey < HEAVY_BELOW is a heavy wall, grey < LIGHT_BELOW a light wall, else free
 HEAVY_BELOW = 64
 LIGHT_BELOW = 192
@@ -212,8 +213,8 @@ def load_floorplan(path: str | Path, resolution: float, origin=(0.0, 0.0)) -> Fl
     plan = FloorPlan(labels=labels, resolution=float(resolution), origin=(float(origin[0]), float(origin[1])))
     if not max(abs(v) for v in plan.extent) <= MAX_COORD_M:
         raise UserError(f"floor plan {path}: its origin [{plan.origin[0]:g}, {plan.origin[1]:g}] m and scale {resolution:g} m/px put it beyond "
-                        f"+-{MAX_COORD_M:g} m of (0, 0), where the simulation loses precision; use local coordinates "
-                        "(metres from a corner of the plan)")
+                        f"+-{MAX_COORD_M:g} m of (0, 0), farther than projected coordinates on Earth reach; check "
+                        "that the origin is in metres and the scale in metres per pixel")
     return plan
 
 

@@ -139,6 +139,35 @@ def test_mission_samples_every_d_along_the_plan(area_one, model):
     assert res.real_time_factor > 1.0
 
 
+def test_a_world_in_utm_coordinates_plans_and_drives_as_at_home(area_one, model, tmp_path):
+    """area_one moved 512 km east and 5012 km north (UTM-sized coordinates): the same walk has the
+    same MI, and the robot drives it as at home to the millimetre, since pybullet's origin moves
+    with the plan. With pybullet at the world's origin (its single precision in 0.5 m steps there)
+    the robot never reached its first waypoint and timed out (measured)."""
+    import json
+    import shutil
+
+    from robot_ipp.world import load_world
+
+    shift = np.array([512345.678, 5012345.678])
+    shutil.copytree(area_one.root, tmp_path / "utm")
+    spec = json.loads((tmp_path / "utm" / "world.json").read_text())
+    spec["floorplan"]["origin"] = (np.array(spec["floorplan"]["origin"]) + shift).tolist()
+    for key in ("vertices", "access_points", "pilot"):
+        spec[key] = (np.array(spec[key]) + shift).tolist()
+    (tmp_path / "utm" / "world.json").write_text(json.dumps(spec))
+    far = load_world(tmp_path / "utm")
+    far_model = RewardModel.for_world(far, "paper")
+    assert far_model.f(TOUR20) == pytest.approx(model.f(TOUR20), rel=1e-9)
+    home, _ = _mission(area_one, model)
+    away, _ = _mission(far, far_model)
+    assert home.status == away.status == "completed" and len(away.samples) == len(home.samples)
+    xy_home = np.array([s.xy for s in home.samples])
+    xy_away = np.array([s.xy for s in away.samples]) - shift
+    assert np.max(np.linalg.norm(xy_away - xy_home, axis=1)) < 0.005
+    assert away.distance_m == pytest.approx(home.distance_m, abs=1e-3)
+
+
 def test_mission_is_deterministic_for_a_seed(area_one, model):
     a, _ = _mission(area_one, model, path=[0, 1, 3], seed=4)
     b, _ = _mission(area_one, model, path=[0, 1, 3], seed=4)

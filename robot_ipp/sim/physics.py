@@ -4,6 +4,11 @@ The only module that imports pybullet. Each ``Physics`` owns its own DIRECT clie
 can run in one process (tests, benchmarks) without sharing state.
 
 - Fixed 240 Hz steps (``TIME_STEP``), gravity -9.81 m/s^2, no real-time sleeping.
+- Local coordinates: pybullet computes in single precision (0.03 m steps 300 km out), so its
+  origin (``Physics.offset``) is the floor plan's centre rounded to whole kilometres
+  (``ORIGIN_STEP``): positions are shifted on the way in and back on the way out, in float64, a
+  world in UTM coordinates drives as it does at home, and a plan within 500 m of (0, 0) keeps
+  pybullet's origin, so its drives are those it gave before the shift existed.
 - Walls: one static body whose collision shape is an array of boxes (one per wall rectangle of
   ``FloorPlan.wall_boxes``), 1 m tall; pybullet's broadphase handles one compound body far
   faster than dozens of separate ones.
@@ -55,6 +60,10 @@ WALL_HEIGHT = 1.0
 SOLVER_ITERATIONS = 10
 MAX_COMPOUND = 16
 URDF_PATH = Path(__file__).with_name("robot.urdf")
+ORIGIN_STEP = 1000.0
+"""pybullet's origin is a multiple of this [m] (the floor plan's centre, rounded): coordinates in
+pybullet stay within about 500 m plus half the plan of it, where its single precision resolves
+0.1 mm or better"""
 
 
 @dataclass(frozen=True)
@@ -113,15 +122,16 @@ class Physics:
         # speeds are still met, tested), and a step costs half as much
         c.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP, numSubSteps=0, numSolverIterations=SOLVER_ITERATIONS)
         xmin, xmax, ymin, ymax = world.floorplan.extent
+        self.offset = np.round(np.array([(xmin + xmax) / 2, (ymin + ymax) / 2]) / ORIGIN_STEP) * ORIGIN_STEP
         half = [(xmax - xmin) / 2 + 1.0, (ymax - ymin) / 2 + 1.0, 0.05]
         floor_shape = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-        self.floor = c.createMultiBody(0, floor_shape, -1, [(xmin + xmax) / 2, (ymin + ymax) / 2, -0.05])
+        self.floor = c.createMultiBody(0, floor_shape, -1, [*self._local(((xmin + xmax) / 2, (ymin + ymax) / 2)), -0.05])
         c.changeDynamics(self.floor, -1, lateralFriction=1.0)
         self.walls = self._build_walls()
         orn = c.getQuaternionFromEuler([0, 0, float(start_yaw)])
         try:
             with quiet_stdout():
-                self.robot = c.loadURDF(str(robot.urdf), [float(start_xy[0]), float(start_xy[1]), robot.spawn_z], orn)
+                self.robot = c.loadURDF(str(robot.urdf), [*self._local(start_xy), robot.spawn_z], orn)
         except pybullet.error:
             raise UserError(f"cannot load robot URDF {robot.urdf}") from None
         joints = {c.getJointInfo(self.robot, j)[1].decode(): j for j in range(c.getNumJoints(self.robot))}
@@ -146,6 +156,10 @@ class Physics:
             self.drive(0.0, 0.0)
             c.stepSimulation()
 
+    def _local(self, xy) -> list[float]:
+        """World (x, y) [m] in pybullet's frame."""
+        return [float(xy[0] - self.offset[0]), float(xy[1] - self.offset[1])]
+
     def _build_walls(self) -> int:
         """One static body: compounds of up to ``MAX_COMPOUND`` boxes as its base and fixed links
         (pybullet silently keeps only the first 16 shapes of one collision-shape array)."""
@@ -157,7 +171,7 @@ class Physics:
         for i in range(0, len(boxes), MAX_COMPOUND):
             group = boxes[i:i + MAX_COMPOUND]
             half = [[(b[2] - b[0]) / 2, (b[3] - b[1]) / 2, WALL_HEIGHT / 2] for b in group]
-            pos = [[(b[0] + b[2]) / 2, (b[1] + b[3]) / 2, WALL_HEIGHT / 2] for b in group]
+            pos = [[*self._local(((b[0] + b[2]) / 2, (b[1] + b[3]) / 2)), WALL_HEIGHT / 2] for b in group]
             shapes.append(c.createCollisionShapeArray([pybullet.GEOM_BOX] * len(group), halfExtents=half,
                                                       collisionFramePositions=pos))
         n = len(shapes) - 1
@@ -180,11 +194,11 @@ class Physics:
         self.client.stepSimulation()
 
     def pose(self) -> tuple[np.ndarray, float, np.ndarray]:
-        """Base link frame: position (3,) [m], yaw [rad], orientation quaternion (x, y, z, w)."""
+        """Base link frame: position (3,) [m, world], yaw [rad], orientation quaternion (x, y, z, w)."""
         p, q = self.client.getBasePositionAndOrientation(self.robot)
         p, q = self.client.multiplyTransforms(p, q, *self._com_inv)
         yaw = float(np.arctan2(2 * (q[3] * q[2] + q[0] * q[1]), 1 - 2 * (q[1] ** 2 + q[2] ** 2)))
-        return np.array(p), yaw, np.array(q)
+        return np.array(p) + np.array([*self.offset, 0.0]), yaw, np.array(q)
 
     def wheel_angles(self) -> tuple[float, float]:
         """Mean joint angle of the left and the right wheels [rad] (the odometry encoders)."""
@@ -198,8 +212,9 @@ class Physics:
         return len(self.client.getContactPoints(bodyA=self.robot, bodyB=self.walls)) > 0
 
     def wall_at(self, xy) -> bool:
-        """Whether a vertical ray at xy [m] hits the walls body (collision geometry check)."""
-        hit = self.client.rayTest([float(xy[0]), float(xy[1]), WALL_HEIGHT + 1.0], [float(xy[0]), float(xy[1]), 0.1])
+        """Whether a vertical ray at world xy [m] hits the walls body (collision geometry check)."""
+        x, y = self._local(xy)
+        hit = self.client.rayTest([x, y, WALL_HEIGHT + 1.0], [x, y, 0.1])
         return hit[0][0] == self.walls
 
     def close(self) -> None:
