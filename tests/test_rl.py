@@ -571,7 +571,7 @@ def test_go_explore_returns_only_between_go_explore_start_and_end(model, monkeyp
 
 
 @pytest.mark.parametrize("bad, message", [
-    ({"go_explore": -1}, "go_explore must be an integer >= 0"), ({"go_explore": 2.0}, "go_explore must be an integer >= 0"),
+    ({"go_explore": -1}, r"go_explore \(--go-explore\) must be an integer >= 0"), ({"go_explore": 2.0}, r"go_explore \(--go-explore\) must be an integer >= 0"),
     ({"archive_cells": 0}, "archive_cells must be an integer >= 1"),
     ({"archive_cells": 2.5}, "archive_cells must be an integer >= 1"),
     ({"go_explore": 2, "go_explore_end": 1.5}, "go_explore_end must be in"),
@@ -775,7 +775,7 @@ def test_polish_climbs_from_the_runs_answer_and_leaves_training_as_it_was(model)
     assert (polished.path, polished.mi) == (again.path, again.mi) and polished.extra["polish"]["steps"] == again.steps
     assert polished.mi > plain.mi  # 60 episodes leave room: the climb did something (so the checks have teeth)
     assert polished.cost == model.world.check_path(polished.path)
-    with pytest.raises(UserError, match="polish must be an integer >= 0"):
+    with pytest.raises(UserError, match=r"polish \(--polish\) must be an integer >= 0"):
         run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, polish=-1))
 
 
@@ -805,8 +805,8 @@ def test_polish_share_takes_the_trials_from_the_episodes(model, tmp_path):
     resumed = run_planner("rl", problem, np.random.default_rng(999), make_options("rl", resume=str(ck)))
     assert (resumed.path, resumed.mi, resumed.episodes) == (shared.path, shared.mi, 60)
 
-    for bad, match in (({"polish_share": 1.0}, r"polish_share must be in \[0, 1\)"),
-                       ({"polish_share": -0.1}, r"polish_share must be in \[0, 1\)"),
+    for bad, match in (({"polish_share": 1.0}, r"polish_share \(--polish-share\) must be in \[0, 1\)"),
+                       ({"polish_share": -0.1}, r"polish_share \(--polish-share\) must be in \[0, 1\)"),
                        ({"polish_share": 0.3, "polish": 10}, "not both.*set it to 0")):
         with pytest.raises(UserError, match=match):
             run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, **bad))
@@ -888,7 +888,7 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
     split, by_hand = climb_each(problem, starts, np.random.default_rng(9), 10), np.random.default_rng(9)
     assert split == [hill_climb(problem, w, by_hand, n) for w, n in zip(starts, (4, 3, 3))]
     assert all(c.steps for c in split) and len({tuple(c.path) for c in split}) == 3
-    with pytest.raises(UserError, match="polish_from must be 'best' or 'elites'"):
+    with pytest.raises(UserError, match=r"polish_from \(--polish-from\) must be 'best' or 'elites'"):
         run_planner("rl", problem, np.random.default_rng(0), v1_options(episodes=10, polish_from="all"))
 
 
@@ -968,8 +968,8 @@ def test_elite_until_zero_plans_as_the_best_walk_alone(model):
     assert run(imitate_elites=3, elite_until=1.0) != plain
 
 
-@pytest.mark.parametrize("bad,message", [({"imitate_elites": 0}, "imitate_elites must be an integer >= 1"),
-                                         ({"imitate_elites": 2.0}, "imitate_elites must be an integer >= 1"),
+@pytest.mark.parametrize("bad,message", [({"imitate_elites": 0}, r"imitate_elites \(--imitate-elites\) must be an integer >= 1"),
+                                         ({"imitate_elites": 2.0}, r"imitate_elites \(--imitate-elites\) must be an integer >= 1"),
                                          ({"elite_distance": 0.0}, "elite_distance must be in"),
                                          ({"elite_distance": float("nan")}, "elite_distance must be in"),
                                          ({"elite_until": 1.5}, "elite_until must be in"),
@@ -1006,7 +1006,7 @@ def test_polish_shift_is_checked_and_left_out_of_the_fingerprint_of_a_run_that_d
     from robot_ipp.planners import beyond_defaults, options_fingerprint
 
     for bad in (-0.1, 1.5, float("nan")):
-        with pytest.raises(UserError, match=r"polish_shift must be in \[0, 1\]"):
+        with pytest.raises(UserError, match=r"polish_shift \(--polish-shift\) must be in \[0, 1\]"):
             check_options(RLOptions(episodes=10, polish_shift=bad))
     for trains in ({"polish_share": 0.0}, {"polish_share": 0.01, "episodes": 10}, RLOptions.V1):
         prints = {options_fingerprint("rl", **{**trains, "polish_shift": s}) for s in (0.0, 0.5, 1.0)}
