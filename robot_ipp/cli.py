@@ -63,30 +63,36 @@ def _seed(text: str) -> int:
     return seed
 
 
-def _writable(path: str | Path, folder: bool = False, direct: bool = False, kind: str | None = None) -> Path:
+def _writable(path: str | Path, folder: bool = False, kind: str | None = None) -> Path:
     """``path`` (a file; with ``folder``, a folder), checked before any long work, so a bad --out
     is one line now and not a traceback after the work. A folder is made and removed in the
-    nearest existing ancestor, so nothing is left behind. ``direct``: the file is opened and
-    written in place (not a temporary file renamed over it), so an existing writable file such as
-    /dev/stdout is enough. A world's own world.json or floor plan is never an output. ``kind``
-    (a key of errors.FILE_KINDS, or "a CSV table"): what is written; a file of another of those kinds
-    already there (a recording, a checkpoint, ...) is not written over."""
+    nearest existing ancestor, so nothing is left behind. A device or pipe (or a path under /dev
+    or /proc, such as /dev/stdout) that can be written is enough: it is written in place
+    (``files.replacing``). A name must leave room below the file system's limit for the
+    temporary name it is written under. A world's own world.json or floor plan is never an
+    output. ``kind`` (a key of errors.FILE_KINDS, or "a CSV table"): what is written; a file of
+    another of those kinds already there (a recording, a checkpoint, ...) is not written over."""
     import os
     import tempfile
 
+    from robot_ipp.files import TMP_EXTRA, is_stream
     from robot_ipp.world import check_not_world_file
 
+    if str(path) == "":
+        raise UserError(f"an output path is empty; give the path of {'a folder' if folder else 'a file'}")
     p = Path(path)
+    if not folder and str(path).endswith("/"):
+        raise UserError(f"cannot write {path}: a path ending in / is a folder; give the path of a file")
     if not folder:
         check_not_world_file(p)
-    device = direct and os.path.abspath(p).startswith(("/dev/", "/proc/"))  # a pipe or terminal, or >> into a file
-    there = file_kind(p) if kind is not None and os.path.isfile(p) and not device else None
+    stream = not folder and is_stream(p)
+    there = file_kind(p) if kind is not None and os.path.isfile(p) and not stream else None
     if there is not None and there != kind:
         raise UserError(f"cannot write {p}: it is {there}, and this writes {kind}; give another path")
-    if os.path.exists(p) and os.path.isdir(p) != folder:
+    if os.path.exists(p) and os.path.isdir(p) != folder and not stream:
         raise UserError(f"cannot write {p}: it is {'a file' if folder else 'a folder'}; give the path of "
                         f"{'a folder' if folder else 'a file'}")
-    if direct and os.path.exists(p) and os.access(p, os.W_OK):
+    if stream and os.access(p, os.W_OK):
         return p
     anc = p if folder else p.parent
     while not os.path.exists(anc) and anc != anc.parent:  # os.path: False, not an error, where a folder is unreadable
@@ -94,6 +100,15 @@ def _writable(path: str | Path, folder: bool = False, direct: bool = False, kind
     shown = "the current folder" if str(anc) == "." else str(anc)
     if not os.path.isdir(anc):
         raise UserError(f"cannot write {p}: {shown} is a file, not a folder")
+    try:
+        most = os.pathconf(anc, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        most = 255
+    for part in p.parts:
+        room = most - (0 if folder or part != p.name else TMP_EXTRA)
+        if len(os.fsencode(part)) > room:
+            raise UserError(f"cannot write {p}: the name {part[:24]}... is {len(os.fsencode(part))} bytes long; "
+                            f"the most here is {room}{'' if room == most else f' (the file system takes {most}, less room for a temporary name)'}; choose a shorter one")
     try:
         with tempfile.TemporaryDirectory(dir=anc):
             pass
@@ -198,6 +213,7 @@ def cmd_world_build(args) -> None:
 
     origin = (0.0, 0.0) if args.origin is None else tuple(_points(args.origin, "--origin")[0])
     _writable(args.out, folder=True)
+    _apart({"the world's floor plan": Path(args.out) / "floorplan.png"}, {"--floorplan": args.floorplan})
     if (Path(args.out) / "world.json").is_file() and not args.force:
         raise UserError(f"--out {args.out} already holds a world; pass --force to replace it, or choose another folder")
     params = BuildParams(spacing=args.spacing, clearance=args.clearance, diagonal=args.diagonal,
@@ -244,12 +260,12 @@ CURVE_FIELDS = ("epoch", "episodes", "avg_reward", "valid_frac", "best_mi", "eps
 def write_curve_csv(path: Path, rows: list[dict]) -> None:
     import csv
 
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    from robot_ipp.files import replacing
+
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=CURVE_FIELDS, extrasaction="ignore")
         wr.writeheader()
         wr.writerows(rows)
-    tmp.replace(path)
 
 
 def curve_path(plan_path: Path) -> Path:
@@ -258,11 +274,13 @@ def curve_path(plan_path: Path) -> Path:
 
 
 class _StopFlag:
-    """First Ctrl-C asks the planner to stop at the next safe point; a second one aborts."""
+    """First Ctrl-C asks the planner to stop at the next safe point; a second one aborts.
+    ``graceful`` False (a planner that never asks whether to stop): the first one aborts."""
 
-    def __init__(self, signals: tuple[str, ...] = ("SIGINT",)):
+    def __init__(self, signals: tuple[str, ...] = ("SIGINT",), graceful: bool = True):
         self.set = False
         self.signals = signals
+        self.graceful = graceful
 
     def __call__(self) -> bool:
         return self.set
@@ -271,7 +289,7 @@ class _StopFlag:
         import signal
 
         def handler(signum, frame):
-            if self.set:
+            if self.set or not self.graceful:
                 raise KeyboardInterrupt
             self.set = True
             print("\nrobot-ipp: stopping at the next safe point (Ctrl-C again to abort)", file=sys.stderr)
@@ -328,7 +346,7 @@ def cmd_plan(args, loaded=None) -> None:
     the caller (`run`) has loaded and checked them already."""
     import time
 
-    from robot_ipp.planners import Problem, check_options_apply, climb_on_top, make_options, run_planner
+    from robot_ipp.planners import Problem, check_options_apply, climb_on_top, make_options, run_planner, stops_when_asked
     from robot_ipp.reward import RewardModel, world_kernel
     from robot_ipp.world import write_json_atomic
 
@@ -340,8 +358,8 @@ def cmd_plan(args, loaded=None) -> None:
     else:
         world, kernel = loaded
     problem = Problem(RewardModel(world, kernel), args.start, args.end, args.budget)
-    out = _writable(args.out, kind="a JSON file") if args.out else None
-    if args.checkpoint:
+    out = _writable(args.out, kind="a JSON file") if args.out is not None else None
+    if args.checkpoint is not None:
         _writable(args.checkpoint, kind="a checkpoint")
     curve = out and curve_path(out)
     if curve:
@@ -349,7 +367,7 @@ def cmd_plan(args, loaded=None) -> None:
     _apart({"--out": out, "its learning curve": curve, "--checkpoint": args.checkpoint},
            {"--init-from": getattr(args, "init_from", None)})
     _apart({"--out": out, "its learning curve": curve}, {"--resume": args.resume})  # --checkpoint may be it: it goes on
-    with _StopFlag() as stop:
+    with _StopFlag(graceful=stops_when_asked(args.planner)) as stop:
         # --polish alone climbs on top of the episodes
         opts = make_options(args.planner, **climb_on_top(given), stop=stop)
         bar, progress = _progress_bar(args.quiet, args.planner)
@@ -548,10 +566,10 @@ def cmd_inspect(args) -> None:
     from robot_ipp.log import read_run
 
     _apart({"--csv": args.csv, "--render": args.render}, {"recording": args.recording})
-    if args.render:
+    if args.render is not None:
         _writable(args.render, kind="a PNG figure")
-    if args.csv:
-        _writable(args.csv, direct=True, kind="a CSV table")
+    if args.csv is not None:
+        _writable(args.csv, kind="a CSV table")
     run = read_run(args.recording)
     st = run.status or {}
     info = {"recording": str(run.path), "topics": run.topics, "duration_s": run.duration_s,
@@ -561,9 +579,11 @@ def cmd_inspect(args) -> None:
     if args.csv:
         import csv
 
+        from robot_ipp.files import replacing
+
         k = run.samples_rss.shape[1] if run.samples_rss.size else 0
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-        with open(args.csv, "w", newline="") as fh:
+        with replacing(args.csv) as tmp, open(tmp, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["index", "t_s", "x_m", "y_m", "distance_m"] + [f"rss_ap{j}_dbm" for j in range(k)])
             for i in range(len(run.samples_xy)):
@@ -645,6 +665,9 @@ def cmd_run(args) -> None:
     folder = _writable(Path(args.out_dir) / name, folder=True)
     plan_path = folder / "plan.json"
     rec = folder / "mission.mcap"
+    for inner, kind in ((plan_path, "a JSON file"), (rec, "an MCAP recording"), (folder / "validation.json", "a JSON file"),
+                        (folder / "validation.png", "a PNG figure")):  # each now, not after the planning
+        _writable(inner, kind=kind)
     check_no_part(rec)
     params = mission_params(args)
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr, flush=True))
@@ -1043,7 +1066,29 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except RecursionError:  # json's parser on thousands of nested brackets
+        print("robot-ipp: error: an input file nests too deeply to read (a JSON file of thousands of levels?); "
+              "check the files given", file=sys.stderr)
+        return 2
+    except OSError as e:  # a full disk, a name too long, a folder gone: what the system said, in one line
+        _os_error_line(e)
+        return 2
     return 0
+
+
+def _os_error_line(e: OSError) -> None:
+    import os
+
+    try:
+        os.getcwd()
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"robot-ipp: error: {where}{e.strerror or e}", file=sys.stderr)
+    except FileNotFoundError:
+        print("robot-ipp: error: the current folder no longer exists; cd to one that does", file=sys.stderr)
+    try:
+        sys.stdout.flush()
+    except OSError:  # stdout itself failed (a full disk): drop what it holds, or Python reports it again at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 if __name__ == "__main__":

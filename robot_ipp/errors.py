@@ -3,6 +3,7 @@ of what a user gives: the types of values read from JSON (world and plan files),
 path is (a folder, nothing, or which kind of robot-ipp file)."""
 
 import math
+import re
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -14,25 +15,34 @@ class UserError(Exception):
 
 def no_file(path, what: str) -> str:
     """Why ``path`` (a ``what``: "recording", "checkpoint", ...) is not a file to read: a folder,
-    or nothing there."""
+    something else that is no regular file (a pipe, a device: read more than once here), or
+    nothing there."""
     import os
 
-    return f"{what} {path} is a folder, not a file" if os.path.isdir(path) else f"{what} {path} does not exist"
+    if os.path.isdir(path):
+        return f"{what} {path} is a folder, not a file"
+    if os.path.exists(path):
+        return f"{what} {path} is not a regular file (a pipe or a device?); save it to a file first"
+    return f"{what} {path} does not exist"
 
 
-#: what a file begins with, by the kind of file robot-ipp writes
+#: what a file begins with, by the kind of file robot-ipp writes (and "a CSV table": a first line
+#: that is a header of column names, as every CSV robot-ipp writes has)
 FILE_KINDS = {"an MCAP recording": (b"\x89MCAP",), "a PNG figure": (b"\x89PNG",),
               "a checkpoint": (b"PK\x03\x04",), "a JSON file": (b"{", b"[")}
+CSV_HEADER = re.compile(rb"[A-Za-z_][A-Za-z0-9_]*(,[A-Za-z_][A-Za-z0-9_]*)+\r?\n")
 
 
 def file_kind(path) -> str | None:
-    """Which of FILE_KINDS ``path`` holds (by its first bytes), or None (unreadable, or another kind)."""
+    """Which of FILE_KINDS (or "a CSV table") ``path`` holds, by its first bytes; None: unreadable,
+    or another kind."""
     try:
         with open(path, "rb") as fh:
-            head = fh.read(16).lstrip()
+            head = fh.read(4096)
     except OSError:
         return None
-    return next((k for k, magics in FILE_KINDS.items() if head.startswith(magics)), None)
+    kind = next((k for k, magics in FILE_KINDS.items() if head.lstrip().startswith(magics)), None)
+    return kind or ("a CSV table" if CSV_HEADER.match(head) else None)
 
 
 def is_int(v) -> bool:

@@ -58,6 +58,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 from robot_ipp.errors import UserError, file_kind, no_file
+from robot_ipp.files import is_stream, replacing
 from robot_ipp.sim.records import GridSnapshot, MissionResult, MissionSink, Sample
 from robot_ipp.world import World
 
@@ -112,13 +113,19 @@ def rss_colour(rss: float) -> Color:
 
 
 def part_path(out: str | Path) -> Path:
-    out = Path(out)
+    """Where the recording of ``out`` is written until it is finished: beside the file a link
+    ``out`` names, so that the finished file replaces that file, not the link."""
+    out = Path(os.path.realpath(out))
     return out.with_name(out.name + ".part")
 
 
 def check_no_part(out: str | Path) -> None:
     """One line if ``out``'s ``.part`` exists: a killed run's recording, salvageable, so a new run
-    must not write over it."""
+    must not write over it; or if ``out`` is a device or a pipe, which the finished file, renamed
+    over it, would replace."""
+    if is_stream(out):
+        raise UserError(f"cannot record to {out}: it is a device or a pipe, and a recording is written beside its "
+                        "path and renamed over it; give the path of a file")
     part = part_path(out)
     if part.exists():
         raise UserError(f"{part} holds the unfinished recording of an earlier run; salvage it with "
@@ -130,9 +137,9 @@ class McapRecorder(MissionSink):
 
     def __init__(self, out: str | Path, metadata: dict[str, dict], attachments: dict[str, tuple[str, bytes]],
                  flush_every_s: float = 1.0, chunk_size: int = 256 * 1024):
+        check_no_part(out)
         self.out = Path(out)
         self.part = part_path(self.out)
-        check_no_part(self.out)
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.part, "wb")
         self.w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
@@ -238,7 +245,7 @@ class McapRecorder(MissionSink):
             os.fsync(self._fh.fileno())
             self._fh.close()
             if move:
-                os.replace(self.part, self.out)
+                os.replace(self.part, self.part.with_suffix(""))  # the .part's target: out, or the file it links
                 self.moved = True
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, masked)
@@ -386,9 +393,8 @@ def recover(broken: str | Path, out: str | Path) -> dict:
     counts = {"messages": 0, "attachments": 0, "metadata": 0, "channels": 0, "complete": False}
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
-    tmp = out.with_name(out.name + ".tmp")
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(broken, "rb") as src, open(tmp, "wb") as dst:
+    with replacing(out) as tmp, open(broken, "rb") as src, open(tmp, "wb") as dst:
         w = Writer(dst, compression=CompressionType.ZSTD)
         w.start(profile="", library="robot_ipp recover")
         try:
@@ -414,9 +420,8 @@ def recover(broken: str | Path, out: str | Path) -> dict:
         except Exception:  # noqa: BLE001 -- the truncated or damaged tail breaks the parser in many ways
             pass  # everything before it is kept
         w.finish()
-    if counts["messages"] == 0:  # a file of no messages is no recording to inspect or validate
-        tmp.unlink(missing_ok=True)
-        raise UserError(f"nothing to salvage in {broken}: no message before the damage (not an MCAP file, or killed "
-                        "before its first chunk)")
-    os.replace(tmp, out)
+        if counts["messages"] == 0:  # a file of no messages is no recording to inspect or validate (raised here,
+            # within replacing: the temporary file goes, and whatever was at out stays)
+            raise UserError(f"nothing to salvage in {broken}: no message before the damage (not an MCAP file, or "
+                            "killed before its first chunk)")
     return counts

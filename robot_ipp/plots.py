@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from robot_ipp.errors import UserError  # noqa: E402
+from robot_ipp.files import replacing  # noqa: E402
 from robot_ipp.floorplan import HEAVY, LIGHT  # noqa: E402
 from robot_ipp.world import World, check_not_world_file  # noqa: E402
 
@@ -288,7 +289,7 @@ def plot_bench_runtime(summary: dict, out: str | Path) -> Path:
 
 
 def _save(fig, out: Path) -> Path:
-    """``fig`` as a PNG at ``out``, written beside and renamed; never over a world's own files."""
+    """``fig`` as a PNG at ``out`` (``files.replacing``); never over a world's own files."""
     try:
         check_not_world_file(out)
     except UserError:
@@ -296,9 +297,8 @@ def _save(fig, out: Path) -> Path:
         raise
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(out.name + ".tmp.png")
-        fig.savefig(tmp)
-        tmp.replace(out)
+        with replacing(out) as tmp:
+            fig.savefig(tmp, format="png")
     except OSError as e:
         raise UserError(f"cannot write {out}: {e.strerror}") from None
     finally:

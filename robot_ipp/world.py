@@ -21,6 +21,7 @@ import networkx as nx
 import numpy as np
 
 from robot_ipp.errors import UserError, is_number, shown
+from robot_ipp.files import write_text
 from robot_ipp.floorplan import FREE, FloorPlan, load_floorplan, save_floorplan
 
 log = logging.getLogger(__name__)
@@ -497,11 +498,10 @@ def build_world(
 
 
 def write_json_atomic(path: Path, obj: dict) -> None:
-    """Write a JSON file atomically (a crash never leaves half a file), creating its folder."""
+    """Write a JSON file atomically (``files.replacing``: a crash never leaves half a file), creating
+    its folder."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1) + "\n")
-    tmp.replace(path)
+    write_text(path, json.dumps(obj, indent=1) + "\n")
 
 
 def write_world_file(folder: Path, spec: dict) -> None:

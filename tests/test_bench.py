@@ -257,7 +257,7 @@ def test_bench_cli_quick_end_to_end_and_resume(tmp_path, capsys):
 @pytest.mark.parametrize("argv,message", [
     (["--worlds", "area_three"], "covers worlds"),
     (["--workers", "0"], "--workers must be >= 1"),
-    (["--seeds", "0"], "--seeds must be >= 1"),
+    (["--seeds", "0"], "--seeds must be from 1 to 100, got 0"),
     (["--planners", "rl", "astar"], "not 'astar'"),
 ])
 def test_bench_cli_bad_input(tmp_path, capsys, argv, message):

@@ -207,8 +207,8 @@ def test_an_output_that_cannot_be_written_is_one_line_before_any_work(capsys, tw
 
 def test_writable_in_a_folder_that_takes_no_new_files(tmp_path, monkeypatch):
     """A folder where no file can be made (as root every folder takes them, so the probe is made
-    to fail): one line naming the folder. A file written in place (--csv) that exists and is
-    writable is enough there; a plan, written beside and renamed, is not."""
+    to fail): one line naming the folder. A stream written in place (a device, /dev/stdout) is
+    enough there; a file, written beside and renamed, is not, even one that exists."""
     import tempfile
 
     from robot_ipp.cli import _writable
@@ -220,7 +220,7 @@ def test_writable_in_a_folder_that_takes_no_new_files(tmp_path, monkeypatch):
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(tempfile, "TemporaryDirectory", refuse)
-    assert _writable(existing, direct=True) == existing
+    assert str(_writable("/dev/null")) == "/dev/null"
     with pytest.raises(UserError, match=re.escape(f"cannot write {existing}: cannot create files in {tmp_path} (Permission denied)")):
         _writable(existing)
     with pytest.raises(UserError, match="cannot create files in the current folder"):
@@ -346,11 +346,11 @@ def test_a_stream_written_in_place_is_not_judged_by_the_file_behind_it(tmp_path)
     fd = os.open(log, os.O_WRONLY | os.O_APPEND)
     try:
         stream = f"/proc/self/fd/{fd}"
-        assert str(_writable(stream, direct=True, kind="a CSV table")) == stream
+        assert str(_writable(stream, kind="a CSV table")) == stream
     finally:
         os.close(fd)
     with pytest.raises(UserError, match="it is a JSON file, and this writes a CSV table"):
-        _writable(log, direct=True, kind="a CSV table")
+        _writable(log, kind="a CSV table")
 
 
 def test_an_output_of_the_same_kind_is_written_over(capsys, tmp_path):

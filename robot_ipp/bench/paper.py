@@ -29,6 +29,7 @@ import numpy as np
 
 from robot_ipp.bench.runner import check_workers, run_cells
 from robot_ipp.errors import UserError
+from robot_ipp.files import replacing, write_text
 from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
 
@@ -305,8 +306,7 @@ EFFORT_UNIT = {"rl": "episodes + local-search trials (polish)", "ga": "distinct 
 def write_csv(path: Path, rows: list[dict]) -> None:
     cols = ["planner", "world", "start", "end", "budget", "seed", "mi", "cost", "wall_s", "complete", "effort",
             "effort_unit", "options", "defaults", "cpu", "torch_cpu", "versions", "path"]
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in sorted(rows, key=lambda r: (config_key(r), PLANNERS.index(r["planner"]), r["seed"])):
@@ -315,7 +315,6 @@ def write_csv(path: Path, rows: list[dict]) -> None:
                         EFFORT_UNIT.get(r["planner"], ""), json.dumps(r.get("options", {}), sort_keys=True),
                         r.get("defaults", ""), r.get("cpu", ""), r.get("torch_cpu", ""),
                         r.get("versions", ""), " ".join(map(str, r["path"]))])
-    tmp.replace(path)
 
 
 def per_world(values: dict) -> str:
@@ -359,23 +358,32 @@ def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict)
             f"each; sweep wall time {meta['wall_s'] / 60:.1f} min over {meta['invocations']} invocation(s); "
             f"RL episodes: {per_world(profile.rl_episodes)}; GA 100 x generations: {per_world(profile.ga_generations)}; "
             f"brute-force cap {profile.brute_cap_s:g} s.\n\n")
-    (out_dir / "table.md").write_text(head + markdown_table(summary, title))
+    write_text(out_dir / "table.md", head + markdown_table(summary, title))
     paths = [out_dir / "runs.csv", out_dir / "table.md",
              plot_bench_mi(summary, out_dir / "mi_vs_budget.png"), plot_bench_runtime(summary, out_dir / "runtime.png")]
     return paths
 
 
 @contextmanager
-def sweep_clock(out_dir: Path, workers: int, backend: str, extra: dict | None = None):
-    """Yields the sweep's metadata (``sweep.json``: wall time and invocations summed over every
-    invocation on this folder, machine, workers) and writes it back, also after Ctrl-C or an error."""
+def sweep_clock(out_dir: Path, workers: int, backend: str, bench: str, extra: dict | None = None):
+    """Yields the sweep's metadata (``sweep.json``: which ``bench`` it is, wall time and invocations
+    summed over every invocation on this folder, machine, workers) and writes it back, also after
+    Ctrl-C or an error. One line, before anything is written, if the folder holds another bench's
+    sweep (its table and counters would be written over)."""
     meta_path = out_dir / "sweep.json"
-    meta = {**(extra or {}), "wall_s": 0.0, "invocations": 0}
+    meta = {"bench": bench, **(extra or {}), "wall_s": 0.0, "invocations": 0}
     if meta_path.is_file():
         try:
             old = json.loads(meta_path.read_text())
+            there = old.get("bench", "paper" if "profile" in old else bench)  # (before the key: paper's had a profile)
+        except (OSError, ValueError, AttributeError):
+            old, there = {}, bench
+        if there != bench:
+            raise UserError(f"{out_dir} holds the results of `robot-ipp bench {there}`; give bench {bench} "
+                            "its own --out folder")
+        try:
             meta.update({"wall_s": float(old["wall_s"]), "invocations": int(old["invocations"])})
-        except (OSError, ValueError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError):
             pass
     t0 = time.perf_counter()
     try:
@@ -414,6 +422,10 @@ def saved_rows(out_dir: Path, profile: Profile, skip: set[str] = frozenset()) ->
     return read_back(out_dir, make_cells(profile, WORLDS, max(profile.seeds, seeds_saved(out_dir))), skip=skip)
 
 
+MAX_SEEDS = 100
+"""the most seeds of RL and GA a sweep may ask for (the paper's 5; 100 is 2000 cells a planner)"""
+
+
 def plan_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | None = None,
                planners: tuple[str, ...] = PLANNERS) -> list[dict]:
     """The cells a ``bench paper`` invocation asks for; one-line UserError for an unknown world or planner."""
@@ -421,8 +433,8 @@ def plan_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | 
     for p in planners:
         if p not in PLANNERS:
             raise UserError(f"bench paper compares planners {', '.join(PLANNERS)}, not '{p}'")
-    if seeds is not None and seeds < 1:
-        raise UserError(f"--seeds must be >= 1, got {seeds}")
+    if seeds is not None and not 1 <= seeds <= MAX_SEEDS:
+        raise UserError(f"--seeds must be from 1 to {MAX_SEEDS}, got {seeds}")
     return make_cells(profile, tuple(worlds), seeds, tuple(planners))
 
 
@@ -432,7 +444,7 @@ def run_paper(out_dir: Path, profile: Profile, cells: list[dict], workers: int, 
     Returns (this invocation's rows, written paths, metadata)."""
     check_workers(workers)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with sweep_clock(out_dir, workers, backend, {"profile": asdict(profile)}) as meta:
+    with sweep_clock(out_dir, workers, backend, "paper", {"profile": asdict(profile)}) as meta:
         rows = sweep(out_dir, cells, workers, backend, ray_address, on_done, run)
     # the reports cover every finished run of the profile in the folder, also those of earlier
     # invocations with other --worlds or --seeds, so a long sweep can be run (and read) in parts

@@ -29,6 +29,7 @@ from robot_ipp.bench import paper
 from robot_ipp.bench.paper import sweep_clock
 from robot_ipp.bench.runner import check_workers
 from robot_ipp.errors import UserError
+from robot_ipp.files import write_text
 from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
 
@@ -209,7 +210,7 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
         c["target"] = ref.get(paper.config_key(c))
     trains = [c for c in all_trains if c["world"] in worlds]
     configs = [c for c in all_configs if c["world"] in worlds]
-    with sweep_clock(out_dir, workers, backend) as meta:
+    with sweep_clock(out_dir, workers, backend, "policy") as meta:
         for t in trains:  # a policy whose file went missing is trained again (its cells need it)
             if not Path(t["_out"]).is_file():
                 (out_dir / "cells" / f"{policy_id(t)}.json").unlink(missing_ok=True)
@@ -218,7 +219,7 @@ def run_policy_bench(out_dir: Path, profile: PolicyProfile, worlds: tuple[str, .
     # the reports cover the whole folder: finished runs of other worlds (earlier --worlds) too
     done_trains += paper.read_back(out_dir, [c for c in all_trains if c["world"] not in worlds], policy_id)
     rows += paper.read_back(out_dir, [c for c in all_configs if c["world"] not in worlds], policy_id)
-    (out_dir / "table.md").write_text(markdown(rows, done_trains, profile, meta))
+    write_text(out_dir / "table.md", markdown(rows, done_trains, profile, meta))
     write_json_atomic(out_dir / "summary.json", {"profile": asdict(profile), "policies": done_trains, "configs": rows})
     paths = [out_dir / "table.md", out_dir / "summary.json", plot_zero_shot(rows, out_dir / "zero_shot.png")]
     paths += [plot_policy_evals(t["evals"], out_dir / f"{t['world']}_policy_training.png") for t in done_trains]

@@ -28,6 +28,7 @@ import numpy as np
 
 from robot_ipp.bench.paper import pick_worlds, read_back, sweep, sweep_clock
 from robot_ipp.bench.runner import check_workers
+from robot_ipp.files import replacing, write_text
 from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
 
@@ -239,8 +240,7 @@ def markdown(lines: list[dict], profile: TransferProfile, meta: dict) -> str:
 def write_curves(path: Path, rows: list[dict]) -> None:
     cols = ["world", "experiment", "start", "end", "budget", "init", "epoch", "episodes", "avg_reward", "valid_frac",
             "best_mi", "epsilon"]
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as fh:
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in sorted(rows, key=lambda r: (r["world"], r["role"], r["start"], r["end"], r["budget"], r.get("init") or "")):
@@ -248,7 +248,6 @@ def write_curves(path: Path, rows: list[dict]) -> None:
                 w.writerow([r["world"], r["role"], r["start"], r["end"], r["budget"], r.get("init") or "base",
                             c["epoch"], c["episodes"], f"{c['avg_reward']:.6f}", f"{c['valid_frac']:.4f}",
                             f"{c['best_mi']:.6f}", f"{c['epsilon']:.4f}"])
-    tmp.replace(path)
 
 
 def write_reports(out_dir: Path, rows: list[dict], profile: TransferProfile, meta: dict) -> list[Path]:
@@ -256,7 +255,7 @@ def write_reports(out_dir: Path, rows: list[dict], profile: TransferProfile, met
 
     lines = pair_summary(rows)
     write_curves(out_dir / "curves.csv", rows)
-    (out_dir / "table.md").write_text(markdown(lines, profile, meta))
+    write_text(out_dir / "table.md", markdown(lines, profile, meta))
     write_json_atomic(out_dir / "summary.json", {"lines": lines, "profile": asdict(profile)})
     paths = [out_dir / "curves.csv", out_dir / "table.md", out_dir / "summary.json"]
     for w in sorted({r["world"] for r in rows}):
@@ -280,7 +279,7 @@ def run_transfer(out_dir: Path, profile: TransferProfile, worlds: tuple[str, ...
     check_workers(workers)
     out_dir.mkdir(parents=True, exist_ok=True)
     bases, targets = make_cells(profile, worlds, seed, out_dir)
-    with sweep_clock(out_dir, workers, backend) as meta:
+    with sweep_clock(out_dir, workers, backend, "transfer") as meta:
         # a base whose checkpoint went missing is trained again (its targets need the file)
         for b in bases:
             if not Path(b["_checkpoint"]).is_file():

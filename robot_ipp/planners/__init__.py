@@ -173,6 +173,12 @@ def check_options_apply(name: str, given: dict[str, Any]) -> None:
                         f"drop {'it' if one else 'them'}")
 
 
+def stops_when_asked(name: str) -> bool:
+    """Whether the planner ``name`` asks its ``stop`` option (a Ctrl-C) whether to stop at its
+    next safe point and return what it has; the others are stopped at once."""
+    return "stop" in {f.name for f in fields(get_planner(name).load()[1])}
+
+
 #: the planner options that `robot-ipp plan` (and `run`, some of them) has as flags: each is the
 #: flag's name without its dashes
 PLAN_OPTIONS = ("episodes", "device", "checkpoint", "resume", "init_from", "init_replay", "time_limit", "generations",

@@ -45,7 +45,6 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
 from __future__ import annotations
 
 import hashlib
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
@@ -59,6 +58,7 @@ from torch import nn
 
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError, no_file
+from robot_ipp.files import replacing
 from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress, option_name
 from robot_ipp.planners.local_search import Climb, hill_climb
 from robot_ipp.planners.replay import PrioritizedReplay
@@ -695,9 +695,13 @@ def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RL
         "elites": None if st.elites is None else [[f, p] for f, p in st.elites.walks],
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(blob, tmp)
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        torch.save(blob, tmp)
+
+
+#: what every checkpoint of CHECKPOINT_FORMAT holds (``save_checkpoint``) and its readers rely on
+CHECKPOINT_KEYS = ("world", "problem", "policy", "network", "options", "qnet", "target", "optim", "replay", "rng",
+                   "polish_rng", "counters", "best", "curve", "epoch_rewards", "epoch_valid")
 
 
 def load_checkpoint(path: str | Path) -> dict:
@@ -711,6 +715,10 @@ def load_checkpoint(path: str | Path) -> dict:
         raise UserError(f"checkpoint {path} is not readable ({type(e).__name__}); it may be truncated") from None
     if not isinstance(blob, dict) or blob.get("format") != CHECKPOINT_FORMAT:
         raise UserError(f"{path} is not a robot-ipp RL checkpoint")
+    missing = [k for k in CHECKPOINT_KEYS if k not in blob]
+    if missing:
+        raise UserError(f"checkpoint {path} lacks {', '.join(missing)}: it was not written by robot-ipp, or was "
+                        "edited; train it again")
     return blob
 
 

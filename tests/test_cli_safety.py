@@ -1,0 +1,202 @@
+"""What a command writes never replaces what it must not (a device, a link, an input, another
+kind of file), and what the system refuses (a full disk, a name too long, a folder gone) is one
+line and exit 2, with the older files intact."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import stat
+import threading
+from pathlib import Path
+
+import pytest
+
+from robot_ipp.cli import main
+
+PLAN = ["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10", "--planner", "greedy", "--quiet"]
+
+
+def run(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def one_line(rc, err, message):
+    assert rc == 2 and err.count("\n") == 1 and err.startswith("robot-ipp: error: ") and message in err, err
+
+
+def test_a_plan_into_a_pipe_leaves_the_pipe(capsys, tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
+    reader.start()
+    rc, _, err = run(capsys, *PLAN, "--out", fifo)
+    reader.join(timeout=30)
+    assert rc == 0, err
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and json.loads(got[0])["planner"] == "greedy"
+
+
+def test_a_plan_through_a_link_replaces_the_file_it_names(capsys, tmp_path):
+    real = tmp_path / "real.json"
+    real.write_text(json.dumps({"an": "older plan"}))
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    assert run(capsys, *PLAN, "--out", link)[0] == 0
+    assert link.is_symlink() and json.loads(real.read_text())["planner"] == "greedy"
+
+
+def test_a_recording_is_never_made_into_a_pipe(capsys, tmp_path):
+    assert run(capsys, *PLAN, "--out", tmp_path / "p.json")[0] == 0
+    fifo = tmp_path / "fifo.mcap"
+    os.mkfifo(fifo)
+    rc, _, err = run(capsys, "simulate", "--plan", tmp_path / "p.json", "--out", fifo, "--quiet")
+    one_line(rc, err, f"cannot record to {fifo}: it is a device or a pipe")
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_csv_tables_are_a_kind_no_other_output_replaces(capsys, tmp_path):
+    curve = tmp_path / "a.curve.csv"
+    text = "epoch,episodes,avg_reward,valid_frac,best_mi,epsilon,wall_s\n1,50,0.5,1.0,20.5,0.3,1.2\n"
+    curve.write_text(text)
+    one_line(*run(capsys, "curves", curve, "--out", curve)[::2], "it is a CSV table, and this writes a PNG figure")
+    one_line(*run(capsys, "world", "render", "area_one", "--out", curve)[::2], "it is a CSV table")
+    one_line(*run(capsys, *PLAN, "--out", curve)[::2], "it is a CSV table, and this writes a JSON file")
+    assert curve.read_text() == text
+
+
+def test_world_build_never_writes_over_its_own_floor_plan(capsys, tmp_path, two_rooms_png):
+    folder = tmp_path / "fp"
+    folder.mkdir()
+    source = folder / "floorplan.png"
+    source.write_bytes(two_rooms_png.read_bytes())
+    rc, _, err = run(capsys, "world", "build", "--floorplan", source, "--scale", "0.05", "--out", folder)
+    one_line(rc, err, "is the input itself (--floorplan)")
+    assert source.read_bytes() == two_rooms_png.read_bytes() and sorted(folder.iterdir()) == [source]
+
+
+@pytest.mark.parametrize("inner", ["mission.mcap", "validation.json", "validation.png", "plan.json"])
+def test_run_checks_the_files_of_its_folder_before_planning(capsys, tmp_path, inner):
+    folder = tmp_path / "r"
+    (folder / inner).mkdir(parents=True)
+    rc, _, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 0, "--budget", 5, "--planner", "greedy",
+                     "--out-dir", tmp_path, "--name", "r", "--quiet")
+    one_line(rc, err, f"cannot write {folder / inner}: it is a folder")
+    assert sorted(p.name for p in folder.iterdir()) == [inner]  # nothing planned, nothing recorded
+
+
+@pytest.mark.parametrize("name, message", [
+    ("p" * 300 + ".json", "is 305 bytes long; the most here is"),
+    ("p" * 240 + ".json", "the file system takes 255, less room for a temporary name"),
+])
+def test_a_name_too_long_is_one_line_before_any_work(capsys, tmp_path, name, message):
+    one_line(*run(capsys, *PLAN, "--out", tmp_path / name)[::2], message)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("out, message", [("", "an output path is empty"), ("TMP/newdir/", "a path ending in / is a folder")])
+def test_an_empty_output_or_one_ending_in_a_slash_is_refused(capsys, tmp_path, out, message):
+    one_line(*run(capsys, *PLAN, "--out", out.replace("TMP", str(tmp_path)))[::2], message)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_is_one_line_and_keeps_the_older_plan(capsys, tmp_path, monkeypatch):
+    import robot_ipp.files
+
+    out = tmp_path / "p.json"
+    out.write_text('{"an": "older plan"}')
+
+    def full(src, dst):
+        raise OSError(28, "No space left on device", str(dst))
+
+    monkeypatch.setattr(robot_ipp.files.os, "replace", full)
+    rc, _, err = run(capsys, *PLAN, "--out", out)
+    one_line(rc, err, f"{out}: No space left on device")
+    assert out.read_text() == '{"an": "older plan"}' and [p.name for p in tmp_path.iterdir()] == ["p.json"]
+
+
+def test_a_deleted_working_folder_is_one_line(capsys, tmp_path, monkeypatch):
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    monkeypatch.chdir(gone)
+    gone.rmdir()
+    one_line(*run(capsys, *PLAN, "--out", "p.json")[::2], "the current folder no longer exists")
+
+
+def test_json_nested_too_deeply_is_one_line(capsys, tmp_path):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    one_line(*run(capsys, "simulate", "--plan", deep, "--out", tmp_path / "x.mcap")[::2], "nests too deeply")
+
+
+def test_a_pipe_given_as_a_plan_is_called_what_it_is(capsys, tmp_path):
+    fifo = tmp_path / "plan.json"
+    os.mkfifo(fifo)
+    one_line(*run(capsys, "simulate", "--plan", fifo, "--out", tmp_path / "x.mcap")[::2],
+             f"plan file {fifo} is not a regular file (a pipe or a device?)")
+
+
+def test_a_checkpoint_of_the_format_missing_keys_is_one_line(capsys, tmp_path):
+    import torch
+
+    from robot_ipp.planners.rl import CHECKPOINT_FORMAT
+
+    ck = tmp_path / "ck.pt"
+    torch.save({"format": CHECKPOINT_FORMAT, "world": {}}, ck)
+    one_line(*run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10", "--quiet",
+                  "--resume", ck)[::2], f"checkpoint {ck} lacks problem, policy, network, options")
+
+
+def test_bench_seeds_are_bounded(capsys, tmp_path):
+    one_line(*run(capsys, "bench", "paper", "--quick", "--worlds", "area_one", "--planners", "ga", "--seeds", 10**9,
+                  "--out", tmp_path / "b", "--quiet")[::2], "--seeds must be from 1 to 100")
+
+
+def test_a_bench_never_writes_into_another_benchs_folder(tmp_path):
+    from robot_ipp.bench.paper import sweep_clock
+    from robot_ipp.errors import UserError
+
+    (tmp_path / "sweep.json").write_text(json.dumps({"bench": "paper", "wall_s": 5.0, "invocations": 1}))
+    with pytest.raises(UserError, match="holds the results of `robot-ipp bench paper`; give bench policy its own"):
+        with sweep_clock(tmp_path, 1, "process", "policy"):
+            pass
+    (tmp_path / "sweep.json").write_text(json.dumps({"profile": {}, "wall_s": 5.0, "invocations": 1}))  # before "bench"
+    with pytest.raises(UserError, match="bench paper"):
+        with sweep_clock(tmp_path, 1, "process", "transfer"):
+            pass
+    with sweep_clock(tmp_path, 1, "process", "paper"):
+        pass
+    meta = json.loads((tmp_path / "sweep.json").read_text())
+    assert meta["bench"] == "paper" and meta["invocations"] == 2 and meta["wall_s"] >= 5.0
+
+
+def test_ctrl_c_stops_a_planner_that_never_asks_at_once():
+    """ga, brute, rg and greedy do not ask whether to stop: the first Ctrl-C aborts them (exit
+    130) instead of promising a safe point they never reach. RL and policy ask."""
+    from robot_ipp.cli import _StopFlag
+    from robot_ipp.planners import REGISTRY, stops_when_asked
+
+    assert {p for p in REGISTRY if stops_when_asked(p)} == {"rl", "rl-naive", "policy"}
+    with _StopFlag(graceful=False) as stop, pytest.raises(KeyboardInterrupt):
+        signal.raise_signal(signal.SIGINT)
+    assert not stop()
+    with _StopFlag(graceful=True) as stop:
+        signal.raise_signal(signal.SIGINT)
+        assert stop()
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+
+
+def test_the_recording_of_a_link_replaces_the_file_it_names(capsys, tmp_path):
+    assert run(capsys, *PLAN, "--out", tmp_path / "p.json")[0] == 0
+    real = tmp_path / "real.mcap"
+    real.write_bytes(b"\x89MCAP0\r\n older")
+    link = tmp_path / "link.mcap"
+    link.symlink_to(real)
+    rc, _, err = run(capsys, "simulate", "--plan", tmp_path / "p.json", "--out", link, "--quiet")
+    assert rc == 0, err
+    assert link.is_symlink() and real.read_bytes().startswith(b"\x89MCAP") and real.stat().st_size > 1000
+    assert sorted(p.name for p in Path(tmp_path).iterdir()) == ["link.mcap", "p.json", "real.mcap"]
