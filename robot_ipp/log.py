@@ -329,6 +329,23 @@ def _unreadable(path: Path, e: Exception) -> UserError:
     return UserError(f"{path} is not a readable MCAP recording ({type(e).__name__}: {e}){hint}")
 
 
+def _damaged_attachment(fh, reader) -> str | None:
+    """The name of the first attachment whose bytes fail their CRC, or None. (The mcap reader
+    checks the chunks' CRCs, not the attachments': it skips those.) An attachment record is
+    opcode (1 byte), length (8), its fields, then the CRC-32 of the fields (4); a CRC of 0 means
+    none was written."""
+    import zlib
+
+    summary = reader.get_summary()
+    for idx in summary.attachment_indexes if summary is not None else ():
+        fh.seek(idx.offset)
+        raw = fh.read(idx.length)
+        crc = int.from_bytes(raw[-4:], "little")
+        if crc and zlib.crc32(raw[9:-4]) != crc:
+            return idx.name
+    return None
+
+
 def read_run(path: str | Path) -> RunLog:
     """Read a complete recording (one-line UserError if it is missing or damaged)."""
     path = Path(path)
@@ -347,6 +364,7 @@ def read_run(path: str | Path) -> RunLog:
                 meta[m.name] = dict(m.metadata)
             for a in reader.iter_attachments():
                 att[a.name] = bytes(a.data)
+            damaged = _damaged_attachment(fh, reader)
             for _, ch, msg in reader.iter_messages():
                 topics[ch.topic] = topics.get(ch.topic, 0) + 1
                 t_min = msg.log_time if t_min is None else min(t_min, msg.log_time)
@@ -361,6 +379,9 @@ def read_run(path: str | Path) -> RunLog:
                     status = json.loads(msg.data)
     except Exception as e:  # noqa: BLE001 -- a damaged file breaks the parser or the decompressor in many ways
         raise _unreadable(path, e) from None
+    if damaged is not None:
+        raise UserError(f"{path}: its attachment '{damaged}' is damaged (its bytes do not match their CRC); "
+                        "the plan, world or robot it holds cannot be trusted")
     if not topics:
         raise UserError(f"{path} holds no messages; is it a robot-ipp recording?")
     try:  # the samples as arrays: every record with t, x, y, distance and one finite reading per AP

@@ -421,3 +421,17 @@ def test_run_bad_input_is_one_line_before_any_progress_line(tmp_path, capsys, ar
     rc, _, err = run(capsys, "run", *[x for kv in base.items() for x in kv], "--out-dir", tmp_path)
     assert rc == 2 and err.count("\n") == 1 and message in err, err
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("cmd", ["validate", "inspect"])
+def test_a_damaged_attachment_is_one_line(mission, tmp_path, capsys, cmd):
+    """One flipped byte inside the attached robot.urdf: the mcap reader does not check attachment
+    CRCs, so read_run does (it had been read and validated as if whole)."""
+    data = bytearray(mission[2].read_bytes())
+    at = data.index(b"<robot") + 10
+    data[at] ^= 0x01
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    rc, _, err = run(capsys, cmd, bad)
+    assert rc == 2 and err.count("\n") == 1
+    assert f"{bad}: its attachment 'robot.urdf' is damaged (its bytes do not match their CRC)" in err
