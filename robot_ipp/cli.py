@@ -1052,7 +1052,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is, so that its cleanup runs as after Ctrl-C (temporary
+    files and folders removed, workers stopped) instead of the process ending mid-write."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
+    ours = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    if ours:  # (an ignore or a handler set by whoever runs us stays)
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         args = build_parser().parse_args(argv)
         if getattr(args, "cmd", None) == "world" and args.world_cmd == "render" and args.out is None:
@@ -1061,6 +1076,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as e:
         print(f"robot-ipp: error: {e}", file=sys.stderr)
         return 2
+    except _Terminated:
+        print("robot-ipp: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("robot-ipp: interrupted", file=sys.stderr)
         return 130
@@ -1073,6 +1091,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:  # a full disk, a name too long, a folder gone: what the system said, in one line
         _os_error_line(e)
         return 2
+    finally:
+        if ours:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
     return 0
 
 

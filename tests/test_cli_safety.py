@@ -8,6 +8,7 @@ import json
 import os
 import signal
 import stat
+import subprocess
 import threading
 from pathlib import Path
 
@@ -200,3 +201,28 @@ def test_the_recording_of_a_link_replaces_the_file_it_names(capsys, tmp_path):
     assert rc == 0, err
     assert link.is_symlink() and real.read_bytes().startswith(b"\x89MCAP") and real.stat().st_size > 1000
     assert sorted(p.name for p in Path(tmp_path).iterdir()) == ["link.mcap", "p.json", "real.mcap"]
+
+
+@pytest.mark.parametrize("sig, rc, line", [(signal.SIGINT, 130, "robot-ipp: interrupted"),
+                                           (signal.SIGTERM, 143, "robot-ipp: terminated")])
+def test_a_long_ga_plan_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig, rc, line):
+    """ga never asks whether to stop, so the first signal ends it (it used to promise a safe point
+    and run on); SIGTERM runs the same cleanup as Ctrl-C, with its own line and status."""
+    import sys
+    import time
+
+    from tests.conftest import start_foreground_job
+
+    out = tmp_path / "p.json"
+    proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", *PLAN[:-3], "--planner", "ga", "--generations",
+                                 "1000000", "--quiet", "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # imports done, generations under way
+    assert proc.poll() is None
+    os.killpg(proc.pid, sig)
+    try:
+        status = proc.wait(timeout=10.0)
+    finally:
+        proc.kill()
+    err = proc.stderr.read()
+    assert status == rc and err.strip().splitlines() == [line] and not out.exists()
+    assert list(tmp_path.iterdir()) == []
