@@ -266,3 +266,16 @@ def test_ctrl_c_checkpoints_and_exits_130(tmp_path):
     blob = load_checkpoint(ck)
     assert 0 < blob["counters"]["episodes"] < 100000
     assert not out.exists()  # no half-finished plan is written
+
+
+def test_a_checkpoint_resumes_only_under_its_own_planner(capsys, tmp_path):
+    """A run of rl resumed as rl-naive went on exploring as rl and wrote "planner": "rl-naive"."""
+    ck = tmp_path / "ck.pt"
+    rc, _, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "15", "--episodes",
+                     "20", "--polish-share", "0", "--checkpoint", str(ck), "--quiet")
+    assert rc == 0, err
+    rc, _, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "15", "--planner",
+                     "rl-naive", "--resume", str(ck), "--quiet", "--out", str(tmp_path / "p.json"))
+    assert rc == 2 and err.count("\n") == 1
+    assert f"checkpoint {ck} is a run of constrained exploration; resume it with --planner rl" in err
+    assert not (tmp_path / "p.json").exists()

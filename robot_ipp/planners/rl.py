@@ -1246,6 +1246,10 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     """Train on <v_s, v_t, B> for ``opts.episodes`` episodes; return the best valid path seen."""
     blob = load_checkpoint(opts.resume) if opts.resume else None
     if blob is not None:
+        saved = blob["options"].get("exploration", "constrained")
+        if saved != opts.exploration:  # the plan would name the planner asked for, not the one that ran
+            raise UserError(f"checkpoint {opts.resume} is a run of {saved} exploration; resume it with --planner "
+                            f"{'rl-naive' if saved == 'naive' else 'rl'}")
         opts = resumed_options(opts, blob)
     if opts.episodes is None:
         opts = replace(opts, episodes=int(blob["options"]["episodes"]) if blob else DEFAULT_EPISODES)
