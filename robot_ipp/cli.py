@@ -66,12 +66,13 @@ def _seed(text: str) -> int:
 def _writable(path: str | Path, folder: bool = False, kind: str | None = None) -> Path:
     """``path`` (a file; with ``folder``, a folder), checked before any long work, so a bad --out
     is one line now and not a traceback after the work. A folder is made and removed in the
-    nearest existing ancestor, so nothing is left behind. A device or pipe (or a path under /dev
-    or /proc, such as /dev/stdout) that can be written is enough: it is written in place
-    (``files.replacing``). A name must leave room below the file system's limit for the
-    temporary name it is written under. A world's own world.json or floor plan is never an
-    output. ``kind`` (a key of errors.FILE_KINDS, or "a CSV table"): what is written; a file of
-    another of those kinds already there (a recording, a checkpoint, ...) is not written over."""
+    nearest existing ancestor, so nothing is left behind. A stream that can be written (a device,
+    a pipe, /dev/stdout: ``files.is_stream``) is enough: it is written in place. A link is
+    checked as the file it names, which is what is written. A name must leave room below the file
+    system's limit for the temporary name it is written under (a folder's: world build's staging
+    folder). A world's own world.json or floor plan is never an output. ``kind`` (a key of
+    errors.FILE_KINDS, or "a CSV table"): what is written; a file of another of those kinds
+    already there (a recording, a checkpoint, ...) is not written over."""
     import os
     import tempfile
 
@@ -94,7 +95,8 @@ def _writable(path: str | Path, folder: bool = False, kind: str | None = None) -
                         f"{'a folder' if folder else 'a file'}")
     if stream and os.access(p, os.W_OK):
         return p
-    anc = p if folder else p.parent
+    q = Path(os.path.realpath(p)) if not folder and os.path.islink(p) else p  # a link is written through
+    anc = q if folder else q.parent
     while not os.path.exists(anc) and anc != anc.parent:  # os.path: False, not an error, where a folder is unreadable
         anc = anc.parent
     shown = "the current folder" if str(anc) == "." else str(anc)
@@ -104,11 +106,13 @@ def _writable(path: str | Path, folder: bool = False, kind: str | None = None) -
         most = os.pathconf(anc, "PC_NAME_MAX")
     except (OSError, ValueError):
         most = 255
-    for part in p.parts:
-        room = most - (0 if folder or part != p.name else TMP_EXTRA)
-        if len(os.fsencode(part)) > room:
-            raise UserError(f"cannot write {p}: the name {part[:24]}... is {len(os.fsencode(part))} bytes long; "
-                            f"the most here is {room}{'' if room == most else f' (the file system takes {most}, less room for a temporary name)'}; choose a shorter one")
+    for part in q.parts:
+        room = most - (TMP_EXTRA if part == q.name else 0)  # a file's temporary name, a world's staging folder
+        size = len(os.fsencode(part))
+        if size > room:
+            why = "" if room == most else f" (the file system takes {most}, less room for a temporary name)"
+            raise UserError(f"cannot write {p}: the name {part[:24]}... is {size} bytes long; the most here is "
+                            f"{room}{why}; choose a shorter one")
     try:
         with tempfile.TemporaryDirectory(dir=anc):
             pass
@@ -262,7 +266,7 @@ def write_curve_csv(path: Path, rows: list[dict]) -> None:
 
     from robot_ipp.files import replacing
 
-    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
+    with replacing(path, newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=CURVE_FIELDS, extrasaction="ignore")
         wr.writeheader()
         wr.writerows(rows)
@@ -361,13 +365,15 @@ def cmd_plan(args, loaded=None) -> None:
     out = _writable(args.out, kind="a JSON file") if args.out is not None else None
     if args.checkpoint is not None:
         _writable(args.checkpoint, kind="a checkpoint")
-    curve = out and curve_path(out)
+    from robot_ipp.files import is_stream
+
+    curve = curve_path(out) if out is not None and not is_stream(out) else None  # (none beside /dev/null)
     if curve:
         _writable(curve, kind="a CSV table")
     _apart({"--out": out, "its learning curve": curve, "--checkpoint": args.checkpoint},
            {"--init-from": getattr(args, "init_from", None)})
     _apart({"--out": out, "its learning curve": curve}, {"--resume": args.resume})  # --checkpoint may be it: it goes on
-    with _StopFlag(graceful=stops_when_asked(args.planner)) as stop:
+    with _StopFlag(signals=("SIGINT", "SIGTERM"), graceful=stops_when_asked(args.planner)) as stop:
         # --polish alone climbs on top of the episodes
         opts = make_options(args.planner, **climb_on_top(given), stop=stop)
         bar, progress = _progress_bar(args.quiet, args.planner)
@@ -396,10 +402,10 @@ def cmd_plan(args, loaded=None) -> None:
             plan[key] = res.extra[key]
     if out is not None:
         write_json_atomic(out, plan)
-        if res.extra.get("curve"):
-            write_curve_csv(curve_path(out), res.extra["curve"])
-        else:  # an earlier plan's curve beside it would be read (and labelled) as this plan's
-            curve_path(out).unlink(missing_ok=True)
+        if curve and res.extra.get("curve"):
+            write_curve_csv(curve, res.extra["curve"])
+        elif curve:  # an earlier plan's curve beside it would be read (and labelled) as this plan's
+            curve.unlink(missing_ok=True)
     human = (f"{args.planner} on {world.name} <{args.start}, {args.end}, {args.budget:g} m>: f_D = {res.mi:.6f} nats, "
              f"cost {res.cost:.2f} m, {len(res.path)} vertices, {time.perf_counter() - t0:.1f} s\npath: "
              + ",".join(map(str, res.path)) + (f"\nwrote {out}" if out else ""))
@@ -583,7 +589,7 @@ def cmd_inspect(args) -> None:
 
         k = run.samples_rss.shape[1] if run.samples_rss.size else 0
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-        with replacing(args.csv) as tmp, open(tmp, "w", newline="") as fh:
+        with replacing(args.csv, newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["index", "t_s", "x_m", "y_m", "distance_m"] + [f"rss_ap{j}_dbm" for j in range(k)])
             for i in range(len(run.samples_xy)):
@@ -811,7 +817,7 @@ def cmd_policy_train(args) -> None:
     out = _writable(args.out, kind="a checkpoint")
     evals = _writable(out.with_name(out.stem + ".evals.json"), kind="a JSON file")
     evals_png = _writable(out.with_name(out.stem + ".evals.png"), kind="a PNG figure")
-    with _StopFlag() as stop:
+    with _StopFlag(signals=("SIGINT", "SIGTERM")) as stop:
         opts = RLOptions(episodes=args.episodes, device=args.device or "cpu", stop=stop)
         bar, progress = _progress_bar(args.quiet, "rl")
         try:
@@ -1052,22 +1058,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the command is, so that its cleanup runs as after Ctrl-C (temporary
-    files and folders removed, workers stopped) instead of the process ending mid-write."""
-
-
-def _terminate(signum, frame):
-    raise _Terminated
-
-
 def main(argv: list[str] | None = None) -> int:
-    import signal
-    import threading
+    from robot_ipp.errors import sigterm_as_interrupt
 
-    ours = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
-    if ours:  # (an ignore or a handler set by whoever runs us stays)
-        signal.signal(signal.SIGTERM, _terminate)
+    with sigterm_as_interrupt():  # SIGTERM cleans up and ends as Ctrl-C does
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if getattr(args, "cmd", None) == "world" and args.world_cmd == "render" and args.out is None:
@@ -1076,9 +1074,6 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as e:
         print(f"robot-ipp: error: {e}", file=sys.stderr)
         return 2
-    except _Terminated:
-        print("robot-ipp: terminated", file=sys.stderr)
-        return 143
     except KeyboardInterrupt:
         print("robot-ipp: interrupted", file=sys.stderr)
         return 130
@@ -1091,9 +1086,6 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:  # a full disk, a name too long, a folder gone: what the system said, in one line
         _os_error_line(e)
         return 2
-    finally:
-        if ours:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
     return 0
 
 

@@ -66,6 +66,30 @@ def is_number(v) -> bool:
         return False
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a scheduler's stop, ``kill PID``) raises KeyboardInterrupt as Ctrl-C does, so the
+    cleanup of whatever runs (temporary files, a staging folder, a sweep's workers) happens; by
+    default it would end the process at once. An ignore set by whoever started us stays; off the
+    main thread, where Python cannot set handlers, nothing changes."""
+    import signal
+    import threading
+
+    old = signal.getsignal(signal.SIGTERM)
+    ours = old not in (signal.SIG_IGN, None) and threading.current_thread() is threading.main_thread()
+    if ours:
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        if ours:
+            signal.signal(signal.SIGTERM, old)
+
+
 @contextmanager
 def one_line_exit(prog: str, interrupted: str = "interrupted") -> Iterator[None]:
     """A script's body: a UserError becomes the line ``prog: message`` on stderr and exit status 2,

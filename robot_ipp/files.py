@@ -1,73 +1,98 @@
 """How robot-ipp writes a file: the new content goes to a temporary file beside the target and
-replaces it only once complete, so a crash, Ctrl-C or a full disk never leaves a half-written
-file where a good one was, nor a temporary file behind.
+replaces it only once complete and synced, so a crash, Ctrl-C or a full disk never leaves a
+half-written file where a good one was, nor a temporary file behind.
 
 - A link is written through: the file it names is replaced, not the link.
-- A path that exists and is no regular file (a device such as /dev/null, a FIFO), or any path
-  under /dev or /proc (/dev/stdout), is written in place: renaming over it would put a file where
-  the device was.
-- The temporary name is the target's with ``.PID.tmp`` (and the suffix a writer needs, such as
-  ``.png``) added, created exclusively, so a folder or another process's file of that name is
-  never written over.
+- A file replaced keeps its mode (a new one gets the umask's).
+- A stream is written in place, opened without truncation: a path that exists and is no
+  regular file (a device such as /dev/null, a FIFO), or one of the aliases of an open file
+  descriptor (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/PID/fd/N), which may be a shell's
+  ``>>`` into a regular file whose earlier lines must stay. Renaming over a device would put a
+  file where it was.
+- The temporary name is the target's with ``.PID.tmp`` added, created exclusively, so a folder
+  or another process's file of that name is never written over.
+- An OSError names the target, not the temporary file.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import IO
 
 TMP_EXTRA = 32
-"""the most bytes a temporary name adds to its target's (``.PID.tmp``, a counter and a suffix
-such as ``.png``): a target's name must leave this much room below the file system's limit"""
+"""the most bytes a temporary name adds to its target's (``.PID.tmp`` and a counter; world
+build's staging folder ``.NAME.building-XXXXXXXX``): a target's name must leave this much room
+below the file system's limit"""
+
+_FD_ALIAS = re.compile(r"/dev/(stdout|stderr|fd/\d+)|/proc/(self|\d+)/fd/\d+")
 
 
 def is_stream(path: str | Path) -> bool:
-    """Whether ``path`` is written in place: it exists and is no regular file or folder (a device,
-    a FIFO, a socket), or it lies under /dev or /proc (``/dev/stdout`` may be a shell's ``>>``
-    into a regular file, whose earlier lines a rename would lose)."""
+    """Whether ``path`` is written in place: it exists and is no regular file or folder (a
+    device, a FIFO, a socket), or it is an alias of an open file descriptor (/dev/stdout ...)."""
     try:
         mode = os.stat(path).st_mode
     except OSError:
         return False
-    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)) or os.path.abspath(path).startswith(("/dev/", "/proc/"))
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)) or bool(_FD_ALIAS.fullmatch(os.path.abspath(path)))
 
 
-def _claim(target: Path, suffix: str) -> Path:
-    """A new empty file beside ``target`` for its next content, made with O_EXCL (the umask's mode)."""
+def _claim(target: Path) -> Path:
+    """A new empty file beside ``target`` for its next content, made with O_EXCL, with the mode of
+    the file it will replace (the umask's for a new one)."""
     for k in range(100):
-        tmp = target.with_name(f"{target.name}.{os.getpid()}{f'-{k}' if k else ''}.tmp{suffix}")
+        tmp = target.with_name(f"{target.name}.{os.getpid()}{f'-{k}' if k else ''}.tmp")
         try:
             os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
-            return tmp
         except FileExistsError:
             continue
+        try:
+            os.chmod(tmp, stat.S_IMODE(os.stat(target).st_mode))
+        except FileNotFoundError:
+            pass
+        return tmp
     raise FileExistsError(f"no free temporary name beside {target}")
 
 
 @contextmanager
-def replacing(path: str | Path, suffix: str = "") -> Iterator[Path]:
-    """The path to write the new content of ``path`` to (by name: ``open(tmp, "w")``,
-    ``savefig(tmp)``, ``torch.save(obj, tmp)``). Leaving the block without an exception moves it
-    over ``path``; an exception (KeyboardInterrupt, a full disk) removes it and leaves ``path`` as
-    it was. ``suffix``: what the temporary name must end with (a writer that picks its format by
-    the extension)."""
+def replacing(path: str | Path, mode: str = "w", newline: str | None = None) -> Iterator[IO]:
+    """An open file (``mode`` "w" or "wb") for the new content of ``path``. Leaving the block
+    without an exception syncs it and moves it over ``path``; an exception (KeyboardInterrupt, a
+    full disk) removes it and leaves ``path`` as it was."""
+    if mode not in ("w", "wb"):
+        raise ValueError(f"replacing writes a whole file: mode 'w' or 'wb', not {mode!r}")
     if is_stream(path):
-        yield Path(path)
+        with open(os.open(path, os.O_WRONLY | os.O_APPEND), mode, newline=newline) as fh:
+            yield fh
         return
     target = Path(os.path.realpath(path))
-    tmp = _claim(target, suffix)
+    if target.is_symlink():  # realpath stops at a loop of links
+        raise OSError(40, "Too many levels of symbolic links", str(path))
     try:
-        yield tmp
+        tmp = _claim(target)
+    except OSError as e:
+        if e.errno is None:
+            raise
+        raise OSError(e.errno, e.strerror, str(path)) from None
+    try:
+        with open(tmp, mode, newline=newline) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as e:
         tmp.unlink(missing_ok=True)
+        if isinstance(e, OSError) and e.errno is not None:  # (OSError picks the subclass of the errno again)
+            raise OSError(e.errno, e.strerror, str(path)) from None
         raise
 
 
 def write_text(path: str | Path, text: str) -> None:
     """``text`` as the whole new content of ``path``, through ``replacing``."""
-    with replacing(path) as tmp:
-        Path(tmp).write_text(text)
+    with replacing(path) as fh:
+        fh.write(text)

@@ -415,7 +415,7 @@ def recover(broken: str | Path, out: str | Path) -> dict:
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     out.parent.mkdir(parents=True, exist_ok=True)
-    with replacing(out) as tmp, open(broken, "rb") as src, open(tmp, "wb") as dst:
+    with replacing(out, "wb") as dst, open(broken, "rb") as src:
         w = Writer(dst, compression=CompressionType.ZSTD)
         w.start(profile="", library="robot_ipp recover")
         try:

@@ -297,8 +297,8 @@ def _save(fig, out: Path) -> Path:
         raise
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        with replacing(out) as tmp:
-            fig.savefig(tmp, format="png")
+        with replacing(out, "wb") as fh:
+            fig.savefig(fh, format="png")
     except OSError as e:
         raise UserError(f"cannot write {out}: {e.strerror}") from None
     finally:

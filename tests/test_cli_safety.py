@@ -148,7 +148,7 @@ def test_a_checkpoint_of_the_format_missing_keys_is_one_line(capsys, tmp_path):
     ck = tmp_path / "ck.pt"
     torch.save({"format": CHECKPOINT_FORMAT, "world": {}}, ck)
     one_line(*run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10", "--quiet",
-                  "--resume", ck)[::2], f"checkpoint {ck} lacks problem, policy, network, options")
+                  "--resume", ck)[::2], f"checkpoint {ck} lacks problem, network, options")
 
 
 def test_bench_seeds_are_bounded(capsys, tmp_path):
@@ -203,11 +203,10 @@ def test_the_recording_of_a_link_replaces_the_file_it_names(capsys, tmp_path):
     assert sorted(p.name for p in Path(tmp_path).iterdir()) == ["link.mcap", "p.json", "real.mcap"]
 
 
-@pytest.mark.parametrize("sig, rc, line", [(signal.SIGINT, 130, "robot-ipp: interrupted"),
-                                           (signal.SIGTERM, 143, "robot-ipp: terminated")])
-def test_a_long_ga_plan_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig, rc, line):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_long_ga_plan_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig):
     """ga never asks whether to stop, so the first signal ends it (it used to promise a safe point
-    and run on); SIGTERM runs the same cleanup as Ctrl-C, with its own line and status."""
+    and run on); SIGTERM runs the same cleanup as Ctrl-C and ends the same way."""
     import sys
     import time
 
@@ -215,14 +214,45 @@ def test_a_long_ga_plan_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig, rc, li
 
     out = tmp_path / "p.json"
     proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", *PLAN[:-3], "--planner", "ga", "--generations",
-                                 "1000000", "--quiet", "--out", str(out)], stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # imports done, generations under way
-    assert proc.poll() is None
+                                 "1000000", "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    seen: list[str] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.time() + 120  # the signal once generations show on the bar (imports are slow on a busy machine)
+    while time.time() < deadline and proc.poll() is None and "walk" not in "".join(seen):
+        time.sleep(0.1)
     os.killpg(proc.pid, sig)
     try:
-        status = proc.wait(timeout=10.0)
+        status = proc.wait(timeout=20.0)
     finally:
         proc.kill()
-    err = proc.stderr.read()
-    assert status == rc and err.strip().splitlines() == [line] and not out.exists()
-    assert list(tmp_path.iterdir()) == []
+    reader.join(timeout=10)
+    err = "".join(seen)
+    assert status == 130 and err.rstrip().splitlines()[-1] == "robot-ipp: interrupted" and "Traceback" not in err, err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_a_plan_to_dev_null_writes_no_learning_curve_beside_it(capsys):
+    try:
+        rc, _, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10",
+                         "--episodes", "20", "--quiet", "--out", "/dev/null")
+        assert rc == 0, err
+        assert not os.path.lexists("/dev/null.curve.csv") and stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    finally:
+        if os.path.isfile("/dev/null.curve.csv"):
+            os.unlink("/dev/null.curve.csv")
+
+
+def test_a_link_into_a_missing_folder_is_refused_before_the_work(capsys, tmp_path):
+    link = tmp_path / "p.json"
+    link.symlink_to(tmp_path / "no" / "such" / "p.json")
+    (tmp_path / "no").write_text("a file where the folder would be")
+    one_line(*run(capsys, *PLAN, "--out", link)[::2], f"cannot write {link}: {tmp_path / 'no'} is a file, not a folder")
+
+
+def test_a_world_folder_name_leaves_room_for_its_staging_folder(capsys, tmp_path, two_rooms_png):
+    before = sorted(tmp_path.iterdir())
+    out = tmp_path / ("w" * 240)
+    one_line(*run(capsys, "world", "build", "--floorplan", two_rooms_png, "--scale", "0.05", "--out", out)[::2],
+             "less room for a temporary name")
+    assert sorted(tmp_path.iterdir()) == before

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import stat
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -14,10 +16,11 @@ from robot_ipp.files import TMP_EXTRA, is_stream, replacing, write_text
 def test_a_file_is_replaced_only_when_complete(tmp_path):
     out = tmp_path / "plan.json"
     out.write_text("older")
-    with replacing(out) as tmp:
-        assert tmp.parent == tmp_path and tmp != out and tmp.exists()
-        tmp.write_text("newer")
+    with replacing(out) as fh:
+        fh.write("newer")
+        fh.flush()
         assert out.read_text() == "older"  # not yet
+        assert len(list(tmp_path.iterdir())) == 2
     assert out.read_text() == "newer" and sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"]
 
 
@@ -26,19 +29,41 @@ def test_an_error_while_writing_keeps_the_older_file_and_leaves_no_temporary_one
     out = tmp_path / "runs.csv"
     out.write_text("older")
     with pytest.raises(type(error)):
-        with replacing(out) as tmp:
-            tmp.write_text("half a")
+        with replacing(out) as fh:
+            fh.write("half a")
             raise error
     assert out.read_text() == "older" and sorted(p.name for p in tmp_path.iterdir()) == ["runs.csv"]
 
 
-def test_a_link_is_written_through_and_stays_a_link(tmp_path):
+def test_an_os_error_names_the_target_not_the_temporary_file(tmp_path):
+    out = tmp_path / "p.json"
+    with pytest.raises(OSError) as caught:
+        with replacing(out):
+            raise OSError(28, "No space left on device")  # a write's error names no file
+    assert caught.value.filename == str(out) and caught.value.errno == 28
+    with pytest.raises(FileNotFoundError) as caught:
+        write_text(tmp_path / "no" / "folder" / "p.json", "x")
+    assert caught.value.filename == str(tmp_path / "no" / "folder" / "p.json")
+
+
+@pytest.mark.parametrize("how", ["absolute", "relative", "dangling"])
+def test_a_link_is_written_through_and_stays_a_link(tmp_path, how):
     target = tmp_path / "real.json"
-    target.write_text("older")
+    if how != "dangling":
+        target.write_text("older")
     link = tmp_path / "link.json"
-    link.symlink_to(target)
+    link.symlink_to("real.json" if how == "relative" else target)
     write_text(link, "newer")
-    assert link.is_symlink() and os.readlink(link) == str(target) and target.read_text() == "newer"
+    assert link.is_symlink() and target.read_text() == "newer" and len(list(tmp_path.iterdir())) == 2
+
+
+def test_a_loop_of_links_is_an_error_not_replaced(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    with pytest.raises(OSError, match="symbolic links"):
+        write_text(a, "x")
+    assert a.is_symlink() and b.is_symlink()
 
 
 def test_a_pipe_is_written_in_place_not_replaced_by_a_file(tmp_path):
@@ -53,10 +78,27 @@ def test_a_pipe_is_written_in_place_not_replaced_by_a_file(tmp_path):
     assert got == ["through the pipe"] and stat.S_ISFIFO(os.stat(fifo).st_mode)
 
 
-def test_streams_are_devices_pipes_and_paths_under_dev_or_proc(tmp_path):
+def test_dev_stdout_appended_to_by_the_shell_keeps_the_earlier_lines(tmp_path):
+    """`... --out /dev/stdout >> log` must not truncate log: /dev/stdout is opened without O_TRUNC."""
+    log = tmp_path / "log.txt"
+    log.write_text("older line\n")
+    code = "from robot_ipp.files import write_text; write_text('/dev/stdout', 'newer line\\n')"
+    with open(log, "a") as fh:
+        subprocess.run([sys.executable, "-c", code], stdout=fh, check=True)
+    assert log.read_text() == "older line\nnewer line\n"
+
+
+def test_streams_are_devices_pipes_and_descriptor_aliases_not_files_under_dev(tmp_path):
     (tmp_path / "f").write_text("")
-    assert is_stream("/dev/null") and is_stream("/proc/self/fd/1")
+    assert is_stream("/dev/null") and is_stream("/proc/self/fd/1") and is_stream("/dev/stdout")
     assert not is_stream(tmp_path / "f") and not is_stream(tmp_path) and not is_stream(tmp_path / "missing")
+    if os.path.isdir("/dev/shm"):
+        shm = "/dev/shm/robot_ipp_test_file"
+        try:
+            write_text(shm, "a regular file under /dev")
+            assert not is_stream(shm)  # so it is replaced atomically, and judged by its kind
+        finally:
+            os.unlink(shm)
 
 
 def test_a_folder_or_file_of_the_temporary_name_is_left_alone(tmp_path):
@@ -67,15 +109,20 @@ def test_a_folder_or_file_of_the_temporary_name_is_left_alone(tmp_path):
     assert out.read_text() == "new" and taken.is_dir() and len(list(tmp_path.iterdir())) == 2
 
 
-def test_the_new_file_has_the_umasks_mode_not_a_private_one(tmp_path):
+def test_a_new_file_has_the_umasks_mode_and_a_replaced_one_keeps_its_own(tmp_path):
     old = os.umask(0o022)
     try:
         write_text(tmp_path / "p.json", "{}")
+        private = tmp_path / "ck.json"
+        private.write_text("older")
+        private.chmod(0o600)
+        write_text(private, "newer")
     finally:
         os.umask(old)
     assert stat.S_IMODE(os.stat(tmp_path / "p.json").st_mode) == 0o644
+    assert stat.S_IMODE(os.stat(private).st_mode) == 0o600 and private.read_text() == "newer"
 
 
 def test_the_temporary_name_fits_in_tmp_extra(tmp_path):
-    with replacing(tmp_path / "a.png", suffix=".png") as tmp:
-        assert len(tmp.name) - len("a.png") <= TMP_EXTRA and tmp.name.endswith(".png")
+    with replacing(tmp_path / "a.png", "wb") as fh:
+        assert len(os.path.basename(fh.name)) - len("a.png") <= TMP_EXTRA

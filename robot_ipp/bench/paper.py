@@ -306,7 +306,7 @@ EFFORT_UNIT = {"rl": "episodes + local-search trials (polish)", "ga": "distinct 
 def write_csv(path: Path, rows: list[dict]) -> None:
     cols = ["planner", "world", "start", "end", "budget", "seed", "mi", "cost", "wall_s", "complete", "effort",
             "effort_unit", "options", "defaults", "cpu", "torch_cpu", "versions", "path"]
-    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
+    with replacing(path, newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in sorted(rows, key=lambda r: (config_key(r), PLANNERS.index(r["planner"]), r["seed"])):

@@ -16,11 +16,9 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 
-from robot_ipp.errors import UserError
+from robot_ipp.errors import UserError, sigterm_as_interrupt
 
 BACKENDS = ("process", "ray")
 _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -33,27 +31,6 @@ def _init_worker() -> None:
     for var in _THREAD_VARS:
         os.environ[var] = "1"
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
-@contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM (a scheduler's stop, ``kill PID``) raises KeyboardInterrupt as Ctrl-C does, so the
-    sweep's cleanup stops the workers; by default it would end this process at once and leave
-    them running their cells. An ignore set by whoever started us stays; off the main thread,
-    where Python cannot set handlers, nothing changes."""
-    old = signal.getsignal(signal.SIGTERM)
-    ours = old not in (signal.SIG_IGN, None) and threading.current_thread() is threading.main_thread()
-    if ours:
-        signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        yield
-    finally:
-        if ours:
-            signal.signal(signal.SIGTERM, old)
 
 
 def check_workers(workers: int) -> int:
@@ -70,7 +47,7 @@ def run_cells(fn: Callable[[dict], dict], cells: list[dict], workers: int, backe
     check_workers(workers)
     if not cells:
         return
-    with _sigterm_as_interrupt():
+    with sigterm_as_interrupt():  # the sweep's cleanup stops the workers, which SIGTERM alone would leave running
         yield from _run(fn, cells, workers, backend, ray_address)
 
 

@@ -240,7 +240,7 @@ def markdown(lines: list[dict], profile: TransferProfile, meta: dict) -> str:
 def write_curves(path: Path, rows: list[dict]) -> None:
     cols = ["world", "experiment", "start", "end", "budget", "init", "epoch", "episodes", "avg_reward", "valid_frac",
             "best_mi", "epsilon"]
-    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
+    with replacing(path, newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in sorted(rows, key=lambda r: (r["world"], r["role"], r["start"], r["end"], r["budget"], r.get("init") or "")):

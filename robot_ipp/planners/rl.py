@@ -695,13 +695,14 @@ def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RL
         "elites": None if st.elites is None else [[f, p] for f, p in st.elites.walks],
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    with replacing(path) as tmp:
-        torch.save(blob, tmp)
+    with replacing(path, "wb") as fh:
+        torch.save(blob, fh)
 
 
-#: what every checkpoint of CHECKPOINT_FORMAT holds (``save_checkpoint``) and its readers rely on
-CHECKPOINT_KEYS = ("world", "problem", "policy", "network", "options", "qnet", "target", "optim", "replay", "rng",
-                   "polish_rng", "counters", "best", "curve", "epoch_rewards", "epoch_valid")
+#: what every checkpoint of CHECKPOINT_FORMAT has held since the first (``save_checkpoint``; the
+#: later keys, such as ``policy`` and ``polish_rng``, are read with defaults)
+CHECKPOINT_KEYS = ("world", "problem", "network", "options", "qnet", "target", "optim", "replay", "rng", "counters",
+                   "best", "curve", "epoch_rewards", "epoch_valid")
 
 
 def load_checkpoint(path: str | Path) -> dict:
