@@ -4,11 +4,12 @@ half-written file where a good one was, nor a temporary file behind.
 
 - A link is written through: the file it names is replaced, not the link.
 - A file replaced keeps its mode (a new one gets the umask's).
-- A stream is written in place, opened without truncation: a path that exists and is no
-  regular file (a device such as /dev/null, a FIFO), or one of the aliases of an open file
-  descriptor (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/PID/fd/N), which may be a shell's
-  ``>>`` into a regular file whose earlier lines must stay. Renaming over a device would put a
-  file where it was.
+- A stream is written in place, without truncation: a path that exists and is no regular file
+  (a device such as /dev/null, a FIFO), or one of the aliases of an open file descriptor
+  (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/PID/fd/N), which may be a shell's ``>`` or ``>>``
+  into a regular file whose other lines must stay. An alias of this process's own descriptor
+  is written through a copy of it (one offset with what the command prints). Renaming over a
+  device would put a file where it was.
 - The temporary name is the target's with ``.PID.tmp`` added, created exclusively, so a folder
   or another process's file of that name is never written over.
 - An OSError names the target, not the temporary file.
@@ -19,6 +20,7 @@ from __future__ import annotations
 import os
 import re
 import stat
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -29,7 +31,7 @@ TMP_EXTRA = 32
 build's staging folder ``.NAME.building-XXXXXXXX``): a target's name must leave this much room
 below the file system's limit"""
 
-_FD_ALIAS = re.compile(r"/dev/(stdout|stderr|fd/\d+)|/proc/(self|\d+)/fd/\d+")
+_FD_ALIAS = re.compile(r"/dev/(stdout|stderr|fd/\d+)|/proc/(self|\d+)/fd/(\d+)")
 
 
 def is_stream(path: str | Path) -> bool:
@@ -40,6 +42,18 @@ def is_stream(path: str | Path) -> bool:
     except OSError:
         return False
     return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)) or bool(_FD_ALIAS.fullmatch(os.path.abspath(path)))
+
+
+def _own_descriptor(path: str | Path) -> int | None:
+    """The descriptor of this process that ``path`` is an alias of (/dev/stdout: 1, /dev/fd/N,
+    /proc/self/fd/N: N), or None. Opened afresh, it would get an offset of its own, and a shell's
+    ``> file`` would then have the command's later lines written over what this writes."""
+    m = _FD_ALIAS.fullmatch(os.path.abspath(path))
+    if m is None:
+        return None
+    if m.group(1) is not None:
+        return {"stdout": 1, "stderr": 2}.get(m.group(1)) or int(m.group(1).split("/")[1])
+    return int(m.group(3)) if m.group(2) in ("self", str(os.getpid())) else None
 
 
 def _claim(target: Path) -> Path:
@@ -67,7 +81,12 @@ def replacing(path: str | Path, mode: str = "w", newline: str | None = None) -> 
     if mode not in ("w", "wb"):
         raise ValueError(f"replacing writes a whole file: mode 'w' or 'wb', not {mode!r}")
     if is_stream(path):
-        with open(os.open(path, os.O_WRONLY | os.O_APPEND), mode, newline=newline) as fh:
+        fd = _own_descriptor(path)
+        if fd is not None:  # our own stdout, say: a copy of it shares its offset, so nothing is written over
+            sys.stdout.flush()
+            sys.stderr.flush()
+        with open(os.dup(fd) if fd is not None else os.open(path, os.O_WRONLY | os.O_APPEND), mode,
+                  newline=newline) as fh:
             yield fh
         return
     target = Path(os.path.realpath(path))

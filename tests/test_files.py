@@ -88,6 +88,17 @@ def test_dev_stdout_appended_to_by_the_shell_keeps_the_earlier_lines(tmp_path):
     assert log.read_text() == "older line\nnewer line\n"
 
 
+def test_dev_stdout_redirected_by_the_shell_keeps_what_the_command_prints_around_it(tmp_path):
+    """`... --out /dev/stdout > log`: what is written to /dev/stdout and what the command prints
+    share one offset (a copy of descriptor 1), so neither writes over the other."""
+    log = tmp_path / "log.txt"
+    code = ("from robot_ipp.files import write_text; print('before', flush=True); "
+            "write_text('/dev/stdout', 'json\\n'); print('after')")
+    with open(log, "w") as fh:
+        subprocess.run([sys.executable, "-c", code], stdout=fh, check=True)
+    assert log.read_text() == "before\njson\nafter\n"
+
+
 def test_streams_are_devices_pipes_and_descriptor_aliases_not_files_under_dev(tmp_path):
     (tmp_path / "f").write_text("")
     assert is_stream("/dev/null") and is_stream("/proc/self/fd/1") and is_stream("/dev/stdout")
