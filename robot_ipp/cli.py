@@ -76,7 +76,7 @@ def _writable(path: str | Path, folder: bool = False, kind: str | None = None) -
     import os
     import tempfile
 
-    from robot_ipp.files import TMP_EXTRA, is_stream
+    from robot_ipp.files import TMP_EXTRA, is_stream, own_descriptor
     from robot_ipp.world import check_not_world_file
 
     if str(path) == "":
@@ -93,6 +93,17 @@ def _writable(path: str | Path, folder: bool = False, kind: str | None = None) -
     if os.path.exists(p) and os.path.isdir(p) != folder and not stream:
         raise UserError(f"cannot write {p}: it is {'a file' if folder else 'a folder'}; give the path of "
                         f"{'a folder' if folder else 'a file'}")
+    fd = None if folder else own_descriptor(p)
+    if fd is not None:  # /dev/stdout and the like: the descriptor itself must be open for writing
+        import fcntl
+
+        try:
+            writes = (fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE) in (os.O_WRONLY, os.O_RDWR)
+        except OSError:  # not open (a shell's >&-)
+            writes = False
+        if not writes:
+            raise UserError(f"cannot write {p}: this process's descriptor {fd} is not open for writing")
+        return p
     if stream and os.access(p, os.W_OK):
         return p
     q = Path(os.path.realpath(p)) if not folder and os.path.islink(p) else p  # a link is written through
@@ -298,7 +309,9 @@ class _StopFlag:
             self.set = True
             print("\nrobot-ipp: stopping at the next safe point (Ctrl-C again to abort)", file=sys.stderr)
 
-        self._old = {name: signal.signal(getattr(signal, name), handler) for name in self.signals}
+        # (a signal ignored by whoever started us stays ignored)
+        self._old = {name: signal.signal(getattr(signal, name), handler) for name in self.signals
+                     if signal.getsignal(getattr(signal, name)) is not signal.SIG_IGN}
         return self
 
     def __exit__(self, *exc):

@@ -17,6 +17,7 @@ half-written file where a good one was, nor a temporary file behind.
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 import stat
@@ -34,21 +35,36 @@ below the file system's limit"""
 _FD_ALIAS = re.compile(r"/dev/(stdout|stderr|fd/\d+)|/proc/(self|\d+)/fd/(\d+)")
 
 
+def _alias(path: str | Path) -> re.Match | None:
+    """``path``, or a link on the way from it to its file, spelled as an alias of a file
+    descriptor (/dev/stdout, /dev/fd/N, /proc/PID/fd/N); links are followed one step at a time,
+    since realpath would go past the alias to the file behind it."""
+    p = str(path)
+    for _ in range(40):
+        here = os.path.join(os.path.realpath(os.path.dirname(os.path.abspath(p))), os.path.basename(p))
+        m = _FD_ALIAS.fullmatch("/" + here.lstrip("/"))
+        if m is not None or not os.path.islink(here):
+            return m
+        p = os.path.join(os.path.dirname(here), os.readlink(here))
+    return None
+
+
 def is_stream(path: str | Path) -> bool:
     """Whether ``path`` is written in place: it exists and is no regular file or folder (a
-    device, a FIFO, a socket), or it is an alias of an open file descriptor (/dev/stdout ...)."""
+    device, a FIFO, a socket), or it is an alias of an open file descriptor (/dev/stdout ...,
+    or a link to one)."""
     try:
         mode = os.stat(path).st_mode
     except OSError:
         return False
-    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)) or bool(_FD_ALIAS.fullmatch(os.path.abspath(path)))
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)) or _alias(path) is not None
 
 
-def _own_descriptor(path: str | Path) -> int | None:
+def own_descriptor(path: str | Path) -> int | None:
     """The descriptor of this process that ``path`` is an alias of (/dev/stdout: 1, /dev/fd/N,
     /proc/self/fd/N: N), or None. Opened afresh, it would get an offset of its own, and a shell's
     ``> file`` would then have the command's later lines written over what this writes."""
-    m = _FD_ALIAS.fullmatch(os.path.abspath(path))
+    m = _alias(path)
     if m is None:
         return None
     if m.group(1) is not None:
@@ -56,59 +72,92 @@ def _own_descriptor(path: str | Path) -> int | None:
     return int(m.group(3)) if m.group(2) in ("self", str(os.getpid())) else None
 
 
-def _claim(target: Path) -> Path:
+def _claim(target: Path) -> tuple[Path, int]:
     """A new empty file beside ``target`` for its next content, made with O_EXCL, with the mode of
-    the file it will replace (the umask's for a new one)."""
+    the file it will replace (the umask's for a new one): its path and open descriptor."""
     for k in range(100):
         tmp = target.with_name(f"{target.name}.{os.getpid()}{f'-{k}' if k else ''}.tmp")
         try:
-            os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
+            fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
         except FileExistsError:
             continue
         try:
-            os.chmod(tmp, stat.S_IMODE(os.stat(target).st_mode))
+            os.fchmod(fd, stat.S_IMODE(os.stat(target).st_mode))
         except FileNotFoundError:
             pass
-        return tmp
-    raise FileExistsError(f"no free temporary name beside {target}")
+        except BaseException:
+            os.close(fd)
+            tmp.unlink(missing_ok=True)
+            raise
+        return tmp, fd
+    raise FileExistsError(errno.EEXIST, "no free temporary name beside it", str(target))
+
+
+def _named(e: OSError, path, own: tuple[str, ...] = ()) -> OSError:
+    """``e`` naming ``path`` where it names no file or one of ``own`` (the temporary file), so
+    that the line says which output failed; an error about another file (an input read inside
+    the block) is left as it is."""
+    if e.errno is None or (e.filename is not None and str(e.filename) not in own):
+        return e
+    return OSError(e.errno, e.strerror, str(path))  # (OSError picks the errno's subclass again)
 
 
 @contextmanager
 def replacing(path: str | Path, mode: str = "w", newline: str | None = None) -> Iterator[IO]:
     """An open file (``mode`` "w" or "wb") for the new content of ``path``. Leaving the block
     without an exception syncs it and moves it over ``path``; an exception (KeyboardInterrupt, a
-    full disk) removes it and leaves ``path`` as it was."""
+    full disk) removes it and leaves ``path`` as it was. The folder of the file it names is made
+    if missing."""
     if mode not in ("w", "wb"):
         raise ValueError(f"replacing writes a whole file: mode 'w' or 'wb', not {mode!r}")
     if is_stream(path):
-        fd = _own_descriptor(path)
-        if fd is not None:  # our own stdout, say: a copy of it shares its offset, so nothing is written over
-            sys.stdout.flush()
-            sys.stderr.flush()
-        with open(os.dup(fd) if fd is not None else os.open(path, os.O_WRONLY | os.O_APPEND), mode,
-                  newline=newline) as fh:
+        with _stream(path, mode, newline) as fh:
             yield fh
         return
     target = Path(os.path.realpath(path))
     if target.is_symlink():  # realpath stops at a loop of links
-        raise OSError(40, "Too many levels of symbolic links", str(path))
+        raise OSError(errno.ELOOP, os.strerror(errno.ELOOP), str(path))
     try:
-        tmp = _claim(target)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp, fd = _claim(target)
     except OSError as e:
-        if e.errno is None:
-            raise
-        raise OSError(e.errno, e.strerror, str(path)) from None
+        raise _named(e, path) from None
     try:
-        with open(tmp, mode, newline=newline) as fh:
+        with open(fd, mode, newline=newline) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
     except BaseException as e:
         tmp.unlink(missing_ok=True)
-        if isinstance(e, OSError) and e.errno is not None:  # (OSError picks the subclass of the errno again)
-            raise OSError(e.errno, e.strerror, str(path)) from None
+        if isinstance(e, OSError):
+            raise _named(e, path, (str(tmp),)) from None
         raise
+
+
+@contextmanager
+def _stream(path, mode: str, newline: str | None) -> Iterator[IO]:
+    """``path``, a stream, open for writing in place: through a copy of this process's own
+    descriptor where it is an alias of one, else opened without truncation."""
+    own = own_descriptor(path)
+    try:
+        if own is not None:
+            for std in (sys.stdout, sys.stderr):
+                if std is not None:
+                    std.flush()
+        fd = os.dup(own) if own is not None else os.open(path, os.O_WRONLY | os.O_APPEND)
+    except OSError as e:
+        raise _named(e, path) from None
+    try:
+        fh = open(fd, mode, newline=newline)
+    except BaseException:
+        os.close(fd)
+        raise
+    try:
+        with fh:
+            yield fh
+    except OSError as e:
+        raise _named(e, path) from None
 
 
 def write_text(path: str | Path, text: str) -> None:

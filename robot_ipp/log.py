@@ -438,6 +438,8 @@ def recover(broken: str | Path, out: str | Path) -> dict:
                     w.add_metadata(rec.name, rec.metadata)
                     counts["metadata"] += 1
             counts["complete"] = True
+        except OSError:  # writing the copy failed (a full disk), or reading the input: no damaged tail
+            raise
         except Exception:  # noqa: BLE001 -- the truncated or damaged tail breaks the parser in many ways
             pass  # everything before it is kept
         w.finish()

@@ -221,6 +221,7 @@ def test_a_long_ga_plan_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig):
     deadline = time.time() + 120  # the signal once generations show on the bar (imports are slow on a busy machine)
     while time.time() < deadline and proc.poll() is None and "walk" not in "".join(seen):
         time.sleep(0.1)
+    assert proc.poll() is None, "".join(seen)
     os.killpg(proc.pid, sig)
     try:
         status = proc.wait(timeout=20.0)
@@ -232,15 +233,18 @@ def test_a_long_ga_plan_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig):
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
-def test_a_plan_to_dev_null_writes_no_learning_curve_beside_it(capsys):
-    try:
-        rc, _, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10",
-                         "--episodes", "20", "--quiet", "--out", "/dev/null")
-        assert rc == 0, err
-        assert not os.path.lexists("/dev/null.curve.csv") and stat.S_ISCHR(os.stat("/dev/null").st_mode)
-    finally:
-        if os.path.isfile("/dev/null.curve.csv"):
-            os.unlink("/dev/null.curve.csv")
+def test_a_plan_into_a_stream_writes_no_learning_curve_beside_it(capsys, tmp_path):
+    """(A pipe of the test's own, not /dev/null: a regression must not touch the machine's devices.)"""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
+    reader.start()
+    rc, _, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10",
+                     "--episodes", "20", "--quiet", "--out", fifo)
+    reader.join(timeout=30)
+    assert rc == 0, err
+    assert json.loads(got[0])["planner"] == "rl" and [p.name for p in tmp_path.iterdir()] == ["fifo"]
 
 
 def test_a_link_into_a_missing_folder_is_refused_before_the_work(capsys, tmp_path):
@@ -256,3 +260,51 @@ def test_a_world_folder_name_leaves_room_for_its_staging_folder(capsys, tmp_path
     one_line(*run(capsys, "world", "build", "--floorplan", two_rooms_png, "--scale", "0.05", "--out", out)[::2],
              "less room for a temporary name")
     assert sorted(tmp_path.iterdir()) == before
+
+
+def test_a_link_into_a_folder_not_made_yet_is_written_there(capsys, tmp_path):
+    link = tmp_path / "p.json"
+    link.symlink_to(tmp_path / "later" / "p.json")
+    assert run(capsys, *PLAN, "--out", link)[0] == 0
+    assert link.is_symlink() and json.loads((tmp_path / "later" / "p.json").read_text())["planner"] == "greedy"
+
+
+def test_a_read_only_descriptor_is_refused_before_the_work(capsys, tmp_path):
+    src = tmp_path / "in.txt"
+    src.write_text("input")
+    fd = os.open(src, os.O_RDONLY)
+    try:
+        one_line(*run(capsys, *PLAN, "--out", f"/proc/self/fd/{fd}")[::2], f"descriptor {fd} is not open for writing")
+    finally:
+        os.close(fd)
+    assert src.read_text() == "input"
+
+
+def test_sigterm_during_an_rl_plan_keeps_its_checkpoint(tmp_path):
+    """SIGTERM acts as Ctrl-C for RL too: it stops at the next round, writes the checkpoint, exit 130."""
+    import sys
+    import time
+
+    from robot_ipp.planners.rl import load_checkpoint
+    from tests.conftest import start_foreground_job
+
+    ck, out = tmp_path / "ck.pt", tmp_path / "p.json"
+    proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", "plan", "--world", "area_one", "--start", "0",
+                                 "--end", "0", "--budget", "20", "--episodes", "100000", "--checkpoint", str(ck),
+                                 "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    seen: list[str] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None and " ep" not in "".join(seen):
+        time.sleep(0.1)
+    assert proc.poll() is None, "".join(seen)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        status = proc.wait(timeout=60.0)
+    finally:
+        proc.kill()
+    reader.join(timeout=10)
+    err = "".join(seen)
+    assert status == 130 and "interrupted after" in err and f"--resume {ck}" in err and "Traceback" not in err, err
+    assert 0 < load_checkpoint(ck)["counters"]["episodes"] < 100000 and not out.exists()

@@ -41,9 +41,19 @@ def test_an_os_error_names_the_target_not_the_temporary_file(tmp_path):
         with replacing(out):
             raise OSError(28, "No space left on device")  # a write's error names no file
     assert caught.value.filename == str(out) and caught.value.errno == 28
+
+
+def test_an_error_about_another_file_keeps_its_name(tmp_path):
+    """An input opened inside the block that fails is named as itself, not as the output."""
     with pytest.raises(FileNotFoundError) as caught:
-        write_text(tmp_path / "no" / "folder" / "p.json", "x")
-    assert caught.value.filename == str(tmp_path / "no" / "folder" / "p.json")
+        with replacing(tmp_path / "fixed.mcap", "wb"):
+            open(tmp_path / "broken.mcap", "rb")
+    assert caught.value.filename == str(tmp_path / "broken.mcap") and list(tmp_path.iterdir()) == []
+
+
+def test_the_folder_of_the_file_is_made(tmp_path):
+    write_text(tmp_path / "no" / "folder" / "p.json", "x")
+    assert (tmp_path / "no" / "folder" / "p.json").read_text() == "x"
 
 
 @pytest.mark.parametrize("how", ["absolute", "relative", "dangling"])
@@ -99,6 +109,17 @@ def test_dev_stdout_redirected_by_the_shell_keeps_what_the_command_prints_around
     assert log.read_text() == "before\njson\nafter\n"
 
 
+def test_a_link_to_dev_stdout_is_the_stream_not_the_file_behind_it(tmp_path):
+    log = tmp_path / "log.txt"
+    link = tmp_path / "out.json"
+    link.symlink_to("/dev/stdout")
+    code = (f"from robot_ipp.files import write_text; print('before', flush=True); "
+            f"write_text({str(link)!r}, 'json\\n'); write_text('//dev/stdout', 'again\\n'); print('after')")
+    with open(log, "w") as fh:
+        subprocess.run([sys.executable, "-c", code], stdout=fh, check=True)
+    assert log.read_text() == "before\njson\nagain\nafter\n" and link.is_symlink()
+
+
 def test_streams_are_devices_pipes_and_descriptor_aliases_not_files_under_dev(tmp_path):
     (tmp_path / "f").write_text("")
     assert is_stream("/dev/null") and is_stream("/proc/self/fd/1") and is_stream("/dev/stdout")
@@ -135,5 +156,6 @@ def test_a_new_file_has_the_umasks_mode_and_a_replaced_one_keeps_its_own(tmp_pat
 
 
 def test_the_temporary_name_fits_in_tmp_extra(tmp_path):
-    with replacing(tmp_path / "a.png", "wb") as fh:
-        assert len(os.path.basename(fh.name)) - len("a.png") <= TMP_EXTRA
+    with replacing(tmp_path / "a.png", "wb"):
+        (tmp,) = tmp_path.iterdir()
+        assert tmp.name.startswith("a.png.") and len(tmp.name) - len("a.png") <= TMP_EXTRA
