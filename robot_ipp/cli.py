@@ -363,6 +363,7 @@ def cmd_plan(args, loaded=None) -> None:
     the caller (`run`) has loaded and checked them already."""
     import time
 
+    from robot_ipp.files import is_stream
     from robot_ipp.planners import Problem, check_options_apply, climb_on_top, make_options, run_planner, stops_when_asked
     from robot_ipp.reward import RewardModel, world_kernel
     from robot_ipp.world import write_json_atomic
@@ -378,8 +379,6 @@ def cmd_plan(args, loaded=None) -> None:
     out = _writable(args.out, kind="a JSON file") if args.out is not None else None
     if args.checkpoint is not None:
         _writable(args.checkpoint, kind="a checkpoint")
-    from robot_ipp.files import is_stream
-
     curve = curve_path(out) if out is not None and not is_stream(out) else None  # (none beside /dev/null)
     if curve:
         _writable(curve, kind="a CSV table")
@@ -1112,7 +1111,8 @@ def _os_error_line(e: OSError) -> None:
     except FileNotFoundError:
         print("robot-ipp: error: the current folder no longer exists; cd to one that does", file=sys.stderr)
     try:
-        sys.stdout.flush()
+        if sys.stdout is not None:  # (None: closed by the shell)
+            sys.stdout.flush()
     except OSError:  # stdout itself failed (a full disk): drop what it holds, or Python reports it again at exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 

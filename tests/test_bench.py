@@ -235,7 +235,7 @@ def test_reports_cover_every_saved_seed_and_the_csv_names_effort_and_options(tmp
 
 
 def test_bench_cli_quick_end_to_end_and_resume(tmp_path, capsys):
-    """The real --quick profile on area_one (73-103 s on 2 cores in CI, beside the other pytest worker), then a rerun that computes nothing."""
+    """The real --quick profile on area_one (73-131 s on 2 cores in CI, beside the other pytest worker), then a rerun that computes nothing."""
     out = tmp_path / "b"
     assert main(["bench", "paper", "--quick", "--worlds", "area_one", "--out", str(out), "--quiet", "--workers", "2"]) == 0
     text = capsys.readouterr().out
