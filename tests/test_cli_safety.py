@@ -168,6 +168,14 @@ def test_a_bench_never_writes_into_another_benchs_folder(tmp_path):
     with pytest.raises(UserError, match="bench paper"):
         with sweep_clock(tmp_path, 1, "process", "transfer"):
             pass
+    for summary, bench in (({"policies": [], "configs": []}, "policy"), ({"lines": []}, "transfer")):
+        legacy = tmp_path / bench
+        legacy.mkdir()
+        (legacy / "sweep.json").write_text(json.dumps({"wall_s": 5.0, "invocations": 1}))
+        (legacy / "summary.json").write_text(json.dumps(summary))
+        with pytest.raises(UserError, match=f"holds the results of `robot-ipp bench {bench}`"):
+            with sweep_clock(legacy, 1, "process", "paper"):
+                pass
     with sweep_clock(tmp_path, 1, "process", "paper"):
         pass
     meta = json.loads((tmp_path / "sweep.json").read_text())

@@ -364,6 +364,18 @@ def write_reports(out_dir: Path, rows: list[dict], profile: Profile, meta: dict)
     return paths
 
 
+def _bench_before_the_key(out_dir: Path, old: dict, bench: str) -> str:
+    """Which bench wrote a folder whose ``sweep.json`` predates its ``bench`` key: paper's had a
+    profile; policy's ``summary.json`` has policies, transfer's lines; else ``bench`` (unknown)."""
+    if "profile" in old:
+        return "paper"
+    try:
+        summary = json.loads((out_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return bench
+    return "policy" if "policies" in summary else "transfer" if "lines" in summary else bench
+
+
 @contextmanager
 def sweep_clock(out_dir: Path, workers: int, backend: str, bench: str, extra: dict | None = None):
     """Yields the sweep's metadata (``sweep.json``: which ``bench`` it is, wall time and invocations
@@ -375,7 +387,7 @@ def sweep_clock(out_dir: Path, workers: int, backend: str, bench: str, extra: di
     if meta_path.is_file():
         try:
             old = json.loads(meta_path.read_text())
-            there = old.get("bench", "paper" if "profile" in old else bench)  # (before the key: paper's had a profile)
+            there = old.get("bench") or _bench_before_the_key(out_dir, old, bench)
         except (OSError, ValueError, AttributeError):
             old, there = {}, bench
         if there != bench:
