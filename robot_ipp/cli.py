@@ -283,6 +283,19 @@ def write_curve_csv(path: Path, rows: list[dict]) -> None:
         wr.writerows(rows)
 
 
+def _is_learning_curve(path: Path) -> bool:
+    """Whether ``path`` is a regular file whose header is a learning curve's (CURVE_FIELDS)."""
+    import os
+
+    try:
+        if not os.path.isfile(path):
+            return False
+        with open(path, newline="") as fh:
+            return fh.readline().rstrip("\r\n") == ",".join(CURVE_FIELDS)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
 def curve_path(plan_path: Path) -> Path:
     """The learning curve written beside a plan: runs/x/plan.json -> runs/x/plan.curve.csv."""
     return plan_path.with_name(plan_path.stem + ".curve.csv")
@@ -345,7 +358,7 @@ class _LazyBar:
 
 
 def _progress_bar(quiet: bool, planner: str):
-    if quiet:
+    if quiet or sys.stderr is None:  # (None: stderr closed by the shell)
         return None, None
     bar = _LazyBar("ep" if planner.startswith("rl") else "walk")
     return bar, bar
@@ -361,6 +374,7 @@ def _plan_options(args) -> dict:
 def cmd_plan(args, loaded=None) -> None:
     """`robot-ipp plan`; ``loaded``: (world, kernel) of ``args.world`` and ``args.kernel``, when
     the caller (`run`) has loaded and checked them already."""
+    import os
     import time
 
     from robot_ipp.files import is_stream
@@ -382,6 +396,9 @@ def cmd_plan(args, loaded=None) -> None:
     curve = curve_path(out) if out is not None and not is_stream(out) else None  # (none beside /dev/null)
     if curve:
         _writable(curve, kind="a CSV table")
+        if os.path.lexists(curve) and not _is_learning_curve(curve):  # it is written over, or removed
+            raise UserError(f"{curve} is there and is not a learning curve (a CSV of {', '.join(CURVE_FIELDS[:3])}, "
+                            "...); move it, or give --out another name")
     _apart({"--out": out, "its learning curve": curve, "--checkpoint": args.checkpoint},
            {"--init-from": getattr(args, "init_from", None)})
     _apart({"--out": out, "its learning curve": curve}, {"--resume": args.resume})  # --checkpoint may be it: it goes on
@@ -531,7 +548,7 @@ def simulate_plan(plan: dict, world, kernel, out: Path, seed: int, params, quiet
     wp = world.vertices[np.asarray(plan["path"], dtype=int)]
     length = world.check_path(plan["path"])
     rec = McapRecorder(out, meta, atts)
-    bar = None if quiet else tqdm(total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s",
+    bar = None if quiet or sys.stderr is None else tqdm(total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s",
                                   file=sys.stderr, dynamic_ncols=True, desc="simulate")
 
     def progress(t, timeout):
@@ -729,7 +746,7 @@ def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
     from tqdm import tqdm
 
     _writable(out, folder=True)
-    bar = None if args.quiet else tqdm(total=total, unit="run", dynamic_ncols=True, desc=desc)
+    bar = None if args.quiet or sys.stderr is None else tqdm(total=total, unit="run", dynamic_ncols=True, desc=desc)
     counts = {"read back": 0, "computed": 0}
 
     def on_done(row, computed):
@@ -826,9 +843,12 @@ def cmd_policy_train(args) -> None:
     model = RewardModel(world, world_kernel(world, args.kernel))
     space = ConfigSpace(args.budgets[0], args.budgets[1], _id_list(args.starts, "--starts"), _id_list(args.ends, "--ends"),
                         args.tour_frac)
+    from robot_ipp.files import is_stream
+
     out = _writable(args.out, kind="a checkpoint")
-    evals = _writable(out.with_name(out.stem + ".evals.json"), kind="a JSON file")
-    evals_png = _writable(out.with_name(out.stem + ".evals.png"), kind="a PNG figure")
+    beside = not is_stream(out)  # no evaluation files beside a device (/dev/null.evals.json)
+    evals = _writable(out.with_name(out.stem + ".evals.json"), kind="a JSON file") if beside else None
+    evals_png = _writable(out.with_name(out.stem + ".evals.png"), kind="a PNG figure") if beside else None
     with _StopFlag(signals=("SIGINT", "SIGTERM")) as stop:
         opts = RLOptions(episodes=args.episodes, device=args.device or "cpu", stop=stop)
         bar, progress = _progress_bar(args.quiet, "rl")
@@ -837,9 +857,10 @@ def cmd_policy_train(args) -> None:
         finally:
             if bar is not None:
                 bar.close()
-    write_json_atomic(evals, {"world": world.name, "space": vars(space), "episodes": res.episodes, "wall_s": res.wall_s,
-                              "evals": res.evals})
-    png = plot_policy_evals(res.evals, evals_png)
+    if beside:
+        write_json_atomic(evals, {"world": world.name, "space": vars(space), "episodes": res.episodes,
+                                  "wall_s": res.wall_s, "evals": res.evals})
+    png = plot_policy_evals(res.evals, evals_png) if beside else None
     if res.interrupted:
         print(f"robot-ipp: interrupted after {res.episodes} episodes; the policy so far is in {out} (it plans and "
               "fine-tunes as it is)", file=sys.stderr)
@@ -847,7 +868,7 @@ def cmd_policy_train(args) -> None:
     last = res.evals[-1]
     print(f"policy for {world.name}: {res.episodes} episodes in {res.wall_s:.0f} s; zero-shot mean MI on the "
           f"validation configurations {res.evals[0]['mean_mi']:.4f} (untrained) -> "
-          f"{last['mean_mi']:.4f} nats\nwrote {out}, {evals}, {png}")
+          f"{last['mean_mi']:.4f} nats\nwrote {out}" + (f", {evals}, {png}" if beside else ""))
 
 
 # ---------------------------------------------------------------------------------- parser

@@ -6,7 +6,8 @@ half-written file where a good one was, nor a temporary file behind.
 - A file replaced keeps its mode (a new one gets the umask's).
 - A stream is written in place, without truncation: a path that exists and is no regular file
   (a device such as /dev/null, a FIFO), or one of the aliases of an open file descriptor
-  (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/PID/fd/N), which may be a shell's ``>`` or ``>>``
+  (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/PID/fd/N, /proc/thread-self/fd/N), which may be a
+  shell's ``>`` or ``>>``
   into a regular file whose other lines must stay. An alias of this process's own descriptor
   is written through a copy of it (one offset with what the command prints). Renaming over a
   device would put a file where it was.
@@ -32,7 +33,7 @@ TMP_EXTRA = 32
 build's staging folder ``.NAME.building-XXXXXXXX``): a target's name must leave this much room
 below the file system's limit"""
 
-_FD_ALIAS = re.compile(r"/dev/(stdout|stderr|fd/\d+)|/proc/(self|\d+)/fd/(\d+)")
+_FD_ALIAS = re.compile(r"/dev/(stdout|stderr|fd/\d+)|/proc/(self|thread-self|\d+)(?:/task/\d+)?/fd/(\d+)")
 
 
 def _alias(path: str | Path) -> re.Match | None:
@@ -69,7 +70,7 @@ def own_descriptor(path: str | Path) -> int | None:
         return None
     if m.group(1) is not None:
         return {"stdout": 1, "stderr": 2}.get(m.group(1)) or int(m.group(1).split("/")[1])
-    return int(m.group(3)) if m.group(2) in ("self", str(os.getpid())) else None
+    return int(m.group(3)) if m.group(2) in ("self", "thread-self", str(os.getpid())) else None
 
 
 def _claim(target: Path) -> tuple[Path, int]:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -142,6 +143,8 @@ class McapRecorder(MissionSink):
         self.part = part_path(self.out)
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.part, "wb")
+        if self.part.with_suffix("").is_file():  # a recording replaced keeps its mode
+            os.fchmod(self._fh.fileno(), stat.S_IMODE(self.part.with_suffix("").stat().st_mode))
         self.w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self.w.start(profile="", library="robot_ipp")
         self._channels: dict[str, int] = {}

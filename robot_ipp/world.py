@@ -12,6 +12,7 @@ import json
 import logging
 import os
 import shutil
+import stat
 import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -468,9 +469,9 @@ def build_world(
         access_points = _farthest_points(free_pts, params.n_aps, rng)
     if pilot is None:
         pilot = free_pts[rng.choice(len(free_pts), size=params.n_pilot, replace=False)]
-    out = Path(out_dir)
+    out = Path(os.path.realpath(out_dir))  # a link is built through: staged beside the folder it names
     spec = {
-        "name": name or out.name,
+        "name": name or Path(out_dir).name,  # (the name given, not a link's target)
         "description": f"built from {Path(floorplan_path).name} by robot-ipp world build",
         "floorplan": {"image": "floorplan.png", "resolution": resolution, "origin": list(origin)},
         "vertices": np.round(verts, 4).tolist(),
@@ -491,6 +492,8 @@ def build_world(
         load_world(staging)
         out.mkdir(exist_ok=True)
         for name_ in ("floorplan.png", WORLD_FILE):
+            if (out / name_).is_file():  # a world rebuilt (--force) keeps its files' modes
+                os.chmod(staging / name_, stat.S_IMODE((out / name_).stat().st_mode))
             os.replace(staging / name_, out / name_)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -316,3 +316,57 @@ def test_sigterm_during_an_rl_plan_keeps_its_checkpoint(tmp_path):
     err = "".join(seen)
     assert status == 130 and "interrupted after" in err and f"--resume {ck}" in err and "Traceback" not in err, err
     assert 0 < load_checkpoint(ck)["counters"]["episodes"] < 100000 and not out.exists()
+
+
+def test_a_file_at_the_learning_curves_name_that_is_no_curve_is_kept(capsys, tmp_path):
+    """A plan with no curve removes an older curve beside its --out, but only a learning curve:
+    a user's file of that name is refused before the work, not deleted."""
+    notes = tmp_path / "res.curve.csv"
+    notes.write_text("Name,Score\nada,3\n")
+    one_line(*run(capsys, *PLAN, "--out", tmp_path / "res.json")[::2], f"{notes} is there and is not a learning curve")
+    assert notes.read_text() == "Name,Score\nada,3\n" and not (tmp_path / "res.json").exists()
+    curve = "epoch,episodes,avg_reward,valid_frac,best_mi,epsilon,wall_s\r\n1,50,0.5,1.0,20.5,0.3,1.2\r\n"
+    notes.write_text(curve)
+    assert run(capsys, *PLAN, "--out", tmp_path / "res.json")[0] == 0 and not notes.exists()  # an older plan's curve
+
+
+@pytest.mark.parametrize("closed", [">&-", "2>&-"])
+def test_a_closed_stdout_or_stderr_is_no_traceback(tmp_path, closed):
+    import sys
+
+    plan = tmp_path / "p.json"
+    cli = f"{sys.executable} -m robot_ipp.cli"
+    base = f"{cli} plan --world area_one --start 0 --end 0 --budget 10 --planner greedy --out {plan}"
+    res = subprocess.run(["bash", "-c", f"{base} {closed} && {cli} simulate --plan {plan} --out {tmp_path / 's.mcap'} "
+                                        f"{closed}"], capture_output=True, text=True, cwd=str(Path(__file__).parents[1]))
+    assert res.returncode == 0 and "Traceback" not in res.stderr + res.stdout, res.stderr
+    assert json.loads(plan.read_text())["planner"] == "greedy" and (tmp_path / "s.mcap").stat().st_size > 1000
+
+
+def test_world_build_through_a_dangling_link_builds_where_it_points(capsys, tmp_path, two_rooms_png):
+    link = tmp_path / "lw"
+    link.symlink_to(tmp_path / "newworld")
+    rc, _, err = run(capsys, "world", "build", "--floorplan", two_rooms_png, "--scale", "0.05", "--spacing", "1.0",
+                     "--out", link)
+    assert rc == 0, err
+    assert link.is_symlink() and (tmp_path / "newworld" / "world.json").is_file()
+    assert json.loads((tmp_path / "newworld" / "world.json").read_text())["name"] == "lw"
+
+
+def test_a_recording_replaced_keeps_its_mode(capsys, tmp_path):
+    assert run(capsys, *PLAN, "--out", tmp_path / "p.json")[0] == 0
+    rec = tmp_path / "s.mcap"
+    assert run(capsys, "simulate", "--plan", tmp_path / "p.json", "--out", rec, "--quiet")[0] == 0
+    rec.chmod(0o600)
+    assert run(capsys, "simulate", "--plan", tmp_path / "p.json", "--out", rec, "--quiet")[0] == 0
+    assert stat.S_IMODE(rec.stat().st_mode) == 0o600
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="makes a private character device (mknod needs root)")
+def test_policy_train_into_a_device_writes_no_evaluation_files_beside_it(capsys, tmp_path):
+    dev = tmp_path / "mynull"
+    os.mknod(dev, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    rc, _, err = run(capsys, "policy", "train", "--world", "area_one", "--budgets", "8", "12", "--episodes", "50",
+                     "--quiet", "--out", dev)
+    assert rc == 0, err
+    assert stat.S_ISCHR(os.stat(dev).st_mode) and [p.name for p in tmp_path.iterdir()] == ["mynull"]

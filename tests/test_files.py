@@ -98,6 +98,16 @@ def test_dev_stdout_appended_to_by_the_shell_keeps_the_earlier_lines(tmp_path):
     assert log.read_text() == "older line\nnewer line\n"
 
 
+@pytest.mark.parametrize("alias", ["/dev/stdout", "/proc/self/fd/1", "/proc/thread-self/fd/1", "/dev/fd/1"])
+def test_every_alias_of_stdout_appends_under_the_shells_append(tmp_path, alias):
+    log = tmp_path / "log.txt"
+    log.write_text("older line\n")
+    code = f"from robot_ipp.files import write_text; write_text({alias!r}, 'newer line\\n')"
+    with open(log, "a") as fh:
+        subprocess.run([sys.executable, "-c", code], stdout=fh, check=True)
+    assert log.read_text() == "older line\nnewer line\n"
+
+
 def test_dev_stdout_redirected_by_the_shell_keeps_what_the_command_prints_around_it(tmp_path):
     """`... --out /dev/stdout > log`: what is written to /dev/stdout and what the command prints
     share one offset (a copy of descriptor 1), so neither writes over the other."""

@@ -33,16 +33,22 @@ import numpy as np
 def quiet_stdout(fds: tuple[int, ...] = (1,)):
     """Silence C-level writes to stdout (pybullet prints URDF notes there), so that ``--json``
     output stays parseable; ``fds=(1, 2)`` silences stderr too."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(fd) for fd in fds]
+    for std in (sys.stdout, sys.stderr):
+        if std is not None:  # (None: closed by the shell, >&-)
+            std.flush()
+    saved = {}
+    for fd in fds:
+        try:
+            saved[fd] = os.dup(fd)
+        except OSError:  # not open: nothing to silence
+            pass
     try:
         with open(os.devnull, "wb") as null:
-            for fd in fds:
+            for fd in saved:
                 os.dup2(null.fileno(), fd)
             yield
     finally:
-        for fd, keep in zip(fds, saved):
+        for fd, keep in saved.items():
             os.dup2(keep, fd)
             os.close(keep)
 
