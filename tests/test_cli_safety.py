@@ -29,12 +29,46 @@ def one_line(rc, err, message):
     assert rc == 2 and err.count("\n") == 1 and err.startswith("robot-ipp: error: ") and message in err, err
 
 
-def test_a_plan_into_a_pipe_leaves_the_pipe(capsys, tmp_path):
-    fifo = tmp_path / "fifo"
+def fifo_reader(folder: Path):
+    """A FIFO in ``folder`` and a thread reading it whole: (its path, the list its text lands in,
+    the thread)."""
+    fifo = folder / "fifo"
     os.mkfifo(fifo)
-    got = []
+    got: list[str] = []
     reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
     reader.start()
+    return fifo, got, reader
+
+
+def signalled_under_way(argv, marker: str, send, wait_s: float = 20.0) -> tuple[int, str]:
+    """robot-ipp ``argv`` run as a terminal's foreground job; ``send(proc)`` once ``marker`` shows
+    on its stderr (its progress bar: imports are slow on a busy machine). Its exit status and
+    stderr."""
+    import sys
+    import time
+
+    from tests.conftest import start_foreground_job
+
+    proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", *map(str, argv)], stderr=subprocess.PIPE,
+                                text=True)
+    seen: list[str] = []
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None and marker not in "".join(seen):
+        time.sleep(0.1)
+    assert proc.poll() is None, "".join(seen)
+    send(proc)
+    try:
+        status = proc.wait(timeout=wait_s)
+    finally:
+        proc.kill()
+    reader.join(timeout=10)
+    return status, "".join(seen)
+
+
+def test_a_plan_into_a_pipe_leaves_the_pipe(capsys, tmp_path):
+    fifo, got, reader = fifo_reader(tmp_path)
     rc, _, err = run(capsys, *PLAN, "--out", fifo)
     reader.join(timeout=30)
     assert rc == 0, err
@@ -215,39 +249,16 @@ def test_the_recording_of_a_link_replaces_the_file_it_names(capsys, tmp_path):
 def test_a_long_ga_plan_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig):
     """ga never asks whether to stop, so the first signal ends it (it used to promise a safe point
     and run on); SIGTERM runs the same cleanup as Ctrl-C and ends the same way."""
-    import sys
-    import time
-
-    from tests.conftest import start_foreground_job
-
     out = tmp_path / "p.json"
-    proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", *PLAN[:-3], "--planner", "ga", "--generations",
-                                 "1000000", "--out", str(out)], stderr=subprocess.PIPE, text=True)
-    seen: list[str] = []
-    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
-    reader.start()
-    deadline = time.time() + 120  # the signal once generations show on the bar (imports are slow on a busy machine)
-    while time.time() < deadline and proc.poll() is None and "walk" not in "".join(seen):
-        time.sleep(0.1)
-    assert proc.poll() is None, "".join(seen)
-    os.killpg(proc.pid, sig)
-    try:
-        status = proc.wait(timeout=20.0)
-    finally:
-        proc.kill()
-    reader.join(timeout=10)
-    err = "".join(seen)
+    status, err = signalled_under_way([*PLAN[:-3], "--planner", "ga", "--generations", "1000000", "--out", out], "walk",
+                                      lambda proc: os.killpg(proc.pid, sig))
     assert status == 130 and err.rstrip().splitlines()[-1] == "robot-ipp: interrupted" and "Traceback" not in err, err
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 def test_a_plan_into_a_stream_writes_no_learning_curve_beside_it(capsys, tmp_path):
     """(A pipe of the test's own, not /dev/null: a regression must not touch the machine's devices.)"""
-    fifo = tmp_path / "fifo"
-    os.mkfifo(fifo)
-    got = []
-    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
-    reader.start()
+    fifo, got, reader = fifo_reader(tmp_path)
     rc, _, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10",
                      "--episodes", "20", "--quiet", "--out", fifo)
     reader.join(timeout=30)
@@ -290,30 +301,12 @@ def test_a_read_only_descriptor_is_refused_before_the_work(capsys, tmp_path):
 
 def test_sigterm_during_an_rl_plan_keeps_its_checkpoint(tmp_path):
     """SIGTERM acts as Ctrl-C for RL too: it stops at the next round, writes the checkpoint, exit 130."""
-    import sys
-    import time
-
     from robot_ipp.planners.rl import load_checkpoint
-    from tests.conftest import start_foreground_job
 
     ck, out = tmp_path / "ck.pt", tmp_path / "p.json"
-    proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", "plan", "--world", "area_one", "--start", "0",
-                                 "--end", "0", "--budget", "20", "--episodes", "100000", "--checkpoint", str(ck),
-                                 "--out", str(out)], stderr=subprocess.PIPE, text=True)
-    seen: list[str] = []
-    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
-    reader.start()
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None and " ep" not in "".join(seen):
-        time.sleep(0.1)
-    assert proc.poll() is None, "".join(seen)
-    proc.send_signal(signal.SIGTERM)
-    try:
-        status = proc.wait(timeout=60.0)
-    finally:
-        proc.kill()
-    reader.join(timeout=10)
-    err = "".join(seen)
+    status, err = signalled_under_way(["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20",
+                                       "--episodes", "100000", "--checkpoint", ck, "--out", out], " ep",
+                                      lambda proc: proc.send_signal(signal.SIGTERM), wait_s=60.0)
     assert status == 130 and "interrupted after" in err and f"--resume {ck}" in err and "Traceback" not in err, err
     assert 0 < load_checkpoint(ck)["counters"]["episodes"] < 100000 and not out.exists()
 
