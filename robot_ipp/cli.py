@@ -548,8 +548,9 @@ def simulate_plan(plan: dict, world, kernel, out: Path, seed: int, params, quiet
     wp = world.vertices[np.asarray(plan["path"], dtype=int)]
     length = world.check_path(plan["path"])
     rec = McapRecorder(out, meta, atts)
-    bar = None if quiet or sys.stderr is None else tqdm(total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s",
-                                  file=sys.stderr, dynamic_ncols=True, desc="simulate")
+    bar = None if quiet or sys.stderr is None else tqdm(  # (None: stderr closed by the shell)
+        total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s", file=sys.stderr, dynamic_ncols=True,
+        desc="simulate")
 
     def progress(t, timeout):
         if bar is not None:

@@ -7,10 +7,9 @@ half-written file where a good one was, nor a temporary file behind.
 - A stream is written in place, without truncation: a path that exists and is no regular file
   (a device such as /dev/null, a FIFO), or one of the aliases of an open file descriptor
   (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/PID/fd/N, /proc/thread-self/fd/N), which may be a
-  shell's ``>`` or ``>>``
-  into a regular file whose other lines must stay. An alias of this process's own descriptor
-  is written through a copy of it (one offset with what the command prints). Renaming over a
-  device would put a file where it was.
+  shell's ``>`` or ``>>`` into a regular file whose other lines must stay. An alias of this
+  process's own descriptor is written through a copy of it (one offset with what the command
+  prints). Renaming over a device would put a file where it was.
 - The temporary name is the target's with ``.PID.tmp`` added, created exclusively, so a folder
   or another process's file of that name is never written over.
 - An OSError names the target, not the temporary file.
