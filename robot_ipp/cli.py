@@ -357,8 +357,13 @@ class _LazyBar:
             self.bar.close()
 
 
+def _no_bar(quiet: bool) -> bool:
+    """No progress bar: asked for (--quiet), or stderr closed by the shell (None)."""
+    return quiet or sys.stderr is None
+
+
 def _progress_bar(quiet: bool, planner: str):
-    if quiet or sys.stderr is None:  # (None: stderr closed by the shell)
+    if _no_bar(quiet):
         return None, None
     bar = _LazyBar("ep" if planner.startswith("rl") else "walk")
     return bar, bar
@@ -548,7 +553,7 @@ def simulate_plan(plan: dict, world, kernel, out: Path, seed: int, params, quiet
     wp = world.vertices[np.asarray(plan["path"], dtype=int)]
     length = world.check_path(plan["path"])
     rec = McapRecorder(out, meta, atts)
-    bar = None if quiet or sys.stderr is None else tqdm(  # (None: stderr closed by the shell)
+    bar = None if _no_bar(quiet) else tqdm(
         total=round(length / params.follow.max_speed * 1.3 + 1), unit="sim-s", file=sys.stderr, dynamic_ncols=True,
         desc="simulate")
 
@@ -618,7 +623,6 @@ def cmd_inspect(args) -> None:
         from robot_ipp.files import replacing
 
         k = run.samples_rss.shape[1] if run.samples_rss.size else 0
-        Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
         with replacing(args.csv, newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["index", "t_s", "x_m", "y_m", "distance_m"] + [f"rss_ap{j}_dbm" for j in range(k)])
@@ -747,7 +751,7 @@ def _run_bench(args, desc: str, out: Path, total: int, run) -> None:
     from tqdm import tqdm
 
     _writable(out, folder=True)
-    bar = None if args.quiet or sys.stderr is None else tqdm(total=total, unit="run", dynamic_ncols=True, desc=desc)
+    bar = None if _no_bar(args.quiet) else tqdm(total=total, unit="run", dynamic_ncols=True, desc=desc)
     counts = {"read back": 0, "computed": 0}
 
     def on_done(row, computed):
@@ -834,6 +838,7 @@ def _id_list(text: str | None, flag: str) -> tuple[int, ...] | None:
 
 
 def cmd_policy_train(args) -> None:
+    from robot_ipp.files import is_stream
     from robot_ipp.planners.policy import ConfigSpace, train_policy
     from robot_ipp.planners.rl import RLOptions
     from robot_ipp.plots import plot_policy_evals
@@ -844,8 +849,6 @@ def cmd_policy_train(args) -> None:
     model = RewardModel(world, world_kernel(world, args.kernel))
     space = ConfigSpace(args.budgets[0], args.budgets[1], _id_list(args.starts, "--starts"), _id_list(args.ends, "--ends"),
                         args.tour_frac)
-    from robot_ipp.files import is_stream
-
     out = _writable(args.out, kind="a checkpoint")
     beside = not is_stream(out)  # no evaluation files beside a device (/dev/null.evals.json)
     evals = _writable(out.with_name(out.stem + ".evals.json"), kind="a JSON file") if beside else None

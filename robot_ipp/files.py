@@ -72,6 +72,24 @@ def own_descriptor(path: str | Path) -> int | None:
     return int(m.group(3)) if m.group(2) in ("self", "thread-self", str(os.getpid())) else None
 
 
+def mode_of(path: str | Path) -> int | None:
+    """The permission bits of the regular file at ``path`` (what a file written in its place
+    keeps), or None where there is none."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return stat.S_IMODE(st.st_mode) if stat.S_ISREG(st.st_mode) else None
+
+
+def flush_standard_streams() -> None:
+    """Flush Python's stdout and stderr before their descriptors are written by other means;
+    either may be None (closed by the shell, ``>&-``)."""
+    for std in (sys.stdout, sys.stderr):
+        if std is not None:
+            std.flush()
+
+
 def _claim(target: Path) -> tuple[Path, int]:
     """A new empty file beside ``target`` for its next content, made with O_EXCL, with the mode of
     the file it will replace (the umask's for a new one): its path and open descriptor."""
@@ -82,9 +100,9 @@ def _claim(target: Path) -> tuple[Path, int]:
         except FileExistsError:
             continue
         try:
-            os.fchmod(fd, stat.S_IMODE(os.stat(target).st_mode))
-        except FileNotFoundError:
-            pass
+            mode = mode_of(target)
+            if mode is not None:
+                os.fchmod(fd, mode)
         except BaseException:
             os.close(fd)
             tmp.unlink(missing_ok=True)
@@ -142,9 +160,7 @@ def _stream(path, mode: str, newline: str | None) -> Iterator[IO]:
     own = own_descriptor(path)
     try:
         if own is not None:
-            for std in (sys.stdout, sys.stderr):
-                if std is not None:
-                    std.flush()
+            flush_standard_streams()
         fd = os.dup(own) if own is not None else os.open(path, os.O_WRONLY | os.O_APPEND)
     except OSError as e:
         raise _named(e, path) from None

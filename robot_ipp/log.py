@@ -29,7 +29,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,7 +58,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 from robot_ipp.errors import UserError, file_kind, no_file
-from robot_ipp.files import is_stream, replacing
+from robot_ipp.files import is_stream, mode_of, replacing
 from robot_ipp.sim.records import GridSnapshot, MissionResult, MissionSink, Sample
 from robot_ipp.world import World
 
@@ -143,8 +142,9 @@ class McapRecorder(MissionSink):
         self.part = part_path(self.out)
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.part, "wb")
-        if self.part.with_suffix("").is_file():  # a recording replaced keeps its mode
-            os.fchmod(self._fh.fileno(), stat.S_IMODE(self.part.with_suffix("").stat().st_mode))
+        mode = mode_of(self.part.with_suffix(""))  # a recording replaced keeps its mode
+        if mode is not None:
+            os.fchmod(self._fh.fileno(), mode)
         self.w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self.w.start(profile="", library="robot_ipp")
         self._channels: dict[str, int] = {}
@@ -417,7 +417,6 @@ def recover(broken: str | Path, out: str | Path) -> dict:
     counts = {"messages": 0, "attachments": 0, "metadata": 0, "channels": 0, "complete": False}
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
-    out.parent.mkdir(parents=True, exist_ok=True)
     with replacing(out, "wb") as dst, open(broken, "rb") as src:
         w = Writer(dst, compression=CompressionType.ZSTD)
         w.start(profile="", library="robot_ipp recover")

@@ -296,8 +296,7 @@ def _save(fig, out: Path) -> Path:
         plt.close(fig)
         raise
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with replacing(out, "wb") as fh:
+        with replacing(out, "wb") as fh:  # (it makes the folder)
             fig.savefig(fh, format="png")
     except OSError as e:
         raise UserError(f"cannot write {out}: {e.strerror}") from None

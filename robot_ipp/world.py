@@ -12,7 +12,6 @@ import json
 import logging
 import os
 import shutil
-import stat
 import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -22,7 +21,7 @@ import networkx as nx
 import numpy as np
 
 from robot_ipp.errors import UserError, is_number, shown
-from robot_ipp.files import write_text
+from robot_ipp.files import mode_of, write_text
 from robot_ipp.floorplan import FREE, FloorPlan, load_floorplan, save_floorplan
 
 log = logging.getLogger(__name__)
@@ -492,8 +491,9 @@ def build_world(
         load_world(staging)
         out.mkdir(exist_ok=True)
         for name_ in ("floorplan.png", WORLD_FILE):
-            if (out / name_).is_file():  # a world rebuilt (--force) keeps its files' modes
-                os.chmod(staging / name_, stat.S_IMODE((out / name_).stat().st_mode))
+            mode = mode_of(out / name_)  # a world rebuilt (--force) keeps its files' modes
+            if mode is not None:
+                os.chmod(staging / name_, mode)
             os.replace(staging / name_, out / name_)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -501,9 +501,8 @@ def build_world(
 
 
 def write_json_atomic(path: Path, obj: dict) -> None:
-    """Write a JSON file atomically (``files.replacing``: a crash never leaves half a file), creating
-    its folder."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write a JSON file atomically (``files.replacing``: a crash never leaves half a file, and its
+    folder is made)."""
     write_text(path, json.dumps(obj, indent=1) + "\n")
 
 

@@ -694,8 +694,7 @@ def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RL
         "archive": [[v, b, f, p] for (v, b), (f, p) in st.archive.items()],
         "elites": None if st.elites is None else [[f, p] for f, p in st.elites.walks],
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with replacing(path, "wb") as fh:
+    with replacing(path, "wb") as fh:  # (it makes the folder)
         torch.save(blob, fh)
 
 

@@ -22,20 +22,19 @@ from __future__ import annotations
 
 import contextlib
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from robot_ipp.files import flush_standard_streams
 
 
 @contextlib.contextmanager
 def quiet_stdout(fds: tuple[int, ...] = (1,)):
     """Silence C-level writes to stdout (pybullet prints URDF notes there), so that ``--json``
     output stays parseable; ``fds=(1, 2)`` silences stderr too."""
-    for std in (sys.stdout, sys.stderr):
-        if std is not None:  # (None: closed by the shell, >&-)
-            std.flush()
+    flush_standard_streams()
     saved = {}
     for fd in fds:
         try:
