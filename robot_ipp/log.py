@@ -140,7 +140,7 @@ class McapRecorder(MissionSink):
         check_no_part(out)
         self.out = Path(out)
         self.part = part_path(self.out)
-        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self.part.parent.mkdir(parents=True, exist_ok=True)  # (beside a link's target: made there, not by the link)
         self._fh = open(self.part, "wb")
         mode = mode_of(self.part.with_suffix(""))  # a recording replaced keeps its mode
         if mode is not None:

@@ -363,3 +363,12 @@ def test_policy_train_into_a_device_writes_no_evaluation_files_beside_it(capsys,
                      "--quiet", "--out", dev)
     assert rc == 0, err
     assert stat.S_ISCHR(os.stat(dev).st_mode) and [p.name for p in tmp_path.iterdir()] == ["mynull"]
+
+
+def test_a_recording_through_a_link_into_a_folder_not_made_yet_is_written_there(capsys, tmp_path):
+    assert run(capsys, *PLAN, "--out", tmp_path / "p.json")[0] == 0
+    link = tmp_path / "r.mcap"
+    link.symlink_to(tmp_path / "later" / "r.mcap")
+    rc, _, err = run(capsys, "simulate", "--plan", tmp_path / "p.json", "--out", link, "--quiet")
+    assert rc == 0, err
+    assert link.is_symlink() and (tmp_path / "later" / "r.mcap").read_bytes().startswith(b"\x89MCAP")
