@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -117,10 +116,12 @@ def replay_note(own: float, answer: float) -> str:
 def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None = None) -> None:
     """Print each run's answer, its replay, and the range of the other climbs (for each of ``shifts``,
     or with the run's own); then the mean range, and with ``shifts`` each one's mean over the runs."""
-    ranges, means = [], {}
+    ranges: list[float] = []
+    means: dict[float | None, list[float]] = {}
+    shift_arms: list[float | None] = [*shifts] if shifts else [None]
     for row in rows:
         own = None
-        for shift in shifts or [None]:
+        for shift in shift_arms:
             if own is None:
                 own, others = replayed_climbs(model, row, seeds, shift)
             else:
@@ -179,4 +180,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

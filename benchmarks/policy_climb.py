@@ -38,10 +38,10 @@ def mi_after(steps: list, before: float, k: int) -> float:
 
 
 def run_one(cell: dict) -> dict:
-    from robot_ipp.bench.policy import _model
+    from robot_ipp.bench.paper import paper_model
     from robot_ipp.planners import Problem, make_options, run_planner
 
-    problem = Problem(_model(cell["world"]), cell["start"], cell["end"], cell["budget"])
+    problem = Problem(paper_model(cell["world"]), cell["start"], cell["end"], cell["budget"])
     res = run_planner("policy", problem, np.random.default_rng(cell["seed"]),
                       make_options("policy", init_from=cell["policy"], polish=cell["trials"]))
     climb = res.extra["polish"]
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| world | v_s → v_t | B [m] | RL mean | {head} | seeds ≥ RL mean | climb [s] | RL run [s] |")
     print("|---|---|---:|---:|" + "---:|" * len(at) + "---:|---:|---:|")
     curves: dict[str, dict] = {}
-    shares = {k: [] for k in at}
+    shares: dict[int, list[float]] = {k: [] for k in at}
     for key in sorted({paper.config_key(r) for r in rows}):
         w, s, t, b = key
         rs = [r for r in rows if paper.config_key(r) == key]

@@ -36,7 +36,6 @@ import argparse
 import gzip
 import json
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -109,12 +108,13 @@ def probe(arm: str, seed: int, log: Path, episodes: int | None = None, model=Non
 
     n = episodes or paper.PROFILES["full"].rl_episodes[WORLD]
     with open_log(part, "w", log.suffix == ".gz") as out:
-        rl.new_state, rl.greedy_rollout, rl.TrainState.offer = seeded_state, logged_rollout, logged_offer
+        # the probe's hooks, put back below
+        rl.new_state, rl.greedy_rollout, rl.TrainState.offer = seeded_state, logged_rollout, logged_offer  # type: ignore[method-assign]
         try:
             res = run_planner("rl", problem, np.random.default_rng(seed),
                               make_options("rl", episodes=n, **(options or {})))
         finally:
-            rl.new_state, rl.greedy_rollout, rl.TrainState.offer = new_state, rollout, offer
+            rl.new_state, rl.greedy_rollout, rl.TrainState.offer = new_state, rollout, offer  # type: ignore[method-assign]
         write({"kind": "result", "f": res.mi, "path": res.path, "wall_s": res.wall_s, "arm": arm, "seed": seed,
                "options": options or {}, "episodes": n, "trained": res.episodes,
                "seeded_with": ga_mi if arm == "seeded" else None})
@@ -285,4 +285,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

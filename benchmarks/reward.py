@@ -62,7 +62,7 @@ def main(argv=None):
         t_direct = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        incr = []
+        incr: list[float] = []
         ev = model.evaluator(s)  # built once per start, rewound per walk, as planners use it
         root = ev.mark()
         for w in walks:

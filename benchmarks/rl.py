@@ -37,8 +37,10 @@ def speed(args):
             continue
         model = RewardModel.for_world(load_world(name), "paper")
         res = run_planner("rl", Problem(model, start, end, budget), np.random.default_rng(0), make_options("rl", episodes=effort))
-        print(f"{name:9} {f'<{start},{end},{budget:g}>':>14} {res.effort:7d} {res.episodes:8d} {res.effort - res.episodes:8d} "
-              f"{res.wall_s:9.1f} {res.extra.get('climb_s', 0.0):9.1f} {res.effort / res.wall_s:9.1f} "
+        spent = res.effort or 0  # RL reports its effort
+        trained = res.episodes or 0
+        print(f"{name:9} {f'<{start},{end},{budget:g}>':>14} {spent:7d} {trained:8d} {spent - trained:8d} "
+              f"{res.wall_s:9.1f} {res.extra.get('climb_s', 0.0):9.1f} {spent / res.wall_s:9.1f} "
               f"{res.extra['updates']:8d} {res.extra['env_steps']:10d} "
               f"{res.mi:9.4f}", flush=True)
 
@@ -54,7 +56,7 @@ def optimality(args):
     cells = paper.make_cells(prof, ("area_one",), planners=("rl", "brute"))
     out = Path(args.out)
     rows = paper.sweep(out, cells, args.workers)
-    by = {}
+    by: dict[tuple, dict[str, list[dict]]] = {}
     for r in rows:
         by.setdefault((r["end"], r["budget"]), {}).setdefault(r["planner"], []).append(r)
     print(f"results: {out}/cells; {len(rows)} runs")

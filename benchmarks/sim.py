@@ -21,7 +21,7 @@ from robot_ipp.planners import Problem, run_planner
 from robot_ipp.reward import RewardModel
 from robot_ipp.sim.mission import MissionParams, run_mission
 from robot_ipp.sim.physics import SOLVER_ITERATIONS, TIME_STEP
-from robot_ipp.sim.records import MissionSink
+from robot_ipp.sim.records import MissionResult, MissionSink
 from robot_ipp.world import load_world
 
 
@@ -38,6 +38,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--robot", default="diffbot")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error(f"--repeat must be >= 1, got {args.repeat}")
     print(f"machine: {platform.machine()} {platform.processor() or ''}, physics {1 / TIME_STEP:.0f} Hz, "
           f"{SOLVER_ITERATIONS} solver iterations, robot {args.robot}")
     print(f"{'world':9} {'logging':8} {'driven [m]':>10} {'sim [s]':>8} {'wall [s]':>8} {'RTF':>6} {'samples':>7} "
@@ -46,7 +48,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for name, world, model, path in cases():
             for logging in (False, True):
-                best = None
+                best: tuple[MissionResult, int] | None = None
                 for r in range(args.repeat):
                     out = Path(tmp) / f"{name}-{r}.mcap"
                     sink = McapRecorder(out, {"mission": {"bench": "1"}}, {}) if logging else MissionSink()
@@ -56,6 +58,7 @@ def main(argv=None):
                     size = out.stat().st_size if logging else 0
                     if best is None or res.wall_s < best[0].wall_s:
                         best = (res, size)
+                assert best is not None  # --repeat >= 1
                 res, size = best
                 bpm = f"{size / res.distance_m:7.0f}" if logging else f"{'-':>7}"
                 kb = f"{size / 1e3:9.0f}" if logging else f"{'-':>9}"

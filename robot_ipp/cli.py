@@ -9,11 +9,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robot_ipp import __version__
 from robot_ipp.errors import UserError, file_kind, no_file
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,8 +45,11 @@ def _ids(text: str) -> list[int]:
 
 
 def _points(text: str | None, what: str) -> np.ndarray | None:
-    if text is None:
-        return None
+    """Points 'x,y;x,y;...' [m] of an optional flag: None when it was not given."""
+    return None if text is None else _given_points(text, what)
+
+
+def _given_points(text: str, what: str) -> np.ndarray:
     try:
         pts = np.array([[float(c) for c in p.split(",")] for p in text.split(";") if p.strip()])
     except ValueError:
@@ -226,7 +233,7 @@ def cmd_world_render(args) -> None:
 def cmd_world_build(args) -> None:
     from robot_ipp.world import BuildParams, build_world
 
-    origin = (0.0, 0.0) if args.origin is None else tuple(_points(args.origin, "--origin")[0])
+    origin = (0.0, 0.0) if args.origin is None else tuple(_given_points(args.origin, "--origin")[0])
     _writable(args.out, folder=True)
     _apart({"the world's floor plan": Path(args.out) / "floorplan.png"}, {"--floorplan": args.floorplan})
     if (Path(args.out) / "world.json").is_file() and not args.force:
@@ -340,17 +347,19 @@ class _LazyBar:
     prints its one error line and no empty bar)."""
 
     def __init__(self, unit: str):
-        self.unit, self.bar = unit, None
+        self.unit = unit
+        self.bar: tqdm | None = None
 
     def __call__(self, done: int, total: int, stats: dict) -> None:
         if self.bar is None:
             from tqdm import tqdm
 
             self.bar = tqdm(unit=self.unit, dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
-        if total and self.bar.total != total:
-            self.bar.total = total
-        self.bar.update(done - self.bar.n)
-        self.bar.set_postfix({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in stats.items()}, refresh=False)
+        bar = self.bar
+        if total and bar.total != total:
+            bar.total = total
+        bar.update(done - bar.n)
+        bar.set_postfix({k: (f"{v:.4f}" if isinstance(v, float) else v) for k, v in stats.items()}, refresh=False)
 
     def close(self) -> None:
         if self.bar is not None:
@@ -812,8 +821,9 @@ def cmd_bench_policy(args) -> None:
     profile = PROFILES["quick" if args.quick else "full"]
     out, workers = _bench_setup(args, "policy")
     worlds = check_worlds(profile, tuple(args.worlds) if args.worlds else None)
-    reference = Path(args.reference or f"recordings/bench_paper{'_quick' if args.quick else ''}")
-    if args.reference is None and not (reference / "cells").is_dir():
+    given = Path(args.reference or f"recordings/bench_paper{'_quick' if args.quick else ''}")
+    reference: Path | None = given
+    if args.reference is None and not (given / "cells").is_dir():
         reference = None  # no bench paper results yet: zero-shot only
         print("robot-ipp: no bench paper results to compare with (give --reference DIR): zero-shot MI only",
               file=sys.stderr)
@@ -861,10 +871,11 @@ def cmd_policy_train(args) -> None:
         finally:
             if bar is not None:
                 bar.close()
-    if beside:
+    png = None
+    if evals is not None and evals_png is not None:
         write_json_atomic(evals, {"world": world.name, "space": vars(space), "episodes": res.episodes,
                                   "wall_s": res.wall_s, "evals": res.evals})
-    png = plot_policy_evals(res.evals, evals_png) if beside else None
+        png = plot_policy_evals(res.evals, evals_png)
     if res.interrupted:
         print(f"robot-ipp: interrupted after {res.episodes} episodes; the policy so far is in {out} (it plans and "
               "fine-tunes as it is)", file=sys.stderr)

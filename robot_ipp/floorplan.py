@@ -51,7 +51,8 @@ class FloorPlan:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.labels.shape  # type: ignore[return-value]
+        rows, cols = self.labels.shape
+        return rows, cols
 
     @property
     def extent(self) -> tuple[float, float, float, float]:

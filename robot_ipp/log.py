@@ -48,6 +48,7 @@ from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
+from foxglove_schemas_protobuf.Vector2_pb2 import Vector2
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.duration_pb2 import Duration
 from google.protobuf.timestamp_pb2 import Timestamp
@@ -65,7 +66,7 @@ from robot_ipp.world import World
 FRAME = "map"
 ROBOT_FRAME = "base_link"
 NS = 1_000_000_000
-LOG_LEVELS = {"DEBUG": 1, "INFO": 2, "WARN": 3, "ERROR": 4, "FATAL": 5}
+LOG_LEVELS = {"DEBUG": Log.DEBUG, "INFO": Log.INFO, "WARN": Log.WARNING, "ERROR": Log.ERROR, "FATAL": Log.FATAL}
 TOPICS = ("/tf", "/robot/pose", "/cmd_vel", "/map/scene", "/wifi/rss", "/wifi/samples", "/wifi/rss_grid", "/log",
           "/mission/status")
 RSS_RANGE = (-95.0, -30.0)
@@ -152,8 +153,8 @@ class McapRecorder(MissionSink):
         self.flush_every_s = flush_every_s
         self._next_flush = flush_every_s
         self.closed = self.moved = False
-        for name, data in metadata.items():
-            self.w.add_metadata(name, {k: v if isinstance(v, str) else json.dumps(v) for k, v in data.items()})
+        for name, entries in metadata.items():
+            self.w.add_metadata(name, {k: v if isinstance(v, str) else json.dumps(v) for k, v in entries.items()})
         for name, (media, data) in attachments.items():
             self.w.add_attachment(0, 0, name, media, data)
         self.w.flush()
@@ -210,14 +211,14 @@ class McapRecorder(MissionSink):
         data = np.stack([g.best_mean, g.std], axis=-1).astype("<f4")  # (rows, cols, 2), row-major, y-major
         msg = Grid(timestamp=_ts(t), frame_id=FRAME,
                    pose=Pose(position=Vector3(x=g.origin[0], y=g.origin[1], z=0.0), orientation=Quaternion(w=1.0)),
-                   column_count=cols, cell_size={"x": g.cell, "y": g.cell}, row_stride=cols * 8, cell_stride=8,
+                   column_count=cols, cell_size=Vector2(x=g.cell, y=g.cell), row_stride=cols * 8, cell_stride=8,
                    fields=[PackedElementField(name="best_mean", offset=0, type=PackedElementField.FLOAT32),
                            PackedElementField(name="std", offset=4, type=PackedElementField.FLOAT32)],
                    data=data.tobytes())
         self._write("/wifi/rss_grid", t, msg)
 
     def log(self, t: float, level: str, text: str) -> None:
-        self._write("/log", t, Log(timestamp=_ts(t), level=LOG_LEVELS.get(level, 2), message=text, name="robot_ipp"))
+        self._write("/log", t, Log(timestamp=_ts(t), level=LOG_LEVELS.get(level, Log.INFO), message=text, name="robot_ipp"))
 
     def tick(self, t: float) -> None:
         if t + 1e-9 >= self._next_flush:

@@ -16,7 +16,7 @@ from robot_ipp.floorplan import HEAVY, LIGHT  # noqa: E402
 from robot_ipp.world import World, check_not_world_file  # noqa: E402
 
 
-def map_grid(world: World, n_points: int = 20000) -> tuple[np.ndarray, tuple[int, int], tuple[float, ...]]:
+def map_grid(world: World, n_points: int = 20000) -> tuple[np.ndarray, tuple[int, int], tuple[float, float, float, float]]:
     """A regular grid over the floor plan: points (N, 2) [m], (rows, cols), extent."""
     xmin, xmax, ymin, ymax = world.floorplan.extent
     step = np.sqrt((xmax - xmin) * (ymax - ymin) / n_points)

@@ -107,6 +107,11 @@ class IncrementalMI:
     which is MI's chain rule: MI(y_V; y_A, y_n) - MI(y_V; y_A) = H(y_n | y_A) - H(y_n | y_A, y_V).
     """
 
+    _x: np.ndarray  # (capacity, 2) sample positions [m], the first n in use
+    _z: np.ndarray  # (capacity, n_vertices) rows of Z
+    _r: np.ndarray  # (capacity, capacity) R, lower triangular
+    _mi: np.ndarray  # (capacity + 1,) MI [nats] after each prefix of the samples
+
     def __init__(self, kernel: Kernel, xv: np.ndarray, xd: np.ndarray, capacity: int = 256):
         self.kernel = kernel
         self.s2 = kernel.noise

@@ -148,7 +148,7 @@ def validate_run(run: RunLog, png: str | Path | None = None, seed: int = 0) -> d
     rng = np.random.default_rng([seed, 4])
     comps = {}
     problem = Problem(model, plan["start"], plan["end"], float(plan["budget"]))
-    walk = WalkSpace(problem).random_walk(problem.start, problem.end, problem.budget, rng)
+    walk = WalkSpace(problem).problem_walk(rng)
     for name, path in (("shortest", world.shortest_path(plan["start"], plan["end"])), ("random", walk)):
         pos = arc_samples(world.vertices[np.asarray(path)], world.sample_interval)
         c, _ = sc.score(pos, sc.field.measure(pos, rng))

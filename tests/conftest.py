@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import signal
 import subprocess
 import time
+import types
 from pathlib import Path
 
 if os.environ.get("PYTEST_XDIST_WORKER"):  # pytest -n N: N workers share the cores, one thread each
@@ -20,6 +22,17 @@ from robot_ipp.floorplan import FREE, HEAVY, LIGHT, save_floorplan
 from robot_ipp.world import load_world
 
 REPO = Path(__file__).resolve().parent.parent
+BENCH = REPO / "benchmarks"
+
+
+def load_benchmark(name: str) -> types.ModuleType:
+    """The script ``benchmarks/NAME.py`` as a module (the folder is no package)."""
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    if spec is None or spec.loader is None:
+        raise FileNotFoundError(BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def v1(**over) -> dict:

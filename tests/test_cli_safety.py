@@ -52,7 +52,9 @@ def signalled_under_way(argv, marker: str, send, wait_s: float = 20.0) -> tuple[
     proc = start_foreground_job([sys.executable, "-m", "robot_ipp.cli", *map(str, argv)], stderr=subprocess.PIPE,
                                 text=True)
     seen: list[str] = []
-    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: proc.stderr.read(1), "")), daemon=True)
+    stderr = proc.stderr
+    assert stderr is not None  # stderr=PIPE
+    reader = threading.Thread(target=lambda: seen.extend(iter(lambda: stderr.read(1), "")), daemon=True)
     reader.start()
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None and marker not in "".join(seen):

@@ -1,8 +1,6 @@
 """benchmarks/climbs.py: its climbs are the planner's, from the kept walks, and bad input is one line."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,11 +10,9 @@ from robot_ipp.planners import Problem
 from robot_ipp.planners.local_search import hill_climb
 from robot_ipp.planners.rl import torch_cpu
 from robot_ipp.reward import RewardModel
+from tests.conftest import load_benchmark
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
-spec = importlib.util.spec_from_file_location("climbs", BENCH / "climbs.py")
-climbs = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(climbs)
+climbs = load_benchmark("climbs")
 
 
 def test_split_climbs_are_hill_climbs_drawn_in_turn_from_one_generator(area_two):

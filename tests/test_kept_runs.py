@@ -2,7 +2,6 @@
 of the paper's comparison) and the script that keeps them."""
 
 import gzip
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -17,12 +16,9 @@ from robot_ipp.errors import UserError
 from robot_ipp.planners import Problem, beyond_defaults, check_answer
 from robot_ipp.planners.rl import torch_cpu
 from robot_ipp.reward import RewardModel
-from tests.conftest import v1
+from tests.conftest import BENCH, load_benchmark, v1
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
-spec = importlib.util.spec_from_file_location("rl_variants", BENCH / "rl_variants.py")
-rl_variants = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(rl_variants)
+rl_variants = load_benchmark("rl_variants")
 
 KEPT = sorted((BENCH / "runs" / "cells").glob("*.json"))
 KEPT_RL = [p for p in KEPT if json.loads(p.read_text())["planner"] == "rl"]
@@ -406,12 +402,12 @@ def _table_rows(text: str) -> dict[tuple[str, str, str], dict[str, str]]:
     lines = text.splitlines()
     head = next(i for i, line in enumerate(lines) if line.startswith("| world | v_s → v_t | B [m] | rl |"))
     cols = [c.strip() for c in lines[head].strip("|").split("|")]
-    rows = {}
+    rows: dict[tuple[str, str, str], dict[str, str]] = {}
     for line in lines[head + 2:]:
         if not line.startswith("| "):
             break
         cells = [c.strip().strip("*") for c in line.strip("|").split("|")]
-        rows[tuple(cells[:3])] = dict(zip(cols[3:], cells[3:]))
+        rows[(cells[0], cells[1], cells[2])] = dict(zip(cols[3:], cells[3:]))
     return rows
 
 

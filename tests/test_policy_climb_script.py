@@ -1,8 +1,6 @@
 """benchmarks/policy_climb.py: the MI it reads at k trials is that of a climb of k trials, and bad
 input is one line."""
 
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,11 +8,9 @@ import pytest
 from robot_ipp.planners import Problem
 from robot_ipp.planners.local_search import hill_climb
 from robot_ipp.reward import RewardModel
+from tests.conftest import load_benchmark
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
-spec = importlib.util.spec_from_file_location("policy_climb", BENCH / "policy_climb.py")
-policy_climb = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(policy_climb)
+policy_climb = load_benchmark("policy_climb")
 
 
 def test_mi_after_k_trials_equals_a_climb_of_k_trials(area_one):

@@ -1,8 +1,6 @@
 """benchmarks/probe_basin.py: the basin probe's log is the run's own, and the run is the planner's."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,12 +8,9 @@ import pytest
 from robot_ipp.bench import paper
 from robot_ipp.planners import Problem, check_answer, make_options, rl, run_planner
 from robot_ipp.reward import RewardModel
-from tests.conftest import v1
+from tests.conftest import BENCH, load_benchmark, v1
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
-spec = importlib.util.spec_from_file_location("probe_basin", BENCH / "probe_basin.py")
-probe_basin = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(probe_basin)
+probe_basin = load_benchmark("probe_basin")
 
 EPISODES = 40
 

@@ -22,13 +22,13 @@ def test_proportional_sampling_and_weights():
     counts = np.zeros(4)
     for _ in range(500):
         b = buf.sample(20, beta=1.0, rng=rng)
-        counts += np.bincount(b.index, minlength=4)
+        counts += np.bincount(b.slot, minlength=4)
     assert counts / counts.sum() == pytest.approx([0.1, 0.2, 0.3, 0.4], abs=0.01)
     b = buf.sample(4, beta=1.0, rng=rng)
-    p = np.array([0.1, 0.2, 0.3, 0.4])[b.index]
+    p = np.array([0.1, 0.2, 0.3, 0.4])[b.slot]
     w = 1 / (4 * p)
     assert b.weight == pytest.approx(w / w.max())
-    assert b.seq.shape == (4, 2) and b.action.tolist() == b.index.tolist()
+    assert b.seq.shape == (4, 2) and b.action.tolist() == b.slot.tolist()
 
 
 def test_ring_buffer_and_state_round_trip():
@@ -42,4 +42,4 @@ def test_ring_buffer_and_state_round_trip():
         assert np.array_equal(getattr(copy, key), getattr(buf, key))
     assert copy.tree.total == pytest.approx(buf.tree.total)
     r1, r2 = np.random.default_rng(1), np.random.default_rng(1)
-    assert np.array_equal(copy.sample(2, 0.5, r1).index, buf.sample(2, 0.5, r2).index)
+    assert np.array_equal(copy.sample(2, 0.5, r1).slot, buf.sample(2, 0.5, r2).slot)

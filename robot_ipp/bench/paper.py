@@ -21,9 +21,11 @@ import math
 import platform
 import time
 from collections.abc import Callable
+from collections.abc import Set as AbstractSet
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +34,9 @@ from robot_ipp.errors import UserError
 from robot_ipp.files import replacing, write_text
 from robot_ipp.planners import options_fingerprint
 from robot_ipp.world import write_json_atomic
+
+if TYPE_CHECKING:
+    from robot_ipp.reward import RewardModel
 
 PLANNERS = ("rl", "ga", "greedy", "rg", "brute")
 SEEDED = ("rl", "ga")  # run once per seed; the others once (seed 0)
@@ -75,9 +80,10 @@ def make_cells(profile: Profile, worlds: tuple[str, ...] = WORLDS, seeds: int | 
                 for planner in planners:
                     if planner == "brute" and budget > profile.brute_budgets.get(world, -1.0):
                         continue
-                    options = {"rl": {"episodes": profile.rl_episodes[world]},
-                               "ga": {"generations": profile.ga_generations[world]},
-                               "brute": {"time_limit": profile.brute_cap_s}}.get(planner, {})
+                    effort: dict[str, dict[str, float]] = {"rl": {"episodes": profile.rl_episodes[world]},
+                                                           "ga": {"generations": profile.ga_generations[world]},
+                                                           "brute": {"time_limit": profile.brute_cap_s}}
+                    options = effort.get(planner, {})
                     defaults = options_fingerprint(planner, **options)
                     for seed in range(seeds if planner in SEEDED else 1):
                         out.append({"world": world, "start": 0, "end": end, "budget": float(budget),
@@ -90,18 +96,21 @@ def cell_id(cell: dict) -> str:
     return f"{cell['world']}-{cell['start']}-{cell['end']}-B{cell['budget']:g}-{cell['planner']}{opts}-s{cell['seed']}"
 
 
-_MODELS: dict[str, object] = {}
+@functools.cache
+def paper_model(world: str) -> RewardModel:
+    """The reward model of a shipped world under the ``paper`` kernel preset, loaded once per
+    (worker) process: every cell of a bench runs on it."""
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world
+
+    return RewardModel.for_world(load_world(world), "paper")
 
 
 def run_cell(cell: dict) -> dict:
     """Run one cell (in a worker process); returns the cell with its result."""
     from robot_ipp.planners import Problem, make_options, run_planner
-    from robot_ipp.reward import RewardModel
-    from robot_ipp.world import load_world
 
-    if cell["world"] not in _MODELS:
-        _MODELS[cell["world"]] = RewardModel.for_world(load_world(cell["world"]), "paper")
-    problem = Problem(_MODELS[cell["world"]], cell["start"], cell["end"], cell["budget"])
+    problem = Problem(paper_model(cell["world"]), cell["start"], cell["end"], cell["budget"])
     res = run_planner(cell["planner"], problem, np.random.default_rng(cell["seed"]),
                       make_options(cell["planner"], **cell["options"]))
     row = {**cell, "mi": res.mi, "cost": res.cost, "wall_s": res.wall_s, "path": res.path,
@@ -197,7 +206,7 @@ def summarise(rows: list[dict]) -> dict[tuple, dict[str, dict]]:
     groups: dict[tuple, dict[str, list[dict]]] = {}
     for r in rows:
         groups.setdefault(config_key(r), {}).setdefault(r["planner"], []).append(r)
-    out = {}
+    out: dict[tuple, dict[str, dict]] = {}
     for key in sorted(groups):
         out[key] = {}
         for planner, rs in groups[key].items():
@@ -423,12 +432,12 @@ def seeds_saved(out_dir: Path) -> int:
 
 
 def read_back(out_dir: Path, cells: list[dict], ident: Callable[[dict], str] = cell_id,
-              skip: set[str] = frozenset()) -> list[dict]:
+              skip: AbstractSet[str] = frozenset()) -> list[dict]:
     """The finished rows saved in ``out_dir/cells`` for ``cells`` (those whose id is not in ``skip``)."""
     return [r for c in cells if ident(c) not in skip and (r := read_cell(out_dir / "cells" / f"{ident(c)}.json", c))]
 
 
-def saved_rows(out_dir: Path, profile: Profile, skip: set[str] = frozenset()) -> list[dict]:
+def saved_rows(out_dir: Path, profile: Profile, skip: AbstractSet[str] = frozenset()) -> list[dict]:
     """Every finished run of ``profile``'s cells saved in ``out_dir/cells`` (all worlds, and as many
     seeds as any saved run has), but those whose id is in ``skip``: what the reports cover."""
     return read_back(out_dir, make_cells(profile, WORLDS, max(profile.seeds, seeds_saved(out_dir))), skip=skip)

@@ -87,18 +87,6 @@ def policy_id(cell: dict) -> str:
     return f"{cell['world']}-{cell['start']}-{cell['end']}-B{cell['budget']:g}-{cell['policy']}-target{target}"
 
 
-_MODELS: dict[str, object] = {}
-
-
-def _model(world: str):
-    from robot_ipp.reward import RewardModel
-    from robot_ipp.world import load_world
-
-    if world not in _MODELS:
-        _MODELS[world] = RewardModel.for_world(load_world(world), "paper")
-    return _MODELS[world]
-
-
 FINE_TUNE = {"polish_share": 0.0}
 """fine-tuning's options beyond the RL defaults: no climb, so the episodes it took to match the
 target are training episodes (a climb's trials are not; a run stopped in the climb keeps its
@@ -111,15 +99,16 @@ def run_policy_cell(cell: dict) -> dict:
     """Train a policy, or evaluate one on a configuration (zero-shot, then fine-tune to the target)."""
     from robot_ipp.planners import Problem, make_options, run_planner
 
-    model = _model(cell["world"])
+    model = paper.paper_model(cell["world"])
     if cell["planner"] == "policy-train":
         from robot_ipp.planners.policy import ConfigSpace, train_policy
         from robot_ipp.planners.rl import RLOptions
 
         lo, hi = cell["options"]["budgets"]
-        res = train_policy(model, ConfigSpace(lo, hi), RLOptions(episodes=cell["options"]["episodes"]),
-                           np.random.default_rng(cell["seed"]), cell["_out"])
-        return {**cell, "mi": res.evals[-1]["mean_mi"], "wall_s": res.wall_s, "evals": res.evals, "complete": True}
+        trained = train_policy(model, ConfigSpace(lo, hi), RLOptions(episodes=cell["options"]["episodes"]),
+                               np.random.default_rng(cell["seed"]), cell["_out"])
+        return {**cell, "mi": trained.evals[-1]["mean_mi"], "wall_s": trained.wall_s, "evals": trained.evals,
+                "complete": True}
     problem = Problem(model, cell["start"], cell["end"], cell["budget"])
     zs = run_planner("policy", problem, np.random.default_rng(cell["seed"]), make_options("policy", init_from=cell["_policy"]))
     row = {**cell, "zero_shot_mi": zs.mi, "zero_shot_path": zs.path, "zero_shot_s": zs.wall_s}
@@ -174,11 +163,11 @@ def markdown(rows: list[dict], trains: list[dict], profile: PolicyProfile, meta:
         frac = r["zero_shot_mi"] / ref if ref else None
         if frac is not None:
             fracs.append(frac)
-        eps = "—" if ref is None else (str(r["episodes"]) if r["matched"] else f"> {r['options']['cap']} "
-                                       f"(best {r['mi']:.4f})")
+        tuned = "—" if ref is None else (str(r["episodes"]) if r["matched"] else f"> {r['options']['cap']} "
+                                         f"(best {r['mi']:.4f})")
         out.append(f"| {r['world']} | {r['start']} → {r['end']} | {r['budget']:g} | "
                    f"{'—' if ref is None else f'{ref:.4f}'} | {r['zero_shot_mi']:.4f} | "
-                   f"{'—' if frac is None else f'{100 * frac:.1f} %'} | {eps} |")
+                   f"{'—' if frac is None else f'{100 * frac:.1f} %'} | {tuned} |")
     if fracs:
         matched = [r for r in rows if r["target"] is not None]
         n_m = sum(r["matched"] for r in matched)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_ipp.bench.paper import pick_worlds, read_back, sweep, sweep_clock
+from robot_ipp.bench.paper import paper_model, pick_worlds, read_back, sweep, sweep_clock
 from robot_ipp.bench.runner import check_workers
 from robot_ipp.files import replacing, write_text
 from robot_ipp.planners import options_fingerprint
@@ -145,18 +145,11 @@ def transfer_id(cell: dict) -> str:
             f"-ep{cell['options']['episodes']}-s{cell['seed']}")
 
 
-_MODELS: dict[str, object] = {}
-
-
 def run_transfer_cell(cell: dict) -> dict:
     """One base or target run (in a worker process): the cell with its result and learning curve."""
     from robot_ipp.planners import Problem, make_options, run_planner
-    from robot_ipp.reward import RewardModel
-    from robot_ipp.world import load_world
 
-    if cell["world"] not in _MODELS:
-        _MODELS[cell["world"]] = RewardModel.for_world(load_world(cell["world"]), "paper")
-    problem = Problem(_MODELS[cell["world"]], cell["start"], cell["end"], cell["budget"])
+    problem = Problem(paper_model(cell["world"]), cell["start"], cell["end"], cell["budget"])
     extra = {"checkpoint": cell["_checkpoint"]} if "_checkpoint" in cell else {}
     if cell.get("_init_from"):
         extra["init_from"] = cell["_init_from"]

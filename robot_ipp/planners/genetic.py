@@ -70,8 +70,7 @@ class _GA:
         return self.problem.world.check_path(list(walk))
 
     def random_walk(self) -> tuple[int, ...]:
-        p = self.problem
-        return tuple(self.space.random_walk(p.start, p.end, p.budget, self.rng))
+        return tuple(self.space.problem_walk(self.rng))
 
     def select(self, pop: list[tuple[int, ...]], fit: np.ndarray) -> tuple[int, ...]:
         idx = self.rng.choice(len(pop), size=self.opts.tournament, replace=False)

@@ -84,15 +84,11 @@ class SteinerRouter:
                 g.add_edge(_DUMMY, v, weight=0.0 if v in (s, t) else big)
         self.solves += 1
         real = [w for a, b, w in g.edges(data="weight") if _DUMMY not in (a, b)]
-        cycle, best = None, np.inf
-        for move in _MOVES:
-            c = nx.approximation.simulated_annealing_tsp(
-                g, "greedy", source=s, temp=float(np.mean(real)), move=move, max_iterations=self.iterations,
-                seed=int(self.rng.integers(2**31)))
-            w = sum(g[a][b]["weight"] for a, b in zip(c[:-1], c[1:]))
-            if w < best:
-                cycle, best = c, w
-        cycle = cycle[:-1]  # networkx closes the cycle at the source
+        cycles = [nx.approximation.simulated_annealing_tsp(
+            g, "greedy", source=s, temp=float(np.mean(real)), move=move, max_iterations=self.iterations,
+            seed=int(self.rng.integers(2**31))) for move in _MOVES]
+        # the first of the shortest; networkx closes the cycle at the source
+        cycle = min(cycles, key=lambda c: sum(g[a][b]["weight"] for a, b in zip(c[:-1], c[1:])))[:-1]
         if t == s:
             return cycle[1:]
         k = cycle.index(_DUMMY)

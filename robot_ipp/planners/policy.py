@@ -170,7 +170,8 @@ def train_policy(model: RewardModel, space: ConfigSpace, opts: rl.RLOptions, rng
                            policy={"space": space_json, "evals": evals, "validation": validation})
 
     def report(done: int, total: int, stats: dict) -> None:
-        progress(done, total, {"zero_shot_mi": evals[-1]["mean_mi"], "eps": stats["eps"]})
+        if progress is not None:  # always (it is passed on only then); for the type checker
+            progress(done, total, {"zero_shot_mi": evals[-1]["mean_mi"], "eps": stats["eps"]})
 
     evaluate()
     interrupted = rl.learn(st, opts, rng, device, draw, after_round, save, report if progress else None, mask_np,

@@ -99,12 +99,16 @@ class _RecursiveGreedy:
         """(gain, tail) of RG(s, t, budget, X = the evaluator's walk, depth); None if infeasible."""
         if self.dist[s, t] > budget + BUDGET_EPS:
             return None
+        return self.solve_feasible(s, t, budget, depth)
+
+    def solve_feasible(self, s: int, t: int, budget: float, depth: int) -> tuple[float, tuple[int, ...]]:
+        """``solve`` where the shortest leg s -> t is known to fit the budget."""
         if depth == 0:
             tail = self.legs(s, t)
             return self.gain(tail), tail
         if depth == 1:
             return self._best_detour(s, t, budget)
-        best = self.solve(s, t, budget, depth - 1)
+        best = self.solve_feasible(s, t, budget, depth - 1)
         ev = self.ev
         for v in self.middles(s, t, budget):
             tried: set[tuple[int, ...]] = set()
@@ -138,7 +142,9 @@ class _RecursiveGreedy:
                 tail = self.legs(s, v, t)
                 cands.append((float(self.dist[s, v] + self.dist[v, t]), self.gain(tail), tail))
             cands.sort(key=lambda c: c[0])
-            costs, running, best = [], [], (-np.inf, ())
+            costs: list[float] = []
+            running: list[tuple[float, tuple[int, ...]]] = []
+            best: tuple[float, tuple[int, ...]] = (-np.inf, ())
             for cost, g, tail in cands:
                 if g > best[0]:
                     best = (g, tail)
@@ -154,7 +160,7 @@ def plan_rg(problem: Problem, rng: np.random.Generator, opts: RGOptions, progres
     t0 = time.perf_counter()
     rg = _RecursiveGreedy(problem, opts)
     f0 = rg.ev.f
-    gain, tail = rg.solve(problem.start, problem.end, problem.budget, opts.depth)
+    gain, tail = rg.solve_feasible(problem.start, problem.end, problem.budget, opts.depth)  # Problem checked it fits
     path = [problem.start, *tail]
     if progress is not None:
         progress(1, 1, {"best_mi": f0 + gain})

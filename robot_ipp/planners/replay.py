@@ -21,7 +21,7 @@ import numpy as np
 
 class Batch(NamedTuple):
     """A sampled mini-batch. seq: (B, L) vertex ids padded with -1; s_len: (B,) |s|; boot: (B,) |s''|;
-    action: (B,); reward: (B,) n-step return [nats]; done: (B,) bool; weight: (B,) IS weights; index: (B,) slots;
+    action: (B,); reward: (B,) n-step return [nats]; done: (B,) bool; weight: (B,) IS weights; slot: (B,) slots;
     end: (B,) v_t and budget: (B,) B [m] of each transition's configuration."""
 
     seq: np.ndarray
@@ -31,7 +31,7 @@ class Batch(NamedTuple):
     reward: np.ndarray
     done: np.ndarray
     weight: np.ndarray
-    index: np.ndarray
+    slot: np.ndarray
     end: np.ndarray
     budget: np.ndarray
 

@@ -363,6 +363,14 @@ class RLOptions:
         does not climb (so a run that only trains keeps the fingerprint it had before the option)."""
         return frozenset() if climb_trials(self) else frozenset({"polish_shift"})
 
+    @property
+    def n_episodes(self) -> int:
+        """``episodes`` once the run has resolved it (``plan_rl``, ``train_policy``): the N the
+        schedules are laid out over."""
+        if self.episodes is None:
+            raise ValueError("RLOptions.episodes is resolved by the run (plan_rl, train_policy) before it is read")
+        return self.episodes
+
     def __post_init__(self) -> None:
         # a whole number of steps is held as an int, so 25.0 has the default's fingerprint (25: the
         # fingerprint is the options' JSON, where 25 and 25.0 differ)
@@ -392,6 +400,13 @@ class QNet(nn.Module):
     ``forward`` and ``step`` take each sequence's v_t and B (``end``, ``budget``), which only
     ``CondQNet`` reads.
     """
+
+    # buffers (register_buffer), declared for the type checker
+    coords: torch.Tensor  # (n, 2) vertex coordinates, normalised
+    edge_len: torch.Tensor  # (n, n) edge lengths [m] (with ``budget``)
+    to_end: torch.Tensor  # (n,) shortest-path lengths to v_t [m] (with ``budget``)
+    correlation: torch.Tensor  # (n, n) kernel correlations (with ``coverage``)
+    value: nn.Linear | None
 
     def __init__(self, coords: torch.Tensor, hidden: int, embed: int, dueling: bool = True,
                  budget: BudgetContext | None = None, in_features: int | None = None, visits: bool = False,
@@ -431,10 +446,11 @@ class QNet(nn.Module):
 
     def _q(self, out: torch.Tensor, visits: torch.Tensor | None = None) -> torch.Tensor:
         parts = [out]
-        if self.with_visits:
-            parts.append(torch.clamp(visits, max=3.0) / 3.0)
-        if self.with_coverage:
-            parts.append(torch.tanh(visits @ self.correlation))
+        if visits is not None:  # given exactly when counts_visits
+            if self.with_visits:
+                parts.append(torch.clamp(visits, max=3.0) / 3.0)
+            if self.with_coverage:
+                parts.append(torch.tanh(visits @ self.correlation))
         if len(parts) > 1:
             out = torch.cat(parts, dim=-1)
         adv = self.head(out)
@@ -488,6 +504,8 @@ class CondQNet(QNet):
     ``QNet``): revisits gain little MI, in every configuration alike. Trained by ``train_policy`` on configurations
     drawn at random; plans an unseen one zero-shot (``plan_zero_shot``) or fine-tunes from there.
     """
+
+    shortest: torch.Tensor  # (n, n) shortest-path lengths [m], a buffer
 
     def __init__(self, coords: torch.Tensor, edge_len: torch.Tensor, shortest: torch.Tensor, scale: float,
                  hidden: int, embed: int, dueling: bool = True):
@@ -767,6 +785,8 @@ def init_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, devi
     learned parameters are copied. Returns the state and the options with the checkpoint's network
     shape. One-line UserError for a checkpoint of another world or of another shape."""
     path = opts.init_from
+    if path is None:
+        raise ValueError("init_state needs opts.init_from")
     src = load_checkpoint(path)
     check_compatible(src, problem, path)
     opts = replace(opts, **checkpoint_network(src))
@@ -809,7 +829,7 @@ def valid_transitions(rep: PrioritizedReplay, problem: Problem) -> np.ndarray:
 
 
 def epsilon(opts: RLOptions, episode: int) -> float:
-    decay = max(1, min(opts.eps_decay_epochs * opts.epoch_episodes, opts.episodes // 2))
+    decay = max(1, min(opts.eps_decay_epochs * opts.epoch_episodes, opts.n_episodes // 2))
     start = EPS_START if opts.eps_start is None else opts.eps_start
     return start + (opts.eps_end - start) * min(1.0, episode / decay)
 
@@ -823,7 +843,7 @@ def noise_scale(opts: RLOptions, episode: int) -> float:
     """The value noise's standard deviation at ``episode`` (see ``q_noise`` and ``q_noise_decay``)."""
     if not opts.q_noise_decay:
         return opts.q_noise
-    return opts.q_noise * max(0.0, 1.0 - episode / opts.episodes)
+    return opts.q_noise * max(0.0, 1.0 - episode / opts.n_episodes)
 
 
 def episode_noise(opts: RLOptions, k: int, n: int, rng: np.random.Generator, episode: int = 0) -> np.ndarray:
@@ -935,7 +955,7 @@ def train_step(st: TrainState, opts: RLOptions, rng: np.random.Generator, mask: 
     loss.backward()
     nn.utils.clip_grad_norm_(st.qnet.parameters(), opts.grad_clip)
     st.optim.step()
-    st.replay.update_priorities(b.index, (q_sa - y).detach().cpu().numpy())
+    st.replay.update_priorities(b.slot, (q_sa - y).detach().cpu().numpy())
     st.updates += 1
     if st.updates % opts.target_every == 0:
         st.target.load_state_dict(st.qnet.state_dict())
@@ -991,6 +1011,8 @@ def greedy_rollout(env: IPPEnv, qnet: QNet, mask_np: np.ndarray | None, device,
             qv = q[0].cpu().numpy()
             a = int(max(valid, key=lambda v: qv[v]))
         else:
+            if mask_np is None:
+                raise ValueError("greedy_rollout needs mask_np unless constrained")
             a = int((q[0].cpu().numpy() + mask_np[env.path[-1]]).argmax())
         _, _, done, _, info = env.step(a)
         if done:
@@ -1031,16 +1053,16 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
     last_ckpt = st.episodes // opts.checkpoint_every
     returns = keep_best and go_explore
     archive = st.archive if returns and opts.go_explore_from == "archive" else None  # kept only when drawn from
-    while st.episodes < opts.episodes:
+    while st.episodes < opts.n_episodes:
         eps = epsilon(opts, st.episodes)
         eps_rows = episode_epsilons(opts, eps)
-        beta = opts.per_beta0 + (1.0 - opts.per_beta0) * min(1.0, st.episodes / opts.episodes)
-        k = min(opts.envs, opts.episodes - st.episodes)
+        beta = opts.per_beta0 + (1.0 - opts.per_beta0) * min(1.0, st.episodes / opts.n_episodes)
+        k = min(opts.envs, opts.n_episodes - st.episodes)
         envs = draw(k)
         active = list(range(k))
         visited = [{e.start} for e in envs]
         noise = episode_noise(opts, k, len(mask_np), rng, st.episodes)
-        returning = opts.go_explore_start * opts.episodes <= st.episodes < opts.go_explore_end * opts.episodes
+        returning = opts.go_explore_start * opts.n_episodes <= st.episodes < opts.go_explore_end * opts.n_episodes
         walks = None
         if returns and returning:
             walks = return_walks(opts, st, archive)
@@ -1101,7 +1123,7 @@ def learn(st: TrainState, opts: RLOptions, rng: np.random.Generator, device, dra
                              "wall_s": st.elapsed_s + time.perf_counter() - t0})
             del st.epoch_rewards[:m], st.epoch_valid[:m]
         if progress is not None:
-            progress(st.episodes, opts.episodes, {"best_mi": st.best_mi, "eps": eps})
+            progress(st.episodes, opts.n_episodes, {"best_mi": st.best_mi, "eps": eps})
         stop = opts.stop is not None and opts.stop()
         if save is not None and (st.episodes // opts.checkpoint_every > last_ckpt or stop):
             last_ckpt = st.episodes // opts.checkpoint_every
@@ -1120,7 +1142,7 @@ def check_count(name: str, v, least: int, what: str = "") -> None:
 def check_options(opts: RLOptions) -> None:
     if opts.exploration not in ("constrained", "naive"):
         raise UserError(f"exploration must be 'constrained' or 'naive', got '{opts.exploration}'")
-    if opts.episodes < 1:
+    if opts.n_episodes < 1:
         raise UserError(f"{option_name('episodes')} must be >= 1, got {opts.episodes}")
     if not opts.eps_spread >= 1.0:
         raise UserError(f"eps_spread must be >= 1 (the ratio of the highest to the lowest exploration rate), got {opts.eps_spread}")
@@ -1197,12 +1219,12 @@ def within_effort(opts: RLOptions) -> RLOptions:
     if not opts.polish_share:
         return opts
     trials = share_trials(opts)
-    return replace(opts, episodes=opts.episodes - trials, polish=trials, polish_share=0.0)
+    return replace(opts, episodes=opts.n_episodes - trials, polish=trials, polish_share=0.0)
 
 
 def polish_starts(st: TrainState, opts: RLOptions) -> list[list[int]]:
     """The walks ``polish`` climbs from (``RLOptions.polish_from``), the run's best walk first."""
-    best = list(st.best_path)
+    best = list(st.best_path or ())  # a run that found no walk has raised before its climb
     if opts.polish_from != "elites" or st.elites is None:
         return [best]
     return [best] + [list(w) for _, w in st.elites.walks if list(w) != best][: st.elites.size - 1]
@@ -1220,7 +1242,7 @@ def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generat
 
     def step(trial: int, f: float) -> bool:
         nonlocal halted
-        halted = halted or ask(ran + trial, max(best, f))
+        halted = halted or (ask is not None and ask(ran + trial, max(best, f)))
         return halted
 
     for i, w in enumerate(starts):
@@ -1299,16 +1321,18 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             valid, f, path = greedy_rollout(probe, st.qnet, mask_np, device)
             if valid:
                 st.offer(f, path)
-        if opts.imitate_every and len(st.best_path or ()) > 1 and st.episodes >= opts.imitate_start and \
+        best = st.best_path
+        if opts.imitate_every and best is not None and len(best) > 1 and st.episodes >= opts.imitate_start and \
                 st.episodes // opts.imitate_every > before // opts.imitate_every:
-            imitate(st.best_path)
-            runner_up = elite_turn(st.elites, st.best_path, st.episodes // opts.imitate_every)
-            if runner_up is not None and st.episodes <= opts.elite_until * opts.episodes:
+            imitate(best)
+            runner_up = elite_turn(st.elites, best, st.episodes // opts.imitate_every)
+            if runner_up is not None and st.episodes <= opts.elite_until * opts.n_episodes:
                 imitate(runner_up)
 
-    def save() -> None:
-        save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0,
-                        polish_rng=polish_rng)
+    def save() -> None:  # passed on only with a checkpoint
+        if opts.checkpoint is not None:
+            save_checkpoint(opts.checkpoint, st, problem, opts, rng, st.elapsed_s + time.perf_counter() - t0,
+                            polish_rng=polish_rng)
 
     go_explore = go_explore_applies(problem, opts)
     interrupted = learn(st, opts, rng, device, draw, after_round, save if opts.checkpoint else None, progress, mask_np,
@@ -1319,7 +1343,8 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     if st.best_path is None:
         raise UserError(f"no valid path found in {st.episodes} episodes ({opts.exploration} exploration); "
                         f"train for more --episodes")
-    path, mi, extra, trials = st.best_path, st.best_mi, {}, 0
+    path, mi, trials = st.best_path, st.best_mi, 0
+    extra: dict[str, object] = {}
     if polish_rng is not None and not interrupted:  # a stopped run climbs once it is resumed and trained to its end
         starts, trained, stopped = polish_starts(st, opts), st.episodes, False
 

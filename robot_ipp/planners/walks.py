@@ -89,6 +89,15 @@ class WalkSpace:
             if a == dst:
                 return walk
 
+    def problem_walk(self, rng: np.random.Generator) -> list[int]:
+        """A random walk v_s -> v_t within the problem's budget, as ``random_walk`` draws it. One
+        exists for every problem ``Problem`` accepted (v_t within the budget of v_s)."""
+        p = self.problem
+        walk = self.random_walk(p.start, p.end, p.budget, rng)
+        if walk is None:
+            raise ValueError(f"no walk {p.start} -> {p.end} fits the budget {p.budget:g} m")
+        return walk
+
     def mutate(self, walk: tuple[int, ...], budget: float, rng: np.random.Generator) -> tuple[int, ...]:
         """The GA's mutation: a random sub-walk walk[i..j] (i < j drawn uniformly) replaced by a
         random walk walk[i] -> walk[j] (``random_walk``) within what the rest of the walk leaves
