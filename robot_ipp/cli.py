@@ -433,11 +433,17 @@ def cmd_plan(args, loaded=None) -> None:
                 else f"{res.episodes} episodes")
         print(f"robot-ipp: interrupted after {done}{where}; no plan was written", file=sys.stderr)
         raise SystemExit(130)
+    seed = args.seed
+    if getattr(args, "resume", None) and res.extra.get("seed") is not None:  # the seed the resumed run began with
+        seed = res.extra["seed"]
+        if seed != args.seed:
+            print(f"robot-ipp: the run resumed from {args.resume} began with --seed {seed}; the plan records that seed "
+                  f"(a resumed run draws from its checkpoint, not from --seed {args.seed})", file=sys.stderr)
     plan = {
         "planner": args.planner, "world": world.name, "start": args.start, "end": args.end, "budget": args.budget,
         "path": res.path, "mi": res.mi, "cost": res.cost, "episodes": res.episodes, "effort": res.effort,
         "wall_s": res.wall_s,
-        "seed": args.seed, "kernel": {"preset": args.kernel or world.kernel.get("default", "fitted"), **kernel.to_json()},
+        "seed": seed, "kernel": {"preset": args.kernel or world.kernel.get("default", "fitted"), **kernel.to_json()},
         "world_dir": str(world.root), "n_samples": len(problem.model.samples(res.path)),
     }
     for key in ("complete", "walks", "exploration", "evaluations", "walks_scored", "polish", "climb_s"):

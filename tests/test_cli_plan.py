@@ -1,8 +1,10 @@
 import json
 
 import pytest
+import torch
 
 from robot_ipp.cli import main
+from robot_ipp.planners.rl import load_checkpoint
 from robot_ipp.reward import RewardModel
 
 PLAN_KEYS = {"planner", "world", "start", "end", "budget", "path", "mi", "cost", "episodes", "wall_s", "seed"}
@@ -45,13 +47,27 @@ def test_plan_brute_and_progress_bar(capsys):
 
 
 def test_plan_checkpoint_and_resume(capsys, tmp_path):
+    """A resumed plan records the seed its run began with (a resumed run draws from its checkpoint,
+    whatever --seed says), and says so when --seed differs; a checkpoint from before the seed was
+    kept records --seed."""
     ck = str(tmp_path / "ck.pt")
     common = ["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet", "--json"]
-    rc, _, err = run(capsys, *common, "--episodes", "40", "--checkpoint", ck)
+    rc, text, err = run(capsys, *common, "--episodes", "40", "--checkpoint", ck, "--seed", "3")
     assert rc == 0, err
+    assert json.loads(text)["seed"] == 3 and err == ""
     rc, text, err = run(capsys, *common, "--episodes", "80", "--resume", ck, "--checkpoint", ck)
     assert rc == 0, err
-    assert json.loads(text)["episodes"] == 80
+    plan = json.loads(text)
+    assert plan["episodes"] == 80 and plan["seed"] == 3
+    assert err.strip() == (f"robot-ipp: the run resumed from {ck} began with --seed 3; the plan records that seed "
+                           "(a resumed run draws from its checkpoint, not from --seed 0)")
+    rc, text, err = run(capsys, *common, "--episodes", "80", "--resume", ck, "--seed", "3")
+    assert rc == 0 and json.loads(text)["seed"] == 3 and err == ""
+    blob = load_checkpoint(ck)
+    del blob["seed"]  # as a checkpoint written before the seed was kept
+    torch.save(blob, ck)
+    rc, text, err = run(capsys, *common, "--episodes", "80", "--resume", ck, "--seed", "5")
+    assert rc == 0 and json.loads(text)["seed"] == 5 and err == ""
 
 
 def test_plan_rl_polish_records_the_climb(capsys, area_one):

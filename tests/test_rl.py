@@ -205,6 +205,8 @@ def test_checkpoint_resume_equals_uninterrupted_run(model, tmp_path, extra):
     assert straight.extra["go_explore"] == (opts.go_explore > 0 and opts.go_explore_min_steps <= 8)  # 20 m: 8 steps
     assert [r["avg_reward"] for r in resumed.extra["curve"]] == [r["avg_reward"] for r in straight.extra["curve"]]
     assert resumed.extra["updates"] == straight.extra["updates"]
+    # the seed the run began with, not the resuming generator's (999); both checkpoints hold it
+    assert straight.extra["seed"] == resumed.extra["seed"] == blob["seed"] == load_checkpoint(ck2)["seed"] == 3
     assert len(blob["archive"]) > 0 if extra.get("go_explore") else blob["archive"] == []  # the defaults: none (from elites)
     assert len(blob["elites"]) > 1 if opts.imitate_elites > 1 else blob["elites"] is None
     for a, b in zip(load_checkpoint(ck2)["qnet"].values(), straight_params(problem, tmp_path, extra), strict=True):

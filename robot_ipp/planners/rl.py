@@ -607,6 +607,9 @@ class TrainState:
     """Go-Explore cells (see ``RLOptions.go_explore``): (v_k, budget bin) -> (f, partial walk)."""
     elites: Elites | None = None
     """the best walks of distinct basins (``RLOptions.imitate_elites`` > 1), or None."""
+    seed: int | None = None
+    """the seed of the generator the run began with (``run_seed``): a resumed run keeps its
+    checkpoint's, whatever generator resumes it (None: not known, as in checkpoints before it)."""
 
     def offer(self, f: float, path: list[int]) -> None:
         if f > self.best_mi:
@@ -674,6 +677,15 @@ def vertex_correlation(problem: Problem) -> torch.Tensor:
     return torch.tensor(k / np.diag(k)[:, None], dtype=torch.float32)
 
 
+def run_seed(rng: np.random.Generator) -> int | None:
+    """The seed ``rng`` was made from by ``default_rng(seed)``; None for a generator made otherwise
+    (from a list of numbers, or spawned)."""
+    seq = rng.bit_generator.seed_seq
+    if isinstance(seq, np.random.SeedSequence) and isinstance(seq.entropy, int) and not seq.spawn_key:
+        return int(seq.entropy)
+    return None
+
+
 def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, device: torch.device, max_len: int) -> TrainState:
     """Fresh networks, optimiser and replay; a conditioned network reads only ``problem``'s world."""
     with torch.random.fork_rng(devices=[]):  # no global torch RNG state leaks out
@@ -683,7 +695,8 @@ def new_state(problem: Problem, opts: RLOptions, rng: np.random.Generator, devic
     target.load_state_dict(qnet.state_dict())
     optim = torch.optim.Adam(qnet.parameters(), lr=opts.lr)
     elites = Elites(opts.imitate_elites, opts.elite_distance) if opts.imitate_elites > 1 else None
-    return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha), elites=elites)
+    return TrainState(qnet, target, optim, PrioritizedReplay(opts.buffer_size, max_len, opts.per_alpha), elites=elites,
+                      seed=run_seed(rng))
 
 
 def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RLOptions, rng: np.random.Generator,
@@ -711,6 +724,7 @@ def save_checkpoint(path: str | Path, st: TrainState, problem: Problem, opts: RL
         "curve": st.curve, "epoch_rewards": st.epoch_rewards, "epoch_valid": st.epoch_valid,
         "archive": [[v, b, f, p] for (v, b), (f, p) in st.archive.items()],
         "elites": None if st.elites is None else [[f, p] for f, p in st.elites.walks],
+        "seed": st.seed,
     }
     with replacing(path, "wb") as fh:  # (it makes the folder)
         torch.save(blob, fh)
@@ -775,6 +789,8 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
     st.archive = {(int(v), int(b)): (float(f), list(p)) for v, b, f, p in blob.get("archive", [])}
     if st.elites is not None:
         st.elites.walks = [(float(f), list(p)) for f, p in blob.get("elites") or []]
+    seed = blob.get("seed")
+    st.seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else None
     return st
 
 
@@ -1372,5 +1388,5 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
     return PlanResult(path, mi, problem.world.check_path(path), wall, st.episodes,
                       {"curve": st.curve, "updates": st.updates, "env_steps": st.env_steps, "interrupted": interrupted,
                        "exploration": opts.exploration, "go_explore": go_explore,
-                       "torch_cpu": torch_cpu(), **extra},
+                       "torch_cpu": torch_cpu(), "seed": st.seed, **extra},
                       st.episodes + trials)  # walks generated: episodes, then climbing trials
