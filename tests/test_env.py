@@ -93,3 +93,22 @@ def test_a_budget_of_more_samples_than_the_gp_can_hold_is_one_line(area_one):
     check_problem(area_one, 0, 0, most)
     with pytest.raises(UserError, match=f"the most is {MAX_WALK_SAMPLES}, so it can be at most {most:g} m"):
         check_problem(area_one, 0, 0, most + area_one.sample_interval)
+
+
+def test_the_observation_carries_the_walk_and_the_budget_left(area_two):
+    """obs["path"] is P padded with -1 and obs["remaining"] is B minus the length walked, step by
+    step; max_len is floor(B / shortest edge) + 1, so a walk of area_two's 1.5 m edges only (its
+    shortest; the longest is 6 m) still fits the observation."""
+    env = IPPEnv(RewardModel.for_world(area_two, "paper"), 14, 48, 6.0)
+    assert area_two.lengths.min() == 1.5 and area_two.lengths.max() == 6.0
+    assert env.max_len == 5  # floor(6 / 1.5) + 1, not floor(6 / 6) + 1
+    obs, _ = env.reset()
+    assert obs["path"].tolist() == [14, -1, -1, -1, -1] and obs["remaining"].tolist() == [6.0]
+    walk, spent = [14], 0.0
+    for a in (31, 14, 31, 48):  # four 1.5 m steps: five vertices, the budget spent exactly
+        obs, _, done, _, info = env.step(a)
+        spent += area_two.edge_length[(walk[-1], a)]
+        walk.append(a)
+        assert obs["path"].tolist() == walk + [-1] * (5 - len(walk))
+        assert obs["remaining"][0] == pytest.approx(6.0 - spent, abs=1e-12)
+    assert done and info["valid"] and spent == 6.0

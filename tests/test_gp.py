@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from scipy.optimize import OptimizeResult
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern
 
@@ -27,8 +28,9 @@ def data():
 @pytest.mark.parametrize("name", KERNELS)
 def test_matches_scikit_learn(name, data):
     x, y, xs = data
-    k = Kernel(name, variance=40.0, lengthscale=6.0, noise_variance=0.7, jitter=1e-9)
-    sk = GaussianProcessRegressor(sk_kernel(k), alpha=k.noise, optimizer=None, normalize_y=False).fit(x, y)
+    # a jitter large enough to tell apart: every noisy covariance carries noise_variance + jitter
+    k = Kernel(name, variance=40.0, lengthscale=6.0, noise_variance=0.7, jitter=0.3)
+    sk = GaussianProcessRegressor(sk_kernel(k), alpha=0.7 + 0.3, optimizer=None, normalize_y=False).fit(x, y)
     assert log_marginal_likelihood(k, x, y) == pytest.approx(sk.log_marginal_likelihood_value_, rel=1e-8, abs=1e-8)
     post = GPPosterior.fit(k, x, y, mean="zero")
     mu, cov = post.predict(xs)
@@ -73,6 +75,28 @@ def test_fit_recovers_known_hyperparameters(name, n, side):
     assert profile_lml(fit, x, y) >= profile_lml(true, x, y)
     again = fit_kernel(x, y, name, np.random.default_rng(0), restarts=3)
     assert again == fit
+
+
+def test_fit_keeps_the_best_of_every_start(data, monkeypatch):
+    """fit_kernel runs its optimiser from the data-scaled start and from each of ``restarts``
+    random starts, and returns the kernel of the lowest loss among them. Here the optimiser stays
+    where it starts (each start's loss as it is), so the starts' results differ and only the
+    lowest is right; scipy's L-BFGS-B from these starts all reach one optimum on this data."""
+    import robot_ipp.gp as gp
+
+    runs = []
+
+    def stay(fun, x0, **kw):
+        runs.append(OptimizeResult(x=np.asarray(x0, dtype=np.float64), fun=float(fun(x0))))
+        return runs[-1]
+
+    monkeypatch.setattr(gp, "minimize", stay)
+    x, y, _ = data
+    fit = fit_kernel(x, y[:, :1], "matern32", np.random.default_rng(3), restarts=4)
+    assert len(runs) == 5 and len({r.fun for r in runs}) == 5
+    best = min(runs, key=lambda r: r.fun)
+    assert (fit.variance, fit.lengthscale, fit.noise_variance) == pytest.approx(tuple(np.exp(best.x)), rel=1e-12)
+    assert -profile_lml(fit, x, y[:, :1]) == pytest.approx(best.fun, rel=1e-9)
 
 
 def test_float64_and_jitter():

@@ -3,7 +3,15 @@ import pytest
 
 from robot_ipp.errors import UserError
 from robot_ipp.gp import Kernel
-from robot_ipp.reward import IncrementalMI, RewardModel, arc_samples, mi_direct, world_kernel
+from robot_ipp.reward import (
+    IncrementalMI,
+    RewardModel,
+    arc_samples,
+    entropy_of_variance,
+    mi_direct,
+    pilot_posterior,
+    world_kernel,
+)
 from robot_ipp.world import load_world
 from tests.conftest import small_spec, write_world
 
@@ -86,6 +94,30 @@ def test_incremental_equals_direct_on_random_walks(name, preset):
         assert model.f_direct(path) == pytest.approx(mi_joint(model.kernel, world.vertices, xa), rel=1e-9)
 
 
+def test_an_edge_crossed_at_another_phase_is_not_served_from_the_cache(area_two):
+    """The evaluators of one model share each edge's prior blocks (``RewardModel.block_cache``),
+    keyed by where the edge's first sample falls on it. On area_two (d = 1 m; edges of 1.5 m and
+    4.5 m among others) an edge reached after a whole or a half metre carries its samples at other
+    points: every pair below crosses u -> v first from u, then after a half-metre edge into u, both
+    from one model, and each must equal the direct formula (a key without the phase served the
+    first crossing's samples: [31, 14, 15] scored 17.04 nats for 16.40)."""
+    model = RewardModel.for_world(area_two, "paper")
+    d = area_two.sample_interval
+    pairs = []
+    for u, v in sorted(area_two.edge_length):
+        for x in area_two.neighbours[u]:
+            offset = area_two.edge_length[(x, u)] % d
+            if u < v and x != v and min(offset, d - offset) > 0.25 * d:  # u reached off the sample grid
+                pairs.append(([u, v], [x, u, v]))
+    assert ([14, 15], [31, 14, 15]) in pairs and len(pairs) >= 20
+    for first, second in pairs:
+        for path in (first, second):
+            ev = model.evaluator(path[0])
+            for v in path[1:]:
+                ev.step(v)
+            assert ev.f == pytest.approx(model.f_direct(path), rel=1e-9), path
+
+
 def test_mi_is_nonnegative_and_monotone(area_one):
     model = RewardModel.for_world(area_one, "paper")
     ev = model.evaluator(0)
@@ -145,3 +177,15 @@ def test_world_kernel_presets(area_one, tmp_path):
     w = load_world(write_world(tmp_path / "w", small_spec(kernel={"default": "fitted"})))
     with pytest.raises(UserError, match="no 'paper' kernel"):
         world_kernel(w, "paper")
+
+
+def test_entropy_of_a_reading_is_the_normal_distributions(area_one):
+    """``world render``'s entropy layer: the differential entropy of a noisy reading, latent
+    variance plus the reading noise, as scipy's normal distribution gives it."""
+    from scipy.stats import norm
+
+    kernel = world_kernel(area_one, "paper")
+    _, var = pilot_posterior(area_one, kernel).predict(area_one.vertices, full_cov=False)
+    want = norm(scale=np.sqrt(var + kernel.noise)).entropy()
+    assert np.allclose(entropy_of_variance(var, kernel.noise), want, rtol=1e-12)
+    assert np.allclose(entropy_of_variance(np.zeros(2), 0.25), norm(scale=0.5).entropy(), rtol=1e-12)
