@@ -6,7 +6,17 @@ import json
 import numpy as np
 import pytest
 
-from robot_ipp.bench.paper import PROFILES, best_at, cell_id, make_cells, markdown_table, run_paper, summarise, sweep
+from robot_ipp.bench.paper import (
+    PROFILES,
+    best_at,
+    best_planners,
+    cell_id,
+    make_cells,
+    markdown_table,
+    run_paper,
+    summarise,
+    sweep,
+)
 from robot_ipp.cli import main
 from robot_ipp.errors import UserError
 
@@ -167,6 +177,22 @@ def test_table_bolds_winners_counts_rl_and_states_losses():
             "once; bold: the best mean; † brute force stopped at its time cap") in text
 
 
+def test_ties_and_the_optimum_are_equal_to_rounding_only():
+    """"Best (or tied)" and "equals the brute-force optimum" allow float rounding (1e-9 relative),
+    not a shortfall: a mean 0.01 % below the best is neither bold nor tied, and an RL run 1e-6
+    below the optimum does not count as reaching it, though both print as the same 4 decimals."""
+    cells = [c for c in make_cells(PROFILES["quick"], ("area_one",)) if c["budget"] == 30 and c["end"] == 0]
+    opt = 20.0
+    mi = {"brute": opt, "ga": opt * (1 - 1e-4), "rg": opt * (1 - 1e-12), "greedy": 1.0}
+    rows = [{**c, "mi": mi.get(c["planner"], opt * (1 - 1e-6) if c["seed"] else opt), "complete": True, "wall_s": 1.0}
+            for c in cells]
+    summary = summarise(rows)
+    assert best_planners(next(iter(summary.values()))) == {"brute", "rg"}
+    text = markdown_table(summary, "t")
+    assert "RL is best (or tied) in 0 of 1 configurations." in text
+    assert "RL equals the brute-force optimum in 1 of 2 runs" in text
+
+
 def test_table_of_a_sweep_without_rl_or_ga_states_no_seeds_and_no_rl_count():
     """--planners greedy brute: no empty "( seeds)" and no "RL is best in 0 of 0"; the legend names
     only the planners in the table."""
@@ -212,11 +238,14 @@ def test_loss_lines_carry_a_t_test_checked_by_hand():
 
 
 def test_summary_std_is_the_sample_standard_deviation():
-    """± is the sample std (n - 1), the usual estimate from a few seeds; one run has none."""
+    """± is the sample std (n - 1), the usual estimate from a few seeds; one run has none. The run
+    time (Fig. 13's) is the mean over the seeds."""
     cell = make_cells(PROFILES["quick"], ("area_one",))[0]
-    rows = [{**cell, "seed": k, "mi": v, "complete": True, "wall_s": 1.0} for k, v in enumerate((1.0, 2.0, 4.0))]
+    rows = [{**cell, "seed": k, "mi": v, "complete": True, "wall_s": w} for k, (v, w) in enumerate(((1.0, 1.0), (2.0, 2.0),
+                                                                                                     (4.0, 6.0)))]
     got = summarise(rows)[(cell["world"], cell["start"], cell["end"], cell["budget"])][cell["planner"]]
     assert got["mean"] == pytest.approx(7 / 3) and got["std"] == pytest.approx(np.sqrt(7 / 3))  # sum sq dev 14/3, / 2
+    assert got["wall_s"] == pytest.approx(3.0)
     assert summarise(rows[:1])[(cell["world"], cell["start"], cell["end"], cell["budget"])][cell["planner"]]["std"] == 0.0
 
 
