@@ -139,6 +139,35 @@ def test_mission_samples_every_d_along_the_plan(area_one, model):
     assert res.real_time_factor > 1.0
 
 
+def test_a_walk_off_the_sample_grid_gets_the_plans_samples_and_the_live_map_is_the_gp(area_two):
+    """area_two's 4.5 m edge 14 -> 8 with d = 1 m: the plan samples at 0, 1, .., 4 m, and the robot
+    arriving 0.5 m short of the next multiple of d takes no arrival sample (that is only for an
+    arrival within arrival_slack_m of one). The live map's last snapshot is the GP given the pilot
+    data and the samples: best_mean the highest AP's posterior mean, std the square root of the
+    posterior variance, at the grid's points."""
+    from robot_ipp.field import pilot_data
+    from robot_ipp.gp import GPPosterior
+
+    path = [14, 8]
+    model = RewardModel.for_world(area_two, "paper")
+    assert area_two.edge_length[(14, 8)] == 4.5 and area_two.sample_interval == 1.0
+    res, sink = _mission(area_two, model, path=path)
+    assert res.status == "completed" and res.distance_m == pytest.approx(4.5, abs=0.05)
+    planned = arc_samples(area_two.vertices[path], 1.0)
+    assert len(planned) == 5 == len(res.samples)
+    assert np.allclose([s.distance for s in res.samples], np.arange(5.0), atol=1e-9)
+    last = sink.grids[-1]
+    assert last.n_samples == 5
+    points, shape = area_two.floorplan.cell_grid(MissionParams().grid_cell)
+    x0, y0 = pilot_data(area_two)
+    x = np.concatenate([x0, [s.xy for s in res.samples]])
+    y = np.concatenate([y0, [s.rss for s in res.samples]])
+    mu, var = GPPosterior.fit(model.kernel, x, y).predict(points, full_cov=False)
+    assert last.shape == shape and mu.shape[1] == len(area_two.access_points) > 1
+    assert np.allclose(last.best_mean, mu.max(axis=1).reshape(shape), atol=1e-9)
+    assert np.allclose(last.std, np.sqrt(var).reshape(shape), atol=1e-9)
+
+
 def test_a_world_in_utm_coordinates_plans_and_drives_as_at_home(area_one, model, tmp_path):
     """area_one moved 512 km east and 5012 km north (UTM-sized coordinates): the same walk has the
     same MI, and the robot drives it as at home to the millimetre, since pybullet's origin moves
