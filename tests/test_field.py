@@ -50,6 +50,34 @@ def test_path_loss_closed_form_and_wall_terms(tmp_path):
     assert pl[2] - pl[1] == pytest.approx(p.light_wall_db, abs=1e-9)
     # inside d0 the loss saturates at PL(d0)
     assert f.path_loss(w.access_points + 0.1)[0, 0] == pytest.approx(p.tx_power_dbm - p.pl_d0_db)
+    # through the heavy envelope (below the plan's bottom wall): 6.9 dB, the heavy wall's
+    outside = np.array([[3.0, -1.0]])
+    assert f.walls(outside)[0, 0].tolist() == [0, 1]
+    assert f.path_loss(outside)[0, 0] == pytest.approx(
+        p.tx_power_dbm - p.pl_d0_db - 10 * p.exponent * np.log10(4.0) - p.heavy_wall_db, abs=1e-9)
+
+
+def test_a_point_behind_a_wall_takes_the_nlos_shadowing(tmp_path):
+    """The shadowing of a point is the LOS field's when no wall lies between it and the AP, the
+    NLOS field's when one wall or more does (3GPP's split): the true value minus the path loss."""
+    w = load_world(write_world(tmp_path / "w", small_spec(access_points=[[3.0, 3.0]])))
+    f = RSSField(w)
+    x = np.array([[3.0, 0.9], [5.1, 1.5], [3.0, -1.0]])  # line of sight; the light partition; the heavy wall
+    assert f.walls(x)[:, 0].sum(axis=1).tolist() == [0, 1, 1]
+    shadow = f.value(x)[:, 0] - f.path_loss(x)[:, 0]
+    los, nlos = f.shadowing(x, np.zeros((3, 1), bool))[:, 0], f.shadowing(x, np.ones((3, 1), bool))[:, 0]
+    assert np.allclose(shadow, [los[0], nlos[1], nlos[2]], atol=1e-12)
+    assert np.all(np.abs(los - nlos) > 1e-6)  # the two fields do differ at each point
+
+
+def test_the_pilot_survey_is_fixed_by_the_field_seed(area_one):
+    """Golden values: area_one's first pilot readings, drawn from the field's own stream
+    ([seed, 1]); every kernel fit, validation and the README's realised MI rest on them."""
+    x, y = pilot_data(area_one)
+    assert y.shape == (20, 10) and x[:2].tolist() == [[11.88, 5.85], [5.61, 13.46]]
+    assert y[:2, :3] == pytest.approx(np.array([[-75.5981269793421, -79.7591020127063, -53.63175851650201],
+                                                 [-68.05029478118266, -87.5306107468858, -74.93881419591123]]),
+                                       abs=1e-9)
 
 
 def test_shadowing_is_an_exponentially_correlated_gaussian_field(area_one):

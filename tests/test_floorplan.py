@@ -54,6 +54,9 @@ def test_count_crossings_matches_dense_sampling():
     # a ray through the door crosses nothing, one below it crosses the partition
     assert plan.count_crossings(np.array([2.0, 3.0]), np.array([[8.0, 3.0]])).tolist() == [[0, 0]]
     assert plan.count_crossings(np.array([2.0, 1.0]), np.array([[8.0, 1.0]])).tolist() == [[1, 0]]
+    # from outside the plan across it: both heavy side walls are counted, and the partition
+    assert plan.count_crossings(np.array([-1.0, 1.0]), np.array([[11.0, 1.0]])).tolist() == [[1, 2]]
+    assert _raster_crossings(plan, np.array([-1.0, 1.0]), np.array([11.0, 1.0])) == [1, 2]
 
 
 def test_segments_hit_boxes_axis_parallel_cases():
