@@ -178,9 +178,10 @@ def test_random_walk_stays_in_budget_and_stops_at_its_goal(model, seed):
 # ------------------------------------------------------------------------------ recursive greedy
 
 
-def _reference_rg(model, space, prefix, s, t, budget, depth, step):
-    """The recursion written out plainly (no shortcuts, f_D of whole walks): the oracle for RG."""
-    f = model.f
+def _reference_rg(model, space, prefix, s, t, budget, depth, step, f=None):
+    """The recursion written out plainly (no shortcuts, f_D of whole walks): the oracle for RG.
+    ``f``: f_D of a walk (model.f, or a cache of it: the recursion scores a few walks many times)."""
+    f = f or model.f
     base = f(prefix)
     if space.dist[s, t] > budget + 1e-9:
         return None
@@ -195,24 +196,86 @@ def _reference_rg(model, space, prefix, s, t, budget, depth, step):
         if splits[-1] < b1_max - 1e-9:
             splits.append(b1_max)
         for b in splits:
-            first = _reference_rg(model, space, prefix, s, v, b, depth - 1, step)
+            first = _reference_rg(model, space, prefix, s, v, b, depth - 1, step, f)
             if first is None:
                 continue
             p1 = prefix + first[1]
-            second = _reference_rg(model, space, p1, v, t, budget - model.world.check_path(p1) + model.world.check_path(prefix), depth - 1, step)
+            second = _reference_rg(model, space, p1, v, t, budget - model.world.check_path(p1) + model.world.check_path(prefix), depth - 1, step, f)
             if second is not None and f(p1 + second[1]) - base > best[0] + 1e-12:
                 best = (f(p1 + second[1]) - base, first[1] + second[1])
     return best
 
 
-@pytest.mark.parametrize("end,budget,depth", [(0, 12.0, 1), (26, 24.0, 1), (0, 10.0, 2), (26, 23.0, 2)])
-def test_rg_equals_the_plain_recursion(model, end, budget, depth):
+def _cached_f(model):
+    """model.f remembered per walk."""
+    seen: dict[tuple[int, ...], float] = {}
+
+    def f(walk):
+        key = tuple(walk)
+        if key not in seen:
+            seen[key] = model.f(list(walk))
+        return seen[key]
+
+    return f
+
+
+@pytest.mark.parametrize("world,end,budget,depth,step", [
+    ("area_one", 0, 12.0, 1, 2.0), ("area_one", 26, 24.0, 1, 2.0), ("area_one", 0, 10.0, 2, 2.0), ("area_one", 26, 23.0, 2, 2.0),
+    ("area_one", 5, 20.0, 2, 3.0),  # its best needs a first half of the off-grid last split, B - C(v -> t)
+    ("area_two", 0, 16.0, 2, 5.0),  # its best needs a second half of B - C(P1) > B - B1 (mixed edge lengths)
+])
+def test_rg_equals_the_plain_recursion(world, end, budget, depth, step, request):
+    """RG's gain is the plain recursion's, also with split steps the edge lengths are no multiple
+    of, where the grid's last split is off it and first halves spend less than their split."""
+    model = RewardModel.for_world(request.getfixturevalue(world), "paper")
     problem = Problem(model, 0, end, budget)
-    rg = _RecursiveGreedy(problem, RGOptions(depth=depth, split_step=2.0))
+    rg = _RecursiveGreedy(problem, RGOptions(depth=depth, split_step=step))
     gain, tail = rg.solve(0, end, budget, depth)
-    ref_gain, _ = _reference_rg(model, WalkSpace(problem), [0], 0, end, budget, depth, 2.0)
+    ref_gain, _ = _reference_rg(model, WalkSpace(problem), [0], 0, end, budget, depth, step, _cached_f(model))
     assert gain == pytest.approx(ref_gain, rel=1e-9, abs=1e-9)
     assert model.f([0, *tail]) - model.f([0]) == pytest.approx(gain, rel=1e-9)
+
+
+@pytest.mark.parametrize("end,budget,step", [(0, 11.0, 5.0), (1, 11.0, 3.0)])
+def test_rg_tries_every_split_and_gives_the_second_half_what_the_first_left(area_two, end, budget, step, monkeypatch):
+    """RG(s, t, B, X, 2) on area_two's mixed edge lengths, its calls to the halves spied on: for
+    each middle vertex v, the first halves get the splits C(s -> v), + step, + 2 step, ... and
+    last the off-grid B - C(v -> t); each new first half P1 is followed by the second half with the
+    budget P1 left, B - C(P1) (not B - B1: a first half may spend less than its split)."""
+    model = RewardModel.for_world(area_two, "paper")
+    problem = Problem(model, 0, end, budget)
+    rg = _RecursiveGreedy(problem, RGOptions(depth=2, split_step=step))
+    calls = []
+    solve = rg.solve
+
+    def spy(s, t, b, depth):
+        got = solve(s, t, b, depth)
+        calls.append(((s, t, depth), b, got))
+        return got
+
+    monkeypatch.setattr(rg, "solve", spy)  # at depth 1 RG calls no half: every call is the top level's
+    rg.solve_feasible(0, end, budget, 2)
+    d, cost, log = rg.dist, model.world.check_path, iter(calls)
+    off_grid = spent_less = 0
+    for v in rg.middles(0, end, budget):
+        lo, hi = d[0, v], budget - d[v, end]
+        splits = list(np.arange(lo, hi + 1e-9, step))
+        if splits[-1] < hi - 1e-9:
+            splits.append(hi)
+            off_grid += 1
+        tried = set()
+        for b1 in splits:
+            key, b, first = next(log)
+            assert key == (0, v, 1) and b == pytest.approx(b1, abs=1e-9)
+            if first is None or first[1] in tried:
+                continue
+            tried.add(first[1])
+            key, b, _ = next(log)
+            left = budget - cost([0, *first[1]])
+            assert key == (v, end, 1) and b == pytest.approx(left, abs=1e-9)
+            spent_less += left > budget - b1 + 0.1
+    assert next(log, None) is None
+    assert off_grid > 0 and spent_less > 0, (off_grid, spent_less)
 
 
 def test_rg_depth_zero_is_the_shortest_path_and_depth_never_hurts(model):
@@ -260,6 +323,50 @@ def test_greedy_grows_monotonically_within_budget(model):
     assert res.mi > model.f(model.world.shortest_path(0, 26))
 
 
+def _reference_greedy(problem, router):
+    """Wei et al.'s greedy written out plainly: each round, of the vertices off the route whose
+    route fits the budget and gains, the first of the best gain / added cost joins the stops."""
+    model, budget = problem.model, problem.budget + 1e-9
+    stops: frozenset[int] = frozenset()
+    walk, cost = router.route(stops)
+    f, rounds = model.f(walk), []
+    while True:
+        scored = []
+        for v in range(problem.world.n_vertices):
+            if v in (problem.start, problem.end) or v in stops or v in walk:
+                continue
+            w2, c2 = router.route(stops | {v})
+            if c2 > budget:
+                continue
+            gain, added = model.f(w2) - f, c2 - cost
+            if gain > 0:
+                scored.append((gain / added if added > 1e-9 else np.inf, v, w2, c2))
+        if not scored:
+            return walk, sorted(stops), rounds
+        _, v, walk, cost = max(scored, key=lambda s: s[0])
+        f = model.f(walk)
+        stops = stops | {v}
+        rounds.append(f)
+
+
+@pytest.mark.parametrize("world,end,budget", [("area_one", 26, 30.0), ("area_one", 0, 24.0), ("area_two", 0, 40.0)])
+def test_greedy_equals_the_plain_greedy(world, end, budget, request):
+    """The planner's stops, walk and rounds are those of the plain greedy (argmax of marginal MI per
+    metre added, the planner's own router and f_D) on both worlds, area_two's mixed edge lengths
+    included; it runs more than one round, and its progress rises with each round."""
+    model = RewardModel.for_world(request.getfixturevalue(world), "paper")
+    problem = Problem(model, 0, end, budget)
+    router = SteinerRouter(WalkSpace(problem), 0, end, np.random.default_rng(0), 10)
+    walk, stops, rounds = _reference_greedy(problem, router)
+    seen: list[tuple[int, float]] = []
+    res = run_planner("greedy", problem, np.random.default_rng(0), make_options("greedy"),
+                      lambda done, _, info: seen.append((done, info["best_mi"])))
+    assert res.path == walk and res.extra["stops"] == stops and len(stops) <= 9  # (Held-Karp: exact routes)
+    assert len(rounds) >= 2 and [d for d, _ in seen] == list(range(1, len(rounds) + 1))
+    assert [m for _, m in seen] == pytest.approx(rounds, rel=1e-12)
+    assert all(a < b for a, b in zip(rounds, rounds[1:])) and res.mi == pytest.approx(rounds[-1], rel=1e-12)
+
+
 # ------------------------------------------------------------------------------ genetic algorithm
 
 
@@ -275,6 +382,109 @@ def test_ga_operators_keep_walks_valid_and_elitism_keeps_the_best(model):
     _, best, history = ga.run(None)
     assert all(b >= a for a, b in zip(history[:-1], history[1:]))
     assert best == max(history)
+
+
+def _ga_population(model, size: int, **opts):
+    """A GA on area_one <0, 26, 30 m> and a random population of ``size`` walks with their fitness."""
+    ga = _GA(Problem(model, 0, 26, 30.0), np.random.default_rng(0), GAOptions(population=size, **opts))
+    pop = [ga.random_walk() for _ in range(size)]
+    return ga, pop, np.array([ga.score(w) for w in pop])
+
+
+def test_ga_tournament_returns_the_best_walk_it_draws(model):
+    """select(): a tournament of the whole population returns its best walk, whatever the draws;
+    a tournament of the default k = 10 walks returns the best of the k that the generator draws
+    (replayed here), so a tournament of one walk, or one that keeps the worst, is caught."""
+    ga, pop, fit = _ga_population(model, 20, tournament=20)
+    assert np.sum(fit == fit.max()) == 1 and len(set(fit.tolist())) > 10  # one best, and the walks differ
+    for seed in range(5):
+        ga.rng = np.random.default_rng(seed)
+        assert ga.select(pop, fit) == pop[int(np.argmax(fit))]
+    ga, pop, fit = _ga_population(model, 20)
+    won = []
+    for seed in range(30):
+        ga.rng = np.random.default_rng(seed)
+        idx = np.random.default_rng(seed).choice(20, size=10, replace=False)
+        got = ga.select(pop, fit)
+        assert got == pop[int(idx[np.argmax(fit[idx])])]
+        assert ga.score(got) == fit[idx].max() > fit[idx].min()
+        won.append(got)
+    assert len(set(won)) > 3  # not one walk every time: the draws decide
+
+
+def test_ga_elitism_carries_the_best_walks_unchanged(model, monkeypatch):
+    """Each generation starts with the ``elite`` best walks of the last one, in order of fitness:
+    with crossover and mutation stubbed to return the shortest walk, the second generation is the
+    two best of the first, then only shortest walks, and the best fitness never falls."""
+    ga = _GA(Problem(model, 0, 26, 30.0), np.random.default_rng(1), GAOptions(population=10, generations=3, elite=2))
+    shortest = tuple(model.world.shortest_path(0, 26))
+    monkeypatch.setattr(ga, "crossover", lambda p1, p2: shortest)
+    monkeypatch.setattr(ga, "mutate", lambda p: shortest)
+    seen: list[list[tuple[int, ...]]] = []  # the population each tournament draws from
+    select = ga.select
+
+    def spy(pop, fit):
+        seen.append(pop)
+        return select(pop, fit)
+
+    monkeypatch.setattr(ga, "select", spy)
+    _, best, history = ga.run(None)
+    first, second = seen[0], seen[-1]  # what generations 2 and 3 were bred from
+    assert first is not second and len(first) == len(second) == 10
+    top = sorted(first, key=ga.score, reverse=True)[:2]
+    assert ga.score(top[1]) > ga.score(shortest)
+    assert second == top + [shortest] * 8
+    assert history == [max(ga.score(w) for w in first)] * 3 == [best] * 3
+
+
+def test_ga_fills_seventy_percent_of_the_places_with_offspring(model, monkeypatch):
+    """A non-elite place is an offspring (crossover) with probability offspring_ratio = 0.7, else a
+    mutant: over 10 bred generations of 50 (480 places past the elites) the crossovers are 336
+    +- 4 binomial standard deviations of 10 (an inverted ratio: 144), and every place is one or
+    the other."""
+    ga = _GA(Problem(model, 0, 26, 30.0), np.random.default_rng(2), GAOptions(population=50, generations=11))
+    made = {"crossover": 0, "mutate": 0}
+
+    def count(kind):
+        def op(p, *_):
+            made[kind] += 1
+            return p
+        return op
+
+    monkeypatch.setattr(ga, "crossover", count("crossover"))
+    monkeypatch.setattr(ga, "mutate", count("mutate"))
+    ga.run(None)
+    assert made["crossover"] + made["mutate"] == 10 * 48
+    assert 296 <= made["crossover"] <= 376, made
+
+
+def test_ga_crossover_takes_the_first_child_when_it_fits(model):
+    """crossover(p1, p2), its draws replayed: a copy of p1 with probability 1 - crossover_p (or when
+    the parents share no inner vertex); else, at a common inner vertex p1[i] = p2[j], the child
+    p1[:i] + p2[j:] when it fits the budget, else p2[:j] + p1[i:] when that fits, else p1."""
+    ga, pop, _ = _ga_population(model, 40)
+    cost, budget = model.world.check_path, 30.0 + 1e-9
+    taken = {"first": 0, "second": 0, "copy": 0}
+    for k, (p1, p2) in enumerate(itertools.combinations(pop, 2)):
+        if k >= 300:
+            break
+        ga.rng = np.random.default_rng(k)
+        got = ga.crossover(p1, p2)
+        r = np.random.default_rng(k)
+        common = sorted(set(p1[1:-1]) & set(p2[1:-1]))
+        if r.random() >= 0.9 or not common:
+            assert got == p1
+            continue
+        c = common[r.integers(len(common))]
+        i = int(r.choice([n for n in range(1, len(p1) - 1) if p1[n] == c]))
+        j = int(r.choice([n for n in range(1, len(p2) - 1) if p2[n] == c]))
+        first, second = p1[:i] + p2[j:], p2[:j] + p1[i:]
+        want = first if cost(list(first)) <= budget else second if cost(list(second)) <= budget else p1
+        assert got == want
+        if first != second and first != p1:
+            taken["first" if want == first else "second" if want == second else "copy"] += 1
+    # both branches are met (the copy never: the children's costs add up to the parents', at most 2 B)
+    assert taken["first"] >= 5 and taken["second"] >= 5 and taken["copy"] == 0, taken
 
 
 @pytest.mark.parametrize("name,extra", [("ga", ["--generations", "5", "--population", "20"]),
