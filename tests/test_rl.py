@@ -1070,3 +1070,60 @@ def test_polish_alone_climbs_on_top_of_the_episodes_in_the_cli_and_the_variants(
     assert climb_on_top({"polish": None, "polish_share": None}) == {"polish": None, "polish_share": None}
     assert climb_on_top({"episodes": 10}) == {"episodes": 10}
     assert make_options("rl", **climb_on_top({"polish": 300})).polish_share == 0.0 < make_options("rl").polish_share
+
+
+def test_train_step_is_one_double_dqn_step_on_the_sampled_batch(model):
+    """train_step against the formulas, row by row on the batch it samples: y = R + gamma^(|s''| -
+    |s|) (1 - done) Q_target(s'', argmax_a [Q(s'', a) + mask]) (the online network picks, the
+    target network values; n-step returns R), the loss the IS-weighted mean Huber loss of Q(s, a)
+    against y, new priorities (|Q(s, a) - y| + eps)^alpha, and the target network copied every
+    ``target_every`` updates."""
+    import copy
+
+    from robot_ipp.planners.rl import neighbour_mask, new_state, store_walk, train_step, walk_rewards
+
+    problem = Problem(model, 0, 26, 25.0)
+    opts = RLOptions(episodes=100, gamma=0.9, n_step=3, batch_size=16, target_every=2)
+    rng = np.random.default_rng(4)
+    env = IPPEnv(model, 0, 26, 25.0)
+    st = new_state(problem, opts, rng, torch.device("cpu"), env.max_len)
+    for _ in range(6):  # random walks within A', stored as the episodes that took them would be
+        env.reset()
+        path = [0]
+        while not env.done:
+            a = int(rng.choice(env.valid_actions()))
+            env.step(a)
+            path.append(a)
+        store_walk(st.replay, path, walk_rewards(env, path), opts, 26, 25.0)
+    with torch.no_grad():  # a target network other than the online one, so the two roles differ
+        for p in st.target.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    n = len(st.replay)  # unequal priorities, so the IS weights differ
+    st.replay.update_priorities(np.arange(n), np.linspace(0.1, 3.0, n))
+    mask = torch.from_numpy(neighbour_mask(problem, opts))
+    beta = 0.5
+    b = st.replay.sample(opts.batch_size, beta, copy.deepcopy(rng))  # the batch train_step will draw
+    seq = torch.from_numpy(b.seq)
+    with torch.no_grad():
+        q, q_target = st.qnet(seq), st.target(seq)
+    want_y, want_q = [], []
+    for i in range(len(b.seq)):
+        s, boot, a = int(b.s_len[i]), int(b.boot[i]), int(b.action[i])
+        pick = int(torch.argmax(q[i, boot - 1] + mask[int(b.seq[i, boot - 1])]))
+        nxt = 0.0 if b.done[i] else float(q_target[i, boot - 1, pick])
+        want_y.append(float(b.reward[i]) + 0.9 ** (boot - s) * nxt)
+        want_q.append(float(q[i, s - 1, a]))
+    err = np.array(want_q) - np.array(want_y)
+    huber = np.where(np.abs(err) < 1.0, 0.5 * err**2, np.abs(err) - 0.5)
+    assert b.done.any() and not b.done.all() and (b.boot - b.s_len > 1).any()  # every term is exercised
+    assert np.ptp(b.weight) > 0.1
+    before = [p.detach().clone() for p in st.qnet.parameters()]
+    loss = train_step(st, opts, rng, mask, beta, torch.device("cpu"))
+    assert loss == pytest.approx(float(np.mean(b.weight * huber)), rel=1e-5)
+    last = {int(k): i for i, k in enumerate(b.slot)}  # a slot drawn twice keeps its last error
+    leaves = st.replay.tree.tree[st.replay.tree.size + np.array(list(last))]
+    assert leaves == pytest.approx((np.abs(err[list(last.values())]) + st.replay.eps) ** opts.per_alpha, rel=1e-4)
+    assert any(not torch.equal(p, q0) for p, q0 in zip(st.qnet.parameters(), before))  # a gradient step was taken
+    assert st.updates == 1 and not all(torch.equal(a, c) for a, c in zip(st.target.parameters(), st.qnet.parameters()))
+    train_step(st, opts, rng, mask, beta, torch.device("cpu"))
+    assert st.updates == 2 and all(torch.equal(a, c) for a, c in zip(st.target.parameters(), st.qnet.parameters()))
