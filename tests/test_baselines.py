@@ -642,3 +642,126 @@ def test_baselines_are_valid_where_the_terminal_cuts_the_graph(tmp_path, name, w
     assert res.cost == pytest.approx(check_answer(problem, res.path))
     best = run_planner("brute", problem, np.random.default_rng(0), make_options("brute"))
     assert res.mi <= best.mi * (1 + 1e-9) and res.mi == pytest.approx(model.f(res.path), rel=1e-12)
+
+
+def test_check_answer_rejects_each_kind_of_invalid_walk(model):
+    """check_answer against walks written out by hand on area_one (0-1, 0-2, 1-3, 2-3 are edges of
+    2.5 m): v_t at any inner position (the second vertex too), a wrong start or end, a step that is
+    no edge, a walk over the budget; a walk spending the budget exactly (or within BUDGET_EPS) passes."""
+    from robot_ipp.env import BUDGET_EPS
+
+    problem = Problem(model, 1, 0, 12.5)
+    assert check_answer(problem, [1, 3, 2, 0]) == pytest.approx(7.5)
+    assert check_answer(problem, [1, 3, 2, 3, 1, 0]) == pytest.approx(12.5)
+    for bad, message in (([1, 0, 1, 0], "passes v_t"), ([1, 0, 2, 0], "passes v_t"), ([1, 3, 1, 0, 1, 0], "passes v_t"),
+                         ([3, 1, 0], "does not run 1 -> 0"), ([1, 3, 2], "does not run 1 -> 0"), ([], "does not run")):
+        with pytest.raises(AssertionError, match=message):
+            check_answer(problem, bad)
+    with pytest.raises(UserError, match="not an edge"):
+        check_answer(problem, [1, 2, 0])
+    with pytest.raises(AssertionError, match="over the budget"):
+        check_answer(Problem(model, 1, 0, 12.5 - 10 * BUDGET_EPS), [1, 3, 2, 3, 1, 0])
+    assert check_answer(Problem(model, 1, 0, 12.5 - BUDGET_EPS / 2), [1, 3, 2, 3, 1, 0]) == pytest.approx(12.5)
+
+
+def test_options_given_override_the_registry_defaults_and_none_is_not_given():
+    """make_options: a value given wins over the registry entry's own defaults (rl-naive's
+    exploration), None means the default; check_options_apply names only the options given (not
+    None) that the planner lacks."""
+    from robot_ipp.planners import check_options_apply
+
+    assert make_options("rl-naive").exploration == "naive"
+    assert make_options("rl-naive", exploration="constrained").exploration == "constrained"
+    assert make_options("ga", generations=None) == make_options("ga")
+    check_options_apply("greedy", {"episodes": None, "generations": None, "depth": None})
+    with pytest.raises(UserError, match=r"^--episodes \(rl, rl-naive\) is not an option of the greedy planner; drop it$"):
+        check_options_apply("greedy", {"episodes": 5, "generations": None})
+
+
+def test_random_walk_fits_a_budget_of_exactly_the_shortest_walk(tmp_path):
+    """A budget equal to the shortest walk's length leaves room for that walk alone, also where
+    subtracting its steps one by one rounds below the last step (0.1 + 0.9 + 1.4 m along a line:
+    2.4 - 0.1 - 0.9 < 1.4 in floating point): BUDGET_EPS absorbs it."""
+    from tests.conftest import small_spec, write_world
+
+    folder = write_world(tmp_path / "line", small_spec(name="line", vertices=[[0.6, 1.0], [0.7, 1.0], [1.6, 1.0], [3.0, 1.0]],
+                                                       edges=[[0, 1], [1, 2], [2, 3]]))
+    model = RewardModel.for_world(load_world(folder), "paper")
+    w = model.world
+    el = w.edge_length
+    assert w.shortest[0, 3] - el[(0, 1)] - el[(1, 2)] < el[(2, 3)]  # the rounding this is about
+    problem = Problem(model, 0, 3, float(w.shortest[0, 3]))
+    space = WalkSpace(problem)
+    assert space.random_walk(0, 3, float(w.shortest[0, 3]), np.random.default_rng(0)) == [0, 1, 2, 3]
+    assert space.problem_walk(np.random.default_rng(0)) == [0, 1, 2, 3]
+
+
+@pytest.mark.parametrize("end,budget", [(26, 40.0), (0, 30.0)])
+def test_random_walk_prefers_new_vertices_and_puts_off_its_goal(model, end, budget):
+    """Each step of a random walk, replayed with the budget it had left: the step is feasible (v_t
+    only as the goal, the goal still reachable in the walk space within what is left); it steps onto
+    a visited vertex only when every feasible vertex other than the goal is visited; and it steps
+    onto the goal only when nothing else is feasible: the walk ends where the budget does."""
+    from robot_ipp.env import BUDGET_EPS
+
+    world = model.world
+    space = WalkSpace(Problem(model, 0, end, budget))
+    revisits = 0
+    for seed in range(20):
+        walk = space.random_walk(0, end, budget, np.random.default_rng(seed))
+        left, visited = budget + BUDGET_EPS, {walk[0]}
+        for u, a in zip(walk[:-1], walk[1:]):
+            feasible = [b for b in world.neighbours[u] if (b != end or b == end == walk[-1])
+                        and world.edge_length[(u, b)] + space.dist[b, end] <= left]
+            assert a in feasible
+            others = [b for b in feasible if b != end]
+            if a == end:
+                assert others == [], (walk, u, others)
+            elif a in visited:
+                assert all(b in visited for b in others), (walk, u, others)
+                revisits += 1
+            left -= world.edge_length[(u, a)]
+            visited.add(a)
+    assert revisits > 0  # the rule was put to the test
+
+
+def test_mutation_spends_what_the_replaced_part_and_the_slack_leave(model):
+    """From a walk that spends its whole budget, a detour may spend as much as the sub-walk it
+    replaces: many mutants differ from the walk and still spend the whole budget (a mutation given
+    one edge less would leave every changed walk short of it); none exceeds it. Over many draws
+    the last step (into v_t) and the first change too: the sub-walk may reach either end."""
+    problem = Problem(model, 0, 26, 25.0)
+    space = WalkSpace(problem)
+    walk = tuple(space.random_walk(0, 26, 25.0, np.random.default_rng(0)))
+    assert model.world.check_path(list(walk)) == pytest.approx(25.0)
+    rng = np.random.default_rng(1)
+    mutants = [space.mutate(walk, 25.0, rng) for _ in range(300)]
+    costs = [check_answer(problem, list(m)) for m in mutants if m != walk]
+    assert sum(c == pytest.approx(25.0) for c in costs) > 50
+    assert any(m[-2] != walk[-2] for m in mutants) and any(m[1] != walk[1] for m in mutants)
+
+
+def test_hill_climb_keeps_strict_gains_only():
+    """On a flat f_D (every walk scores the same) no trial is a gain: the climb keeps its walk and
+    records no step, however many distinct walks it tries."""
+    from types import SimpleNamespace
+
+    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.world import load_world as load
+
+    world = load("area_one")
+    flat = SimpleNamespace(world=world, f=lambda walk: 1.0)
+    problem = Problem(flat, 0, 26, 30.0)
+    start = WalkSpace(problem).random_walk(0, 26, 30.0, np.random.default_rng(0))
+    assert hill_climb(problem, start, np.random.default_rng(1), 100) == (start, 1.0, [])
+    assert hill_climb(problem, start, np.random.default_rng(1), 100, shift=0.5) == (start, 1.0, [])
+
+
+def test_hill_climb_of_a_walk_of_one_vertex_returns_it(model):
+    """A tour's walk [v_s] (v_s = v_t) has no sub-walk to mutate: the climb returns it unchanged,
+    whatever the trials, rather than drawing two positions of one."""
+    from robot_ipp.planners.local_search import hill_climb
+
+    problem = Problem(model, 0, 0, 10.0)
+    assert hill_climb(problem, [0], np.random.default_rng(0), 50) == ([0], model.f([0]), [])
+    assert hill_climb(problem, [0], np.random.default_rng(0), 50, shift=1.0) == ([0], model.f([0]), [])

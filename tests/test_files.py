@@ -169,3 +169,58 @@ def test_the_temporary_name_fits_in_tmp_extra(tmp_path):
     with replacing(tmp_path / "a.png", "wb"):
         (tmp,) = tmp_path.iterdir()
         assert tmp.name.startswith("a.png.") and len(tmp.name) - len("a.png") <= TMP_EXTRA
+
+
+def test_the_content_is_flushed_and_synced_before_it_replaces_the_target(tmp_path, monkeypatch):
+    """The temporary file is fsynced once, holding all of the content (Python's buffer flushed
+    first), and only then renamed over the target: a crash after the rename finds a whole file."""
+    events = []
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def fsync(fd):
+        events.append(("fsync", os.fstat(fd).st_size))
+        real_fsync(fd)
+
+    def replace(src, dst):
+        events.append(("replace", os.path.basename(dst)))
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "replace", replace)
+    text = "x" * 100 + "\n"  # well within Python's buffer: on disk only once flushed
+    write_text(tmp_path / "p.json", text)
+    assert events == [("fsync", len(text)), ("replace", "p.json")]
+    assert (tmp_path / "p.json").read_text() == text
+
+
+@pytest.mark.parametrize("mode", ["a", "ab", "r+", "x", "w+"])
+def test_a_mode_other_than_a_whole_write_is_refused(tmp_path, mode):
+    """``replacing`` writes a whole new file: an appending or reading mode is a ValueError before
+    anything is made, and the file is left as it was."""
+    out = tmp_path / "log.txt"
+    out.write_text("older")
+    with pytest.raises(ValueError, match="mode 'w' or 'wb'"):
+        with replacing(out, mode):
+            pass
+    assert out.read_text() == "older" and sorted(p.name for p in tmp_path.iterdir()) == ["log.txt"]
+
+
+@pytest.mark.parametrize("newline, text, expect", [(None, "a\nb\n", b"a\nb\n"), ("", "a\r\nb\n", b"a\r\nb\n"),
+                                                   ("\r\n", "a\nb\n", b"a\r\nb\r\n")])
+def test_newline_is_that_of_open(tmp_path, newline, text, expect):
+    """``newline`` is open()'s: the bytes on disk are those open(path, "w", newline=...) writes
+    (a CSV writer's "\\r\\n" kept as it is with newline="")."""
+    with replacing(tmp_path / "t.csv", newline=newline) as fh:
+        fh.write(text)
+    assert (tmp_path / "t.csv").read_bytes() == expect
+
+
+def test_writing_over_a_folder_names_the_folder_and_leaves_it(tmp_path):
+    """A target that is a folder: the rename fails, the error names the target (not the temporary
+    file the rename was of), the folder stays and no temporary file is left."""
+    folder = tmp_path / "out"
+    folder.mkdir()
+    with pytest.raises(OSError) as caught:
+        write_text(folder, "x")
+    assert caught.value.filename == str(folder) and caught.value.filename2 is None
+    assert folder.is_dir() and sorted(p.name for p in tmp_path.iterdir()) == ["out"]

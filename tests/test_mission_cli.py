@@ -435,3 +435,124 @@ def test_a_damaged_attachment_is_one_line(mission, tmp_path, capsys, cmd):
     rc, _, err = run(capsys, cmd, bad)
     assert rc == 2 and err.count("\n") == 1
     assert f"{bad}: its attachment 'robot.urdf' is damaged (its bytes do not match their CRC)" in err
+
+
+# ------------------------------------------------------------------------------ read_run and recover, on files written here
+
+
+def _recording(path: Path, rss_of=lambda i: [-40.0 - i, -60.0 + i]) -> dict:
+    """A short recording written by McapRecorder without a simulation: a log line at 0.25 s,
+    states at 0.5, 1, 1.5 s, samples at 0.6, 1.1, 1.6 s (readings ``rss_of(index)``), the status
+    at 3 s. Returns what was written."""
+    from robot_ipp.log import McapRecorder
+    from robot_ipp.sim.records import MissionResult, Sample
+
+    rec = McapRecorder(path, {"mission": {"seed": 3, "note": "x"}}, {"plan.json": ("application/json", b'{"a": 1}')})
+    rec.log(0.25, "INFO", "started")
+    poses = [(0.5 * k, (1.0 + k, 2.0 - k, 0.1)) for k in (1, 2, 3)]
+    for t, pos in poses:
+        rec.state(t, pos, (0.0, 0.0, 0.0, 1.0), 0.0, (0.3, 0.1), (1.0, 2.0), 0.25 * t)
+    samples = [Sample(i, 0.1 + 0.5 * (i + 1), np.array([3.0 + i, 4.0 - i]), 0.5 * i, np.array(rss_of(i), dtype=float))
+               for i in range(3)]
+    for s in samples:
+        rec.sample(s)
+    rec.finish(3.0, MissionResult("completed", "", 3.0, 1.0, 1.1, samples, 2, 2, 0.5, 100))
+    return {"poses": poses, "samples": samples}
+
+
+def test_read_run_decodes_what_the_recorder_wrote(tmp_path):
+    """read_run of a recording whose every message is known: its time span runs from the first
+    message (the log line, 0.25 s) to the last (the status, 3 s), the samples, poses, counts per
+    topic, metadata, attachments and status are those written."""
+    wrote = _recording(tmp_path / "r.mcap")
+    r = read_run(tmp_path / "r.mcap")
+    assert (r.start_ns, r.end_ns, r.duration_s) == (250_000_000, 3_000_000_000, 2.75)
+    assert r.topics == {"/log": 1, "/tf": 3, "/robot/pose": 3, "/cmd_vel": 3, "/wifi/rss": 3, "/wifi/samples": 3,
+                        "/mission/status": 1}
+    s = wrote["samples"]
+    assert r.samples_t.tolist() == [x.t for x in s] and r.samples_distance.tolist() == [x.distance for x in s]
+    assert r.samples_xy.tolist() == [x.xy.tolist() for x in s] and r.samples_rss.tolist() == [x.rss.tolist() for x in s]
+    assert r.pose_t.tolist() == [t for t, _ in wrote["poses"]]
+    assert r.pose_xy.tolist() == [list(p[:2]) for _, p in wrote["poses"]]
+    assert r.status["status"] == "completed" and r.status["n_samples"] == 3
+    assert json.loads(r.metadata["mission"]["seed"]) == 3 and r.attachments == {"plan.json": b'{"a": 1}'}
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_read_run_refuses_a_reading_that_is_not_a_finite_number(tmp_path, bad):
+    """A /wifi/rss record with a NaN or infinite reading (JSON lets the recorder write both) is one
+    UserError line, not a sample for validate's GP."""
+    from robot_ipp.errors import UserError
+
+    _recording(tmp_path / "r.mcap", rss_of=lambda i: [-40.0, bad if i == 1 else -50.0])
+    with pytest.raises(UserError, match="its /wifi/rss samples are malformed .*not a finite number"):
+        read_run(tmp_path / "r.mcap")
+
+
+def test_read_run_refuses_a_recording_of_no_messages(tmp_path):
+    """A valid MCAP file with metadata and an attachment but no message is no recording to read."""
+    from robot_ipp.errors import UserError
+    from robot_ipp.log import McapRecorder
+
+    rec = McapRecorder(tmp_path / "none.mcap", {"mission": {"seed": 1}}, {"plan.json": ("application/json", b"{}")})
+    rec.close()
+    with pytest.raises(UserError, match="holds no messages"):
+        read_run(tmp_path / "none.mcap")
+
+
+def test_recover_of_a_finished_file_copies_every_record_as_it_was(tmp_path):
+    """recover of a complete MCAP file (written here with the mcap writer, every field distinct:
+    publish time apart from log time, sequences, attachment times, a channel of no schema) says
+    it was complete, counts what it copied, and the copy holds the same messages, attachments and
+    metadata, field by field."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    from robot_ipp.log import recover
+
+    src = tmp_path / "in.mcap"
+    with open(src, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="", library="test")
+        s1 = w.register_schema("A", "jsonschema", b'{"type": "object"}')
+        s2 = w.register_schema("B", "jsonschema", b"{}")
+        chans = [w.register_channel("/a", "json", s1, {"k": "v"}), w.register_channel("/b", "json", s2),
+                 w.register_channel("/raw", "bytes", 0)]
+        for k in range(30):
+            w.add_message(chans[k % 3], log_time=1000 + 7 * k, data=json.dumps({"k": k}).encode(),
+                          publish_time=500 + 3 * k, sequence=100 + k)
+        w.add_attachment(11, 22, "one.json", "application/json", b'{"x": 1}')
+        w.add_attachment(33, 44, "two.bin", "application/octet-stream", bytes(range(256)))
+        w.add_metadata("m1", {"a": "1"})
+        w.add_metadata("m2", {"b": "2", "c": "3"})
+        w.finish()
+    counts = recover(src, tmp_path / "out.mcap")
+    assert counts == {"messages": 30, "attachments": 2, "metadata": 2, "channels": 3, "complete": True}
+
+    def records(path):
+        with open(path, "rb") as fh:
+            r = make_reader(fh)
+            msgs = [(ch.topic, ch.message_encoding, ch.metadata, sc.name if sc else None, m.log_time, m.publish_time,
+                     m.sequence, m.data) for sc, ch, m in r.iter_messages()]
+            atts = [(a.name, a.media_type, a.create_time, a.log_time, a.data) for a in r.iter_attachments()]
+            meta = [(m.name, m.metadata) for m in r.iter_metadata()]
+        return msgs, atts, meta
+
+    assert records(tmp_path / "out.mcap") == records(src)
+    assert records(src)[0][0][5] == 500 and records(src)[1][0][2:4] == (11, 22)  # the fields are distinct
+
+
+def test_recover_refuses_to_write_over_its_input(tmp_path):
+    """recover -o naming its own input (as given, or through a link) is one line, and the input
+    keeps its bytes: salvaging must never replace the only copy of a killed run."""
+    from robot_ipp.errors import UserError
+    from robot_ipp.log import recover
+
+    part = tmp_path / "r.mcap"
+    _recording(part)
+    before = part.read_bytes()
+    (tmp_path / "link.mcap").symlink_to(part)
+    for out in (part, tmp_path / "link.mcap"):
+        with pytest.raises(UserError, match="give -o a different path"):
+            recover(part, out)
+    assert part.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["link.mcap", "r.mcap"]

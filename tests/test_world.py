@@ -2,13 +2,14 @@ import json
 import subprocess
 import sys
 
+import networkx as nx
 import numpy as np
 import pytest
 
 from robot_ipp.errors import UserError
-from robot_ipp.floorplan import FREE, HEAVY, LIGHT, load_floorplan
+from robot_ipp.floorplan import FREE, HEAVY, LIGHT, load_floorplan, save_floorplan
 from robot_ipp.world import BuildParams, build_world, list_worlds, load_world
-from tests.conftest import REPO, small_spec, write_world
+from tests.conftest import REPO, small_spec, two_rooms_labels, write_world
 
 
 def test_shipped_worlds_listed():
@@ -215,3 +216,148 @@ def test_world_build_given_points_and_bad_input(two_rooms_png, tmp_path):
         build_world(two_rooms_png, 0.05, tmp_path / "c", BuildParams(spacing=0), np.random.default_rng(0))
     with pytest.raises(UserError, match="fewer than 2 grid points"):
         build_world(two_rooms_png, 0.05, tmp_path / "c", BuildParams(spacing=1.0, clearance=5.0), np.random.default_rng(0))
+
+
+def test_check_path_checks_every_vertex_the_first_too(area_one):
+    """A walk whose first (or only) vertex is no vertex of the world is refused, not costed 0."""
+    for path in ([27], [-1], [27, 26], [-1, 0]):
+        with pytest.raises(UserError, match="not in world"):
+            area_one.check_path(path)
+    assert area_one.check_path([26]) == 0.0
+
+
+def _oracle_graph(world_dir) -> nx.Graph:
+    """The world file's graph built independently of World: Euclidean edge lengths."""
+    spec = json.loads((world_dir / "world.json").read_text())
+    xy = np.array(spec["vertices"], dtype=float)
+    g = nx.Graph()
+    for u, v in spec["edges"]:
+        g.add_edge(int(u), int(v), weight=float(np.hypot(*(xy[u] - xy[v]))))
+    return g
+
+
+def test_shortest_paths_are_the_weighted_ones(area_two, tmp_path):
+    """World.shortest and shortest_path agree with networkx's Dijkstra on the graph rebuilt from the
+    world file (Euclidean lengths), on area_two (edges 1.5 m to 6 m) and on a small world whose
+    shortest walk 0 -> 3 takes three short edges where two long ones would do in fewer steps."""
+    kite = write_world(tmp_path / "kite", small_spec(
+        vertices=[[1.0, 1.0], [4.0, 3.0], [1.3, 1.3], [1.0, 2.0], [1.3, 1.7]],
+        edges=[[0, 1], [1, 3], [0, 2], [2, 4], [3, 4]]))
+    for world in (area_two, load_world(kite)):
+        g = _oracle_graph(world.root)
+        oracle = dict(nx.all_pairs_dijkstra_path_length(g))
+        n = world.n_vertices
+        assert np.allclose(world.shortest, [[oracle[a][b] for b in range(n)] for a in range(n)], rtol=0, atol=1e-9)
+        for a in range(0, n, 3):
+            for b in range(n):
+                path = world.shortest_path(a, b)
+                assert path[0] == a and path[-1] == b
+                assert world.check_path(path) == pytest.approx(oracle[a][b], abs=1e-9)
+    assert load_world(kite).shortest_path(0, 3) == [0, 2, 4, 3]
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"edges": [[0, 1], [0, 2], [1, 3], [2, 4]]}, "outside 0-3"),  # n itself is no vertex id
+    ({"vertices": [[1.0, 1.0], [3.0, 1.0], [1.0, 3.0], [1.0, 3.0]]}, "two vertices of an edge share a position"),
+    ({"pilot": [[2.0, 2.0], [2.0, 1007.5]]}, r"pilot location 1 at \[2.0, 1007.5\] lies more than 1000 m off"),
+    ({"access_points": [[8.0, 3.0], [1011.0, 3.0]]}, "access point 1 at .* lies more than 1000 m off"),
+])
+def test_malformed_worlds_at_the_edges_of_each_check(tmp_path, over, message):
+    """Each check's boundary on the far side: the vertex id n, a zero-length edge, a pilot beyond
+    the top of the plan (y > ymax + 1000 m) and an AP just beyond the right."""
+    folder = write_world(tmp_path / "w", small_spec(**over))
+    with pytest.raises(UserError, match=message):
+        load_world(folder)
+
+
+def test_the_most_access_points_and_pilots_load(tmp_path):
+    """MAX_ACCESS_POINTS access points and MAX_PILOT pilot locations are allowed (one more is not:
+    test_malformed_worlds); the bounds are not off by one."""
+    from robot_ipp.world import MAX_ACCESS_POINTS, MAX_PILOT
+
+    w = load_world(write_world(tmp_path / "w", small_spec(access_points=[[8.0, 3.0]] * MAX_ACCESS_POINTS,
+                                                          pilot=[[2.0, 2.0]] * MAX_PILOT)))
+    assert len(w.access_points) == MAX_ACCESS_POINTS and len(w.pilot) == MAX_PILOT
+
+
+def _lopsided_labels(res: float = 0.05) -> np.ndarray:
+    """The two rooms with the lower half of the left room walled up (no mirror symmetry in y) and
+    a sealed pocket in the right room's lower corner (x > 7.5 m, y < 2.2 m: free, but closed)."""
+    lab = two_rooms_labels(res)
+    h = lab.shape[0]
+
+    def rows(y0, y1):  # image rows of y0..y1 [m] (row 0 is the top)
+        return slice(h - int(round(y1 / res)), h - int(round(y0 / res)))
+
+    lab[rows(0.0, 2.5), : int(5 / res)] = HEAVY
+    lab[rows(2.0, 2.2), int(7.5 / res):] = HEAVY
+    lab[rows(0.0, 2.2), int(7.5 / res): int(7.7 / res)] = HEAVY
+    return lab
+
+
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_world_build_is_the_largest_part_of_the_clear_grid(tmp_path, diagonal):
+    """build_world against a brute force on a lopsided plan off the origin: the vertices are the
+    cell centres of the spacing grid (origin + s/2 + k s) with more than the clearance, the edges
+    every pair s apart (s sqrt 2 too with --diagonal) with a clear line of sight, and only the
+    largest connected part is kept (the sealed pocket's grid points are not), ids in row-major
+    order (y, then x, ascending)."""
+    res, origin, s, c = 0.05, (2.0, -1.0), 1.0, 0.25
+    png = tmp_path / "lopsided.png"
+    save_floorplan(png, _lopsided_labels(res))
+    plan = load_floorplan(png, res, origin)
+    w = build_world(png, res, tmp_path / "built", BuildParams(spacing=s, clearance=c, diagonal=diagonal),
+                    np.random.default_rng(0), origin=origin)
+
+    xmin, xmax, ymin, ymax = plan.extent
+    pts = [(xmin + s / 2 + i * s, ymin + s / 2 + j * s) for j in range(int((ymax - ymin) / s)) for i in range(int((xmax - xmin) / s))]
+    pts = [p for p in pts if plan.clearance_at(np.array([p]))[0] > c]
+    reach = [s, s * np.sqrt(2)] if diagonal else [s]
+    g = nx.Graph()
+    g.add_nodes_from(range(len(pts)))
+    for a in range(len(pts)):
+        for b in range(a + 1, len(pts)):
+            d = np.hypot(pts[a][0] - pts[b][0], pts[a][1] - pts[b][1])
+            if np.isclose(d, reach).any() and plan.segment_clear(pts[a], pts[b], c):
+                g.add_edge(a, b)
+    parts = sorted(nx.connected_components(g), key=len)
+    assert len(parts) >= 2 and len(parts[-1]) > len(parts[-2])  # the pocket is a part of its own
+    keep = sorted(parts[-1], key=lambda k: (pts[k][1], pts[k][0]))
+    assert w.vertices.tolist() == np.round([pts[k] for k in keep], 4).tolist()
+    at = {k: i for i, k in enumerate(keep)}
+    assert {tuple(e) for e in w.edges.tolist()} == {tuple(sorted((at[a], at[b]))) for a, b in g.subgraph(keep).edges}
+    assert not ((w.vertices[:, 0] > 7.5 + origin[0]) & (w.vertices[:, 1] < 2.2 + origin[1])).any()  # not the pocket
+
+
+def test_world_build_places_pilots_and_aps_on_free_pixel_centres_with_clearance(tmp_path):
+    """Pilot locations and access points (none given) are centres of FREE pixels with more than the
+    clearance, on a plan with no mirror symmetry and off the origin (a point placed by a flipped
+    row, or off the pixel centre, or without the clearance, would be found)."""
+    res, origin, c = 0.05, (2.0, -1.0), 0.4
+    png = tmp_path / "lopsided.png"
+    save_floorplan(png, _lopsided_labels(res))
+    plan = load_floorplan(png, res, origin)
+    w = build_world(png, res, tmp_path / "built", BuildParams(spacing=1.0, clearance=c, n_aps=30, n_pilot=300),
+                    np.random.default_rng(4), origin=origin)
+    pts = np.vstack([w.pilot, w.access_points])
+    px = (pts - np.array(origin)) / res - 0.5
+    assert np.allclose(px, np.round(px), atol=1e-3)  # pixel centres
+    r, col = plan.to_pixel(pts)
+    assert np.all(plan.labels[r, col] == FREE) and np.all(plan.clearance()[r, col] > c)
+    assert len({tuple(p) for p in w.pilot.tolist()}) == 300  # drawn without replacement
+
+
+def test_farthest_points_is_greedy_farthest_point_sampling():
+    """Each point after the (random) first is the one farthest from all chosen so far, written out
+    by brute force over a small random set."""
+    from robot_ipp.world import _farthest_points
+
+    pts = np.random.default_rng(7).uniform(0, 10, size=(60, 2))
+    for seed in range(3):
+        got = _farthest_points(pts, 8, np.random.default_rng(seed))
+        chosen = [int(np.random.default_rng(seed).integers(len(pts)))]
+        while len(chosen) < 8:
+            gap = [min(np.hypot(*(pts[i] - pts[j])) for j in chosen) for i in range(len(pts))]
+            chosen.append(int(np.argmax(gap)))
+        assert got.tolist() == pts[chosen].tolist()
+    assert len(_farthest_points(pts[:3], 8, np.random.default_rng(0))) == 3  # at most all of them
