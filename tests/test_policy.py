@@ -113,6 +113,30 @@ def test_config_space_draws_and_refusals(area_one):
             space.check(area_one)
 
 
+def test_config_space_draws_only_reachable_configurations_at_its_tour_rate_and_contains_them(area_one, model):
+    """A draw is a tour with probability tour_frac, else a v_t other than v_s; a draw whose v_t is
+    beyond B is drawn again (so on small budgets only near ends come out, but every one that
+    fits does); contains() holds for tours whatever ``ends`` are, and for B in [LO, HI] only."""
+    rng = np.random.default_rng(1)
+    assert area_one.shortest.max() <= 25.0  # every end within reach: no redraws, the rate as drawn
+    tours = np.mean([s == t for s, t, _ in (ConfigSpace(25.0, 40.0, tour_frac=0.2).draw(area_one, rng)
+                                            for _ in range(1000))])
+    assert 0.17 < tours < 0.23  # 0.2 +- 2.4 binomial standard deviations
+    space = ConfigSpace(5.0, 10.0, starts=(0,), tour_frac=0.2)
+    draws = [space.draw(area_one, rng) for _ in range(1000)]
+    ends = {t for s, t, _ in draws if t != s}
+    assert all(area_one.shortest[s, t] <= b + 1e-9 for s, t, b in draws)
+    near = {v for v in range(area_one.n_vertices) if 0 < area_one.shortest[0, v] <= 7.5}
+    assert near <= ends <= {v for v in range(area_one.n_vertices) if 0 < area_one.shortest[0, v] <= 10.0}
+    assert ends != set(range(1, area_one.n_vertices))  # some ends are out of reach: the redraw was needed
+    never = ConfigSpace(5.0, 10.0, starts=(0,), tour_frac=0.0)
+    assert all(t != s for s, t, _ in (never.draw(area_one, rng) for _ in range(200)))
+    space = ConfigSpace(20.0, 30.0, starts=(0, 5), ends=(26, 2))
+    assert space.contains(Problem(model, 5, 5, 25.0)) and space.contains(Problem(model, 0, 26, 20.0))
+    assert not space.contains(Problem(model, 0, 2, 19.0)) and not space.contains(Problem(model, 0, 26, 31.0))
+    assert not space.contains(Problem(model, 1, 26, 25.0)) and not space.contains(Problem(model, 0, 25, 25.0))
+
+
 def test_policy_training_is_deterministic_and_learns(model, policy, tmp_path):
     out, res = policy
     assert res.episodes == 300 and not res.interrupted
