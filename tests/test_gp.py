@@ -114,3 +114,18 @@ def test_bad_kernels(kw, msg):
     args = {"name": "exponential", "variance": 1.0, "lengthscale": 1.0, "noise_variance": 1.0} | kw
     with pytest.raises(UserError, match=msg):
         Kernel(**args)
+
+
+def test_the_diagonal_variance_is_the_full_covariances_and_only_clipped_below_zero():
+    """predict(full_cov=False) is the diagonal of the full posterior covariance, also where it is
+    tiny (at an observed point with little noise: about the noise, 1e-8 of a unit prior), clipped
+    only where rounding takes it below zero."""
+    k = Kernel("rbf", 1.0, 2.0, 1e-8, jitter=0.0)
+    x = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 4.0]])
+    post = GPPosterior.fit(k, x, np.array([1.0, -1.0, 0.5]), mean="zero")
+    xs = np.concatenate([x, [[1.0, 1.0], [10.0, 10.0]]])
+    _, cov = post.predict(xs)
+    _, var = post.predict(xs, full_cov=False)
+    assert np.allclose(var, np.maximum(np.diag(cov), 0.0), rtol=1e-6, atol=1e-12)
+    assert np.all(var[:3] < 1e-7) and np.all(var >= 0.0)
+    assert var[4] == pytest.approx(1.0, rel=1e-6)  # far from the data: the prior variance
