@@ -108,6 +108,16 @@ def test_inspect_text_csv_and_render(mission, capsys):
     assert "completed" in out and "/wifi/rss" in out and "41 samples" in out
     rows = (d / "s.csv").read_text().splitlines()
     assert len(rows) == 42 and rows[0].startswith("index,t_s,x_m,y_m,distance_m,rss_ap0_dbm")
+    # each row is its /wifi/rss record, decoded here with the mcap reader, to the CSV's decimals
+    from mcap.reader import make_reader
+
+    with open(rec, "rb") as fh:
+        recs = [json.loads(m.data) for _, ch, m in make_reader(fh).iter_messages(topics=["/wifi/rss"])]
+    for i, (line, r) in enumerate(zip(rows[1:], recs, strict=True)):
+        cells = [float(c) for c in line.split(",")]
+        assert cells[0] == i and len(cells) == 5 + len(r["rss"])
+        assert cells[1:5] == pytest.approx([r["t"], r["x"], r["y"], r["distance"]], abs=1e-4)
+        assert cells[5:] == pytest.approx(r["rss"], abs=1e-3)
     assert (d / "r.png").read_bytes()[:4] == b"\x89PNG"
     rc, out, _ = run(capsys, "inspect", rec, "--json")
     info = json.loads(out)
