@@ -358,3 +358,93 @@ def test_a_ray_address_nothing_answers_at_is_one_line_at_once():
         s.bind(("127.0.0.1", 0))
         s.listen()
         check_ray_address(f"127.0.0.1:{s.getsockname()[1]}")
+
+
+def test_read_cell_reads_back_only_a_finished_row_of_the_same_cell(tmp_path):
+    """read_cell: a finished row of the cell (the same identity keys) is read back even when its
+    file locations ('_' keys, as of a results folder that was moved) differ; a row without an MI
+    (unfinished), another cell's row, a damaged file or a missing one are not."""
+    from robot_ipp.bench.paper import read_cell
+
+    cell = {"world": "area_one", "start": 0, "end": 26, "budget": 30.0, "planner": "rl", "seed": 1,
+            "options": {"episodes": 50}, "defaults": "abc", "_checkpoint": str(tmp_path / "new" / "b.pt")}
+    f = tmp_path / "c.json"
+    row = {**cell, "_checkpoint": "/old/place/b.pt", "mi": 12.5, "path": [0, 26]}
+    f.write_text(json.dumps(row))
+    assert read_cell(f, cell) == row
+    f.write_text(json.dumps({k: v for k, v in row.items() if k != "mi"}))
+    assert read_cell(f, cell) is None
+    f.write_text(json.dumps({**row, "seed": 2}))
+    assert read_cell(f, cell) is None
+    f.write_text(json.dumps({**row, "defaults": "older"}))
+    assert read_cell(f, cell) is None
+    f.write_text(json.dumps([row]))
+    assert read_cell(f, cell) is None
+    f.write_text('{"mi": 1')
+    assert read_cell(f, cell) is None and read_cell(tmp_path / "none.json", cell) is None
+
+
+def test_set_aside_moves_only_a_finished_row(tmp_path):
+    """set_aside: a finished row moves whole to superseded/<name>.<its fingerprint>.json ("unknown"
+    for a row of no fingerprint); a file that holds no finished row (no MI, not JSON) stays where
+    it is, to be overwritten; a missing file is nothing to do."""
+    from robot_ipp.bench.paper import set_aside
+
+    f = tmp_path / "c.json"
+    f.write_text(json.dumps({"mi": 1.0, "defaults": "f00"}))
+    before = f.read_text()
+    set_aside(f)
+    assert not f.exists() and (tmp_path / "superseded" / "c.f00.json").read_text() == before
+    f.write_text(json.dumps({"mi": 2.0}))
+    set_aside(f)
+    assert json.loads((tmp_path / "superseded" / "c.unknown.json").read_text()) == {"mi": 2.0}
+    for text in (json.dumps({"world": "area_one", "defaults": "f00"}), "{broken"):
+        f.write_text(text)
+        set_aside(f)
+        assert f.read_text() == text
+    assert sorted(p.name for p in (tmp_path / "superseded").iterdir()) == ["c.f00.json", "c.unknown.json"]
+    set_aside(tmp_path / "missing.json")
+
+
+def test_a_sweep_with_nothing_left_to_run_starts_no_workers_and_a_bad_backend_is_one_line(tmp_path):
+    """run_cells of no cells yields nothing (no pool of 0 processes), so a sweep read back whole
+    runs nothing; an unknown backend is a UserError, not a silent process pool."""
+    from robot_ipp.bench.runner import run_cells
+
+    assert list(run_cells(fake_run, [], workers=4)) == []
+    cells = make_cells(PROFILES["quick"], ("area_one",))[:3]
+    for c in cells:
+        (tmp_path / "cells").mkdir(exist_ok=True)
+        (tmp_path / "cells" / f"{cell_id(c)}.json").write_text(json.dumps(fake_run(c)))
+    seen = []
+    rows = sweep(tmp_path, cells, workers=2, on_done=lambda r, computed: seen.append(computed), run=fake_run)
+    assert len(rows) == 3 and seen == [False] * 3
+    with pytest.raises(UserError, match="unknown backend 'dask'; use one of process, ray"):
+        list(run_cells(fake_run, cells, workers=1, backend="dask"))
+
+
+def worker_view(cell: dict) -> dict:
+    """What a worker process sees (top level, for the spawned workers): its pid, thread settings
+    and SIGINT handling."""
+    import os
+    import signal
+    import time
+
+    time.sleep(0.2)  # long enough that a second worker, were there one, would take the next cell
+    return {**cell, "pid": os.getpid(), "threads": [os.environ.get(v) for v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
+                                                                               "OPENBLAS_NUM_THREADS")],
+            "sigint_ignored": signal.getsignal(signal.SIGINT) == signal.SIG_IGN}
+
+
+def test_process_workers_run_one_thread_each_leave_ctrl_c_to_the_parent_and_are_as_many_as_asked():
+    """Each process worker has one BLAS/OpenMP thread and ignores SIGINT (the parent stops it and
+    keeps the finished cells); workers=1 runs every cell in one process, not one per cell."""
+    import os
+
+    from robot_ipp.bench.runner import run_cells
+
+    cells = [{"i": i} for i in range(3)]
+    got = [row for _, row in run_cells(worker_view, cells, workers=1)]
+    assert sorted(r["i"] for r in got) == [0, 1, 2]
+    assert all(r["threads"] == ["1", "1", "1"] and r["sigint_ignored"] for r in got)
+    assert len({r["pid"] for r in got}) == 1 and got[0]["pid"] != os.getpid()

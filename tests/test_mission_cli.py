@@ -566,3 +566,132 @@ def test_recover_refuses_to_write_over_its_input(tmp_path):
         with pytest.raises(UserError, match="give -o a different path"):
             recover(part, out)
     assert part.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["link.mcap", "r.mcap"]
+
+
+def _messages(path: Path) -> dict[str, list]:
+    """topic -> [(schema name, message encoding, log time, publish time, sequence, data)] of an MCAP file."""
+    from mcap.reader import make_reader
+
+    out: dict[str, list] = {}
+    with open(path, "rb") as fh:
+        for sc, ch, m in make_reader(fh).iter_messages(log_time_order=False):
+            out.setdefault(ch.topic, []).append((sc.name if sc else None, ch.message_encoding, m.log_time, m.publish_time, m.sequence,
+                                                 m.data))
+    return out
+
+
+def test_the_recorder_writes_each_message_field_by_field(tmp_path, area_one):
+    """McapRecorder's file decoded with the mcap reader and foxglove's protobuf classes: /tf and
+    /robot/pose carry the pose given (frame map -> base_link, the quaternion x, y, z, w as given, the
+    timestamp to the nanosecond); each /wifi/samples entity is sample-<index>, a sphere at the
+    sample 5 cm up, coloured by its best reading (-30 dBm red, -62.5 halfway, below -95 blue);
+    /log keeps the level (an unknown one as INFO); /map/scene is scene_update's; /mission/status
+    and the result metadata hold the outcome; metadata strings stay as they are, other values are
+    JSON; log time = publish time = simulation time, sequences count per topic."""
+    from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+    from foxglove_schemas_protobuf.Log_pb2 import Log
+    from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    from mcap.reader import make_reader
+
+    from robot_ipp.log import McapRecorder, scene_update
+    from robot_ipp.sim.records import MissionResult, Sample
+
+    out = tmp_path / "r.mcap"
+    waypoints = np.array([[0.0, 0.0], [1.0, 2.0], [3.0, 2.5]])
+    rec = McapRecorder(out, {"mission": {"seed": 3, "note": "x", "cfg": {"a": [1, 2]}}},
+                       {"plan.json": ("application/json", b'{"a": 1}'), "robot.urdf": ("application/xml", b"<robot/>")})
+    rec.start(area_one, waypoints, [0, 1, 2])
+    rec.log(0.25, "WARN", "careful")
+    rec.log(0.3, "NOPE", "unknown level")
+    states = [(1.5, (1.0, 2.0, 0.1), (0.1, 0.2, 0.3, 0.9)), (2.25, (1.5, 2.5, 0.1), (0.0, 0.0, 0.6, 0.8))]
+    for t, pos, quat in states:
+        rec.state(t, pos, quat, 0.0, (0.3, 0.1), (1.0, 2.0), 0.5 * t)
+    samples = [Sample(0, 1.6, np.array([3.0, 4.0]), 0.5, np.array([-30.0, -95.0])),
+               Sample(1, 2.1, np.array([3.5, 4.5]), 1.0, np.array([-95.0, -62.5])),
+               Sample(2, 2.7, np.array([4.0, 5.0]), 1.5, np.array([-120.0, -100.0]))]
+    for s in samples:
+        rec.sample(s)
+    rec.finish(3.0, MissionResult("completed", "done", 3.0, 1.0, 1.1, samples, 2, 3, 0.5, 100))
+    msgs = _messages(out)
+    ns = 1_000_000_000
+    for topic, rows in msgs.items():
+        assert [r[4] for r in rows] == list(range(len(rows))), topic
+        assert all(r[2] == r[3] for r in rows), topic
+    # /tf and /robot/pose
+    assert [r[:3] for r in msgs["/tf"]] == [("foxglove.FrameTransform", "protobuf", int(t * ns)) for t, _, _ in states]
+    for (t, pos, quat), r, p in zip(states, msgs["/tf"], msgs["/robot/pose"]):
+        tf = FrameTransform.FromString(r[5])
+        assert (tf.timestamp.seconds, tf.timestamp.nanos) == (int(t), round((t % 1) * ns))
+        assert (tf.parent_frame_id, tf.child_frame_id) == ("map", "base_link")
+        assert (tf.translation.x, tf.translation.y, tf.translation.z) == pos
+        assert (tf.rotation.x, tf.rotation.y, tf.rotation.z, tf.rotation.w) == quat
+        pose = PoseInFrame.FromString(p[5])
+        assert pose.frame_id == "map" and pose.timestamp == tf.timestamp
+        assert (pose.pose.position, pose.pose.orientation) == (tf.translation, tf.rotation)
+    # /wifi/samples
+    colours = [(1.0, 0.2, 0.0), (0.5, 0.8, 0.5), (0.0, 0.2, 1.0)]
+    assert [r[2] for r in msgs["/wifi/samples"]] == [int(round(s.t * ns)) for s in samples]
+    for s, r, colour in zip(samples, msgs["/wifi/samples"], colours):
+        [ent] = SceneUpdate.FromString(r[5]).entities
+        assert (ent.id, ent.frame_id, ent.timestamp.seconds, ent.timestamp.nanos) == (
+            f"sample-{s.index}", "map", int(s.t), int(round((s.t % 1) * ns)))
+        [sphere] = ent.spheres
+        assert (sphere.pose.position.x, sphere.pose.position.y, sphere.pose.position.z) == (s.xy[0], s.xy[1], 0.05)
+        assert (sphere.size.x, sphere.size.y, sphere.size.z) == (0.2, 0.2, 0.2)
+        assert (sphere.color.r, sphere.color.g, sphere.color.b, sphere.color.a) == pytest.approx((*colour, 1.0))
+    # /log
+    logs = [Log.FromString(r[5]) for r in msgs["/log"]]
+    assert [(lg.level, lg.message, lg.name, lg.timestamp.nanos) for lg in logs] == [
+        (Log.WARNING, "careful", "robot_ipp", 250_000_000), (Log.INFO, "unknown level", "robot_ipp", 300_000_000)]
+    # /map/scene, at t = 0
+    [(name, enc, t0, _, _, data)] = msgs["/map/scene"]
+    assert (name, enc, t0) == ("foxglove.SceneUpdate", "protobuf", 0)
+    assert SceneUpdate.FromString(data) == scene_update(area_one, waypoints)
+    # /cmd_vel and /mission/status (JSON)
+    assert [(r[0], r[1], json.loads(r[5])) for r in msgs["/cmd_vel"]] == [
+        ("robot_ipp.CmdVel", "json", {"t": t, "v": 0.3, "omega": 0.1, "wheel_left": 1.0, "wheel_right": 2.0,
+                                      "distance": 0.5 * t}) for t, _, _ in states]
+    status = {"status": "completed", "reason": "done", "duration_s": 3.0, "distance_m": 1.0, "odometry_m": 1.1,
+              "n_samples": 3, "waypoints_reached": 2, "n_waypoints": 3}
+    [(name, enc, t_end, _, _, data)] = msgs["/mission/status"]
+    assert (name, enc, t_end, json.loads(data)) == ("robot_ipp.MissionStatus", "json", 3 * ns, status)
+    # metadata (mission first, result last) and attachments, as written
+    with open(out, "rb") as fh:
+        r = make_reader(fh)
+        meta = [(m.name, m.metadata) for m in r.iter_metadata()]
+        atts = [(a.name, a.media_type, a.data) for a in r.iter_attachments()]
+    result = {k: json.dumps(v) for k, v in {**status, "wall_s": 0.5, "real_time_factor": 6.0, "physics_steps": 100}.items()}
+    assert meta == [("mission", {"seed": "3", "note": "x", "cfg": '{"a": [1, 2]}'}), ("result", result)]
+    assert atts == [("plan.json", "application/json", b'{"a": 1}'), ("robot.urdf", "application/xml", b"<robot/>")]
+
+
+def test_scene_update_draws_the_walls_plan_waypoints_and_access_points_of_the_world(area_one):
+    """/map/scene's four entities against the world: one cube per wall box (centred on it, its size,
+    1 m high, dark for heavy walls and grey for light ones), the plan as one line strip through every
+    waypoint, a sphere on each waypoint, and each access point as an orange sphere 1 m up labelled
+    AP<i> (from AP0) above it; all in map, frame-locked."""
+    from robot_ipp.floorplan import HEAVY
+    from robot_ipp.log import scene_update
+
+    waypoints = np.array([[0.0, 0.0], [1.0, 2.0], [3.0, 2.5], [0.5, 0.25]])
+    ents = {e.id: e for e in scene_update(area_one, waypoints).entities}
+    assert list(ents) == ["walls", "plan", "waypoints", "access_points"]
+    assert all(e.frame_id == "map" and e.frame_locked for e in ents.values())
+    boxes, kinds = area_one.floorplan.wall_boxes()
+    cubes = ents["walls"].cubes
+    assert len(cubes) == len(boxes) and {int(k) for k in kinds} == {1, 2}
+    for c, b, k in zip(cubes, boxes, kinds):
+        assert (c.pose.position.x, c.pose.position.y, c.pose.position.z) == pytest.approx(
+            ((b[0] + b[2]) / 2, (b[1] + b[3]) / 2, 0.5))
+        assert (c.size.x, c.size.y, c.size.z) == pytest.approx((b[2] - b[0], b[3] - b[1], 1.0))
+        assert (c.color.r, c.color.a) == pytest.approx((0.1, 0.9) if k == HEAVY else (0.5, 0.7))
+    [line] = ents["plan"].lines
+    assert [(p.x, p.y, p.z) for p in line.points] == [(x, y, 0.02) for x, y in waypoints.tolist()]
+    assert [(s.pose.position.x, s.pose.position.y) for s in ents["waypoints"].spheres] == [tuple(w) for w in waypoints.tolist()]
+    aps = ents["access_points"]
+    assert [(s.pose.position.x, s.pose.position.y, s.pose.position.z) for s in aps.spheres] == [
+        (x, y, 1.0) for x, y in area_one.access_points.tolist()]
+    assert [(t.text, t.pose.position.x, t.pose.position.y, t.pose.position.z) for t in aps.texts] == [
+        (f"AP{i}", x, y, 1.4) for i, (x, y) in enumerate(area_one.access_points.tolist())]
+    assert aps.texts[0].text == "AP0" and len(aps.texts) == len(area_one.access_points) == 10
