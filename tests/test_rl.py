@@ -1127,3 +1127,57 @@ def test_train_step_is_one_double_dqn_step_on_the_sampled_batch(model):
     assert st.updates == 1 and not all(torch.equal(a, c) for a, c in zip(st.target.parameters(), st.qnet.parameters()))
     train_step(st, opts, rng, mask, beta, torch.device("cpu"))
     assert st.updates == 2 and all(torch.equal(a, c) for a, c in zip(st.target.parameters(), st.qnet.parameters()))
+
+
+def test_learn_keeps_its_books(model, monkeypatch):
+    """Algorithm 2's loop, its bookkeeping checked on a short run (v1 options, no greedy rollouts,
+    no self-imitation, so every environment step is an episode's): rounds of ``envs`` episodes;
+    env_steps the episodes' steps; replay_ratio gradient steps per environment step once the
+    replay holds max(learning_starts, batch) transitions, each with beta = beta0 + (1 - beta0)
+    min(1, n / N) at its round's start; only valid walks offered as answers, at their f_D; one
+    learning-curve point per ``epoch_episodes`` with the epsilon of its last round."""
+    from robot_ipp.planners import check_answer
+    from robot_ipp.planners import rl as rl_module
+
+    calls, offered, dones = [], [], []
+    real_step, real_offer, real_env_step = rl_module.train_step, rl_module.TrainState.offer, IPPEnv.step
+
+    def step_spy(st, opts, rng, mask, beta, device):
+        calls.append((st.episodes, st.env_steps, len(st.replay), beta))
+        return real_step(st, opts, rng, mask, beta, device)
+
+    def offer_spy(self, f, path):
+        offered.append((f, list(path)))
+        real_offer(self, f, path)
+
+    def env_spy(self, a):
+        out = real_env_step(self, a)
+        dones.append(out[2])
+        return out
+
+    monkeypatch.setattr(rl_module, "train_step", step_spy)
+    monkeypatch.setattr(rl_module.TrainState, "offer", offer_spy)
+    monkeypatch.setattr(IPPEnv, "step", env_spy)
+    problem = Problem(model, 0, 26, 22.5)
+    knobs = {"episodes": 60, "envs": 4, "epoch_episodes": 10, "learning_starts": 40, "batch_size": 16,
+             "replay_ratio": 0.25, "greedy_every": 1000, "imitate_every": 0}
+    o = v1_options(**knobs)
+    res = run_planner("rl", problem, np.random.default_rng(2), o)
+    assert res.episodes == 60 and sum(dones) == 60 and res.extra["env_steps"] == len(dones)
+    # epochs of 10 in rounds of 4: an epoch ends inside a round, at its own count, with that round's epsilon
+    assert [p["episodes"] for p in res.extra["curve"]] == [10, 20, 30, 40, 50, 60]
+    for point in res.extra["curve"]:
+        assert point["epsilon"] == pytest.approx(epsilon(o, 4 * ((point["episodes"] - 1) // 4)), rel=1e-12)
+    assert len(calls) == res.extra["updates"] > 0
+    first_at = calls[0][1]
+    assert calls[0][2] >= 40  # the replay held learning_starts transitions before the first gradient step
+    assert 0.25 * (len(dones) - first_at) - 4 <= len(calls) <= 0.25 * len(dones) + 1  # a quarter step per env step
+    for episodes, _, _, beta in calls:
+        assert episodes % 4 == 0  # a round's episodes count only once it has ended
+        assert beta == pytest.approx(o.per_beta0 + (1 - o.per_beta0) * min(1.0, episodes / 60), rel=1e-12)
+    # every valid episode's walk, and only those, is offered: as many as the epochs' valid shares say
+    assert len(offered) == round(sum(10 * p["valid_frac"] for p in res.extra["curve"])) > 0
+    for f, p in offered:
+        check_answer(problem, p)
+        assert f == pytest.approx(model.f(p), rel=1e-9)
+    assert res.mi == pytest.approx(max(f for f, _ in offered), rel=1e-12)
