@@ -57,7 +57,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from robot_ipp.env import IPPEnv
-from robot_ipp.errors import UserError, no_file
+from robot_ipp.errors import UserError, is_int, no_file
 from robot_ipp.files import replacing
 from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress, option_name
 from robot_ipp.planners.local_search import Climb, hill_climb
@@ -790,7 +790,7 @@ def restore_state(blob: dict, problem: Problem, opts: RLOptions, rng: np.random.
     if st.elites is not None:
         st.elites.walks = [(float(f), list(p)) for f, p in blob.get("elites") or []]
     seed = blob.get("seed")
-    st.seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else None
+    st.seed = seed if is_int(seed) else None
     return st
 
 
