@@ -109,10 +109,7 @@ def test_inspect_text_csv_and_render(mission, capsys):
     rows = (d / "s.csv").read_text().splitlines()
     assert len(rows) == 42 and rows[0].startswith("index,t_s,x_m,y_m,distance_m,rss_ap0_dbm")
     # each row is its /wifi/rss record, decoded here with the mcap reader, to the CSV's decimals
-    from mcap.reader import make_reader
-
-    with open(rec, "rb") as fh:
-        recs = [json.loads(m.data) for _, ch, m in make_reader(fh).iter_messages(topics=["/wifi/rss"])]
+    recs = [json.loads(data) for *_, data in _messages(rec)["/wifi/rss"]]
     for i, (line, r) in enumerate(zip(rows[1:], recs, strict=True)):
         cells = [float(c) for c in line.split(",")]
         assert cells[0] == i and len(cells) == 5 + len(r["rss"])
