@@ -12,6 +12,8 @@ valid one's to f(P) - f([v_s]).
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -31,7 +33,8 @@ def check_walk_samples(world, length: float, what: str) -> None:
     n = length / world.sample_interval + 1
     if n > MAX_WALK_SAMPLES:
         most = (MAX_WALK_SAMPLES - 1) * world.sample_interval
-        raise UserError(f"{what} {length:g} m is up to {n:.3g} samples at d = {world.sample_interval:g} m; the most is "
+        many = f"up to {n:.3g}" if math.isfinite(n) else f"more than {MAX_WALK_SAMPLES}"
+        raise UserError(f"{what} {length:g} m is {many} samples at d = {world.sample_interval:g} m; the most is "
                         f"{MAX_WALK_SAMPLES}, so it can be at most {most:g} m on world {world.name}")
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import shutil
 import tempfile
@@ -244,7 +245,8 @@ def check_sample_interval(d: float, longest: float, what: str, edge: str, plan: 
     samples on an edge of ``longest`` [m] (named ``edge``), or is longer than the diagonal of the
     floor ``plan``: a walk would then be sampled at its start and hardly anywhere else."""
     if longest / d > MAX_EDGE_SAMPLES:
-        raise UserError(f"{what} {d:g} m is {longest / d:.3g} samples along {edge} ({longest:.3g} m); the most is "
+        many = f"{longest / d:.3g}" if math.isfinite(longest / d) else f"more than {MAX_EDGE_SAMPLES}"
+        raise UserError(f"{what} {d:g} m is {many} samples along {edge} ({longest:.3g} m); the most is "
                         f"{MAX_EDGE_SAMPLES}, so it must be at least {longest / MAX_EDGE_SAMPLES:.3g} m")
     xmin, xmax, ymin, ymax = plan.extent
     diagonal = float(np.hypot(xmax - xmin, ymax - ymin))

@@ -136,6 +136,8 @@ def test_a_failed_world_build_leaves_the_world_already_there(capsys, two_rooms_p
         (["world", "render", "area_one", "--layer", "rss", "--ap=-1"], "--ap must be"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--sample-interval", "0.001", "--out", "/tmp/x"],
          "--sample-interval 0.001 m is 2e+03 samples along an edge of the --spacing grid (2 m); the most is 1000"),
+        (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--sample-interval", "1e-320", "--out", "/tmp/x"],
+         "m is more than 1000 samples along an edge of the --spacing grid (2 m); the most is 1000"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--diagonal", "--sample-interval", "0.002",
           "--out", "/tmp/x"], "along a diagonal edge of the --spacing grid (2.83 m)"),
         (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--sample-interval", "1e9", "--out", "/tmp/x"],

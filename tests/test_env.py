@@ -93,6 +93,9 @@ def test_a_budget_of_more_samples_than_the_gp_can_hold_is_one_line(area_one):
     check_problem(area_one, 0, 0, most)
     with pytest.raises(UserError, match=f"the most is {MAX_WALK_SAMPLES}, so it can be at most {most:g} m"):
         check_problem(area_one, 0, 0, most + area_one.sample_interval)
+    # B / d overflows to inf: the line names the limit, not "up to inf samples"
+    with pytest.raises(UserError, match=r"^a budget of 1e\+308 m is more than 10000 samples at d = 0.5 m; the most is"):
+        check_problem(area_one, 0, 0, 1e308)
 
 
 def test_the_observation_carries_the_walk_and_the_budget_left(area_two):
