@@ -344,7 +344,7 @@ class _StopFlag:
 
 class _LazyBar:
     """A tqdm bar that appears with the first progress report (so a run that fails its checks
-    prints its one error line and no empty bar)."""
+    prints its one error line and no empty bar), with that report's total from its first line."""
 
     def __init__(self, unit: str):
         self.unit = unit
@@ -354,7 +354,7 @@ class _LazyBar:
         if self.bar is None:
             from tqdm import tqdm
 
-            self.bar = tqdm(unit=self.unit, dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
+            self.bar = tqdm(total=total or None, unit=self.unit, dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
         bar = self.bar
         if total and bar.total != total:
             bar.total = total

@@ -247,6 +247,9 @@ def test_progress_bar_shows_rate_and_best_mi(capsys):
                      "--episodes", "30")
     assert rc == 0
     assert "ep/s" in err and "best_mi=" in err and "30/30" in err
+    # the bar's first line already knows the total: no "0ep [00:00, ?ep/s]" line without one
+    first = err.replace("\r", "\n").strip().splitlines()[0]
+    assert "/" in first.split("|")[-1].split("[")[0], first
 
 
 def test_ctrl_c_checkpoints_and_exits_130(tmp_path):
