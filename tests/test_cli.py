@@ -429,3 +429,55 @@ def test_ci_runs_the_readme_test_command():
     i = readme.index("<!-- test-command -->")
     assert readme[i + 1] == "```bash" and "pytest" in readme[i + 2]
     assert "<!-- test-command -->" in (REPO / ".ci" / "run").read_text()
+
+
+@pytest.mark.parametrize("argv, line", [
+    (["plan", "--world", "area_one"],
+     "the following arguments are required: --start, --end, --budget (see `robot-ipp plan --help`)"),
+    (["plan", *PLAN_ARGS, "--planner", "greedy", "--seed", "abc"],
+     "argument --seed: must be a non-negative integer, got 'abc' (see `robot-ipp plan --help`)"),
+    (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--seed", "1.5", "--out", "/tmp/x"],
+     "argument --seed: must be a non-negative integer, got '1.5' (see `robot-ipp world build --help`)"),
+    (["reward", "--world", "area_one", "--path", " "], "the path is empty; give at least one vertex id, e.g. --path 0,1,0"),
+    (["policy", "train", "--world", "W", "--budgets", "6", "8", "--ends", "0,x", "--out", "/tmp/p.pt"],
+     "--ends must be comma-separated vertex ids such as 0,5,26, got '0,x'"),  # the flag is named as given
+    (["world", "render", "W", "--layer", "rss", "--ap", "1", "--out", "/tmp/x.png"],
+     "--ap must be 'max' or an AP index 0-0"),  # the small world has one access point
+    (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--pilot", "1,1;2,2", "--out", "/tmp/x"],
+     "a world needs at least 3 pilot locations to fit its kernel, got 2"),  # --pilot counts, not --n-pilot's default
+])
+def test_a_bad_input_line_is_exactly_this(capsys, two_rooms_png, tmp_path, argv, line):
+    """The whole line: a usage error names the command's --help, a --seed that is no integer is
+    refused (not taken as 0), a --path of blanks is empty, --ap names the range there is, and the
+    pilot locations given are what is counted; nothing is written."""
+    world = write_world(tmp_path / "w", small_spec())
+    subs = {"PLAN": str(two_rooms_png), "W": str(world)}
+    argv = [subs.get(a, str(tmp_path / a[5:]) if a.startswith("/tmp/") else a) for a in argv]
+    before = sorted(tmp_path.rglob("*"))
+    rc, out, err = run(capsys, *argv)
+    assert (rc, out, err) == (2, "", f"robot-ipp: error: {line}\n")
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_seed_0_given_and_one_access_point_are_accepted(capsys, two_rooms_png, tmp_path):
+    """The bounds are inclusive: --seed 0 is a seed (the default, also when given) and --n-aps 1
+    (the least) builds a world of one access point."""
+    rc, text, err = run(capsys, "plan", *PLAN_ARGS, "--planner", "greedy", "--quiet", "--json", "--seed", "0")
+    assert rc == 0 and json.loads(text)["seed"] == 0, err
+    out = tmp_path / "one_ap"
+    rc, _, err = run(capsys, "world", "build", "--floorplan", str(two_rooms_png), "--scale", "0.05", "--spacing", "1.0",
+                     "--n-aps", "1", "--n-pilot", "3", "--seed", "0", "--out", str(out))
+    assert rc == 0, err
+    d = json.loads((out / "world.json").read_text())
+    assert len(d["access_points"]) == 1 and len(d["pilot"]) == 3
+
+
+def test_render_of_a_world_folder_goes_to_recordings_by_default(capsys, tmp_path, monkeypatch):
+    """`world render PATH/TO/w` without --out writes recordings/w.png (the folder's name), not
+    a file beside the world folder that an absolute PATH would make."""
+    folder = write_world(tmp_path / "worlds" / "w", small_spec())
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = run(capsys, "world", "render", str(folder), "--layer", "none")
+    assert rc == 0, err
+    assert out == "wrote recordings/w.png\n" and (tmp_path / "recordings" / "w.png").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in (tmp_path / "worlds").iterdir()) == ["w"]

@@ -298,3 +298,17 @@ def test_a_checkpoint_resumes_only_under_its_own_planner(capsys, tmp_path):
     assert rc == 2 and err.count("\n") == 1
     assert f"checkpoint {ck} is a run of constrained exploration; resume it with --planner rl" in err
     assert not (tmp_path / "p.json").exists()
+
+
+def test_curves_of_a_missing_file_or_a_folder_named_as_a_curve_is_one_line(capsys, tmp_path):
+    """A run given that is no file (a typo), or a run folder whose *.curve.csv is a folder: the
+    line says no learning curve is there and what to pass, not the system's error."""
+    missing = tmp_path / "typo.curve.csv"
+    run_dir = tmp_path / "run"
+    (run_dir / "x.curve.csv").mkdir(parents=True)
+    for item in (missing, run_dir):
+        rc, out, err = run(capsys, "curves", str(item), "--out", str(tmp_path / "c.png"))
+        assert (rc, out) == (2, "")
+        assert err == (f"robot-ipp: error: no learning curve (*.curve.csv) in {item}; pass run folders written by "
+                       "`robot-ipp plan --out`\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]

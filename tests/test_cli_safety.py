@@ -374,3 +374,118 @@ def test_a_recording_through_a_link_into_a_folder_not_made_yet_is_written_there(
     rc, _, err = run(capsys, "simulate", "--plan", tmp_path / "p.json", "--out", link, "--quiet")
     assert rc == 0, err
     assert link.is_symlink() and (tmp_path / "later" / "r.mcap").read_bytes().startswith(b"\x89MCAP")
+
+
+def test_a_descriptor_open_for_reading_and_writing_is_written(capsys, tmp_path):
+    """`--out /proc/self/fd/N` of a descriptor opened O_RDWR (a shell's `N<>file`) is open for
+    writing: the plan goes there, not a refusal."""
+    target = tmp_path / "rw.json"
+    target.write_text("")
+    fd = os.open(target, os.O_RDWR)
+    try:
+        rc, _, err = run(capsys, *PLAN, "--out", f"/proc/self/fd/{fd}")
+    finally:
+        os.close(fd)
+    assert rc == 0, err
+    assert json.loads(target.read_text())["planner"] == "greedy" and [p.name for p in tmp_path.iterdir()] == ["rw.json"]
+
+
+def test_a_descriptor_not_open_is_refused_before_the_work(capsys, tmp_path, monkeypatch):
+    """`--out /dev/fd/N` of a descriptor this process has not open (a shell's `N>&-`): one line
+    naming it, before any planning (it used to fail only when the plan was written)."""
+    import robot_ipp.planners
+
+    fd = 1000
+    with pytest.raises(OSError):
+        os.fstat(fd)  # not open here
+
+    def no_planning(*a, **k):
+        raise AssertionError("planned before refusing the output")
+
+    monkeypatch.setattr(robot_ipp.planners, "run_planner", no_planning)
+    rc, out, err = run(capsys, *PLAN, "--out", f"/proc/self/fd/{fd}")
+    assert (rc, out) == (2, "")
+    assert err == f"robot-ipp: error: cannot write /proc/self/fd/{fd}: this process's descriptor {fd} is not open for writing\n"
+
+
+def test_a_stream_this_process_may_not_write_is_no_shortcut(tmp_path, monkeypatch):
+    """A device or pipe is taken at once only where it may be written (os.access): one that may
+    not is checked as a file would be, here in a folder that takes no new files. (As root every
+    file may be written, so both checks are made to fail.)"""
+    import tempfile
+
+    from robot_ipp.cli import _writable
+    from robot_ipp.errors import UserError
+
+    fifo = tmp_path / "ro.fifo"
+    os.mkfifo(fifo, 0o444)
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(os, "access", lambda path, mode, **k: False)
+    monkeypatch.setattr(tempfile, "TemporaryDirectory", refuse)
+    with pytest.raises(UserError, match=f"cannot write {fifo}: cannot create files in {tmp_path}"):
+        _writable(fifo)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_a_name_of_exactly_the_most_bytes_is_writable(tmp_path):
+    """The bound is inclusive: a file name that leaves just the room for its temporary name is
+    writable, one byte more is refused naming the most; a folder on the way needs no such room."""
+    from robot_ipp.cli import _writable
+    from robot_ipp.errors import UserError
+    from robot_ipp.files import TMP_EXTRA
+
+    most = os.pathconf(tmp_path, "PC_NAME_MAX")
+    room = most - TMP_EXTRA
+    fits = tmp_path / ("p" * (room - 5) + ".json")
+    assert _writable(fits, kind="a JSON file") == fits
+    with pytest.raises(UserError, match=f"is {room + 1} bytes long; the most here is {room} \\(the file system takes "
+                                        f"{most}, less room for a temporary name\\); choose a shorter one$"):
+        _writable(tmp_path / ("q" * (room - 4) + ".json"))
+    deep = tmp_path / ("d" * (room + 10)) / "p.json"  # a folder's name longer than a file's room, within the system's
+    assert _writable(deep) == deep
+    assert list(tmp_path.iterdir()) == []  # the checks leave nothing behind
+
+
+def test_a_dangling_link_at_the_learning_curves_name_is_kept(capsys, tmp_path):
+    """A link at NAME.curve.csv that names no file is no learning curve: refused before the work,
+    the link left as it was (a plan without a curve would remove it)."""
+    link = tmp_path / "res.curve.csv"
+    link.symlink_to(tmp_path / "elsewhere.csv")
+    one_line(*run(capsys, *PLAN, "--out", tmp_path / "res.json")[::2], f"{link} is there and is not a learning curve")
+    assert link.is_symlink() and sorted(p.name for p in tmp_path.iterdir()) == ["res.curve.csv"]
+
+
+def test_a_sigterm_ignored_by_whoever_started_us_stays_ignored():
+    """`nohup`-like starters ignore SIGTERM: sigterm_as_interrupt leaves that as it is (and puts
+    a handler of its own only where SIGTERM would end the process)."""
+    from robot_ipp.errors import sigterm_as_interrupt
+
+    old = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        with sigterm_as_interrupt():
+            assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        with sigterm_as_interrupt(), pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGTERM)
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def test_a_files_kind_is_told_by_its_first_bytes_and_header(tmp_path):
+    """A JSON file that begins with blank lines is still a JSON file (a figure is not written over
+    it); a text file of single words on a line is no CSV table (a plan may replace it)."""
+    from robot_ipp.cli import _writable
+    from robot_ipp.errors import UserError
+
+    plan = tmp_path / "p.json"
+    plan.write_text('\n  {"planner": "greedy"}\n')
+    with pytest.raises(UserError, match="it is a JSON file, and this writes a PNG figure"):
+        _writable(plan, kind="a PNG figure")
+    notes = tmp_path / "notes"
+    notes.write_text("todo\nbuy milk\n")
+    assert _writable(notes, kind="a JSON file") == notes
+    assert plan.read_text() == '\n  {"planner": "greedy"}\n' and notes.read_text() == "todo\nbuy milk\n"

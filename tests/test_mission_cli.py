@@ -421,6 +421,7 @@ def test_run_into_a_used_folder_drops_the_older_validation(tmp_path, capsys, mon
     (["--planner", "foo"], "unknown planner 'foo'"),
     (["--world", "nowhere"], "unknown world 'nowhere'"),
     (["--name", "../elsewhere"], "--name must be a folder name inside --out-dir"),
+    (["--name", ".."], "--name must be a folder name inside --out-dir, not a path; got '..'"),  # --out-dir's parent
 ])
 def test_run_bad_input_is_one_line_before_any_progress_line(tmp_path, capsys, argv, message):
     base = {"--world": "area_one", "--start": "0", "--end": "0", "--budget": "12", "--planner": "greedy"}
@@ -692,3 +693,64 @@ def test_scene_update_draws_the_walls_plan_waypoints_and_access_points_of_the_wo
     assert [(t.text, t.pose.position.x, t.pose.position.y, t.pose.position.z) for t in aps.texts] == [
         (f"AP{i}", x, y, 1.4) for i, (x, y) in enumerate(area_one.access_points.tolist())]
     assert aps.texts[0].text == "AP0" and len(aps.texts) == len(area_one.access_points) == 10
+
+
+@pytest.mark.parametrize("argv, line", [
+    (["--max-speed", "0"], "--max-speed must be a positive finite number, got 0.0"),
+    (["--max-speed", "inf"], "--max-speed must be a positive finite number, got inf"),
+    (["--timeout", "0"], "--timeout must be a positive finite number, got 0.0"),
+    (["--timeout", "inf"], "--timeout must be a positive finite number, got inf"),
+    (["--out", "OUT.rec"], "the recording must be a .mcap file, got OUT.rec"),
+])
+def test_simulate_bad_options_are_one_line_and_record_nothing(mission, tmp_path, capsys, argv, line):
+    """A robot speed or timeout of 0 or infinity (the bounds are open), or a recording not named
+    .mcap: the whole line, exit 2, no recording or .part left."""
+    out = str(tmp_path / "x.mcap")
+    argv = [str(tmp_path / a) if a.startswith("OUT") else a for a in argv]
+    rc, text, err = run(capsys, "simulate", "--plan", mission[1], "--out", out, "--quiet", *argv)
+    assert (rc, text) == (2, "") and err == f"robot-ipp: error: {line.replace('OUT', str(tmp_path / 'OUT'))}\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_mission_that_fails_exits_1_and_keeps_its_recording(mission, tmp_path, capsys):
+    """A mission that does not complete (here: out of time after 2 simulated seconds) is no bad
+    input and no success: exit 1, its line says why, and the recording is finished."""
+    out = tmp_path / "short.mcap"
+    with pytest.raises(SystemExit) as end:
+        main(["simulate", "--plan", str(mission[1]), "--out", str(out), "--timeout", "2", "--quiet"])
+    text, err = capsys.readouterr()
+    assert end.value.code == 1 and err == "" and text.count("\n") == 1
+    assert text.startswith("mission failed: timeout after 2 s") and text.endswith(f"; wrote {out}\n")
+    assert read_run(out).status["status"] == "failed" and sorted(p.name for p in tmp_path.iterdir()) == ["short.mcap"]
+
+
+@pytest.mark.parametrize("flag, name, data, there, writes", [
+    ("--csv", "fig.png", b"\x89PNG\r\n\x1a\n" + bytes(100), "a PNG figure", "a CSV table"),
+    ("--csv", "ck.pt", b"PK\x03\x04" + bytes(100), "a checkpoint", "a CSV table"),
+    ("--render", "samples.csv", b"index,t_s,x_m\n0,0.5,1.0\n", "a CSV table", "a PNG figure"),
+    ("--render", "p.json", b'{"planner": "rl"}', "a JSON file", "a PNG figure"),
+])
+def test_inspect_never_writes_over_another_kind_of_file(mission, tmp_path, capsys, flag, name, data, there, writes):
+    """inspect's --csv and --render are outputs of a kind like every other: a figure, checkpoint,
+    table or plan already there of another kind is refused before the recording is read, as it was."""
+    target = tmp_path / name
+    target.write_bytes(data)
+    rc, out, err = run(capsys, "inspect", mission[2], flag, target)
+    assert (rc, out) == (2, "")
+    assert err == f"robot-ipp: error: cannot write {target}: it is {there}, and this writes {writes}; give another path\n"
+    assert target.read_bytes() == data and [p.name for p in tmp_path.iterdir()] == [name]
+
+
+def test_run_refuses_a_killed_runs_part_in_its_folder_before_planning(tmp_path, capsys):
+    """`run` into the folder of a run that was killed mid-mission: its mission.mcap.part is
+    refused before any planning, kept as it was, and nothing is written beside it."""
+    folder = tmp_path / "r"
+    folder.mkdir()
+    part = folder / "mission.mcap.part"
+    part.write_bytes(b"a killed run's chunks")
+    rc, out, err = run(capsys, "run", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "12", "--planner",
+                       "greedy", "--out-dir", tmp_path, "--name", "r", "--quiet")
+    assert (rc, out) == (2, "")
+    assert err == (f"robot-ipp: error: {part} holds the unfinished recording of an earlier run; salvage it with "
+                   f"`robot-ipp recover {part} -o FIXED.mcap`, or delete it, then run again\n")
+    assert part.read_bytes() == b"a killed run's chunks" and [p.name for p in folder.iterdir()] == [part.name]
