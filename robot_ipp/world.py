@@ -185,7 +185,7 @@ def world_file_role(path: str | Path) -> tuple[str, Path] | None:
     folders = list(dict.fromkeys([*given.parents, *resolved.parents]))  # nearest first, the path as given first
     for folder in folders:
         wf = folder / WORLD_FILE
-        if not wf.is_file():
+        if not os.path.isfile(wf):  # False, not an error, where the name is too long or unreadable
             continue
         files = [("world file", wf)]
         try:

@@ -489,3 +489,15 @@ def test_a_files_kind_is_told_by_its_first_bytes_and_header(tmp_path):
     notes.write_text("todo\nbuy milk\n")
     assert _writable(notes, kind="a JSON file") == notes
     assert plan.read_text() == '\n  {"planner": "greedy"}\n' and notes.read_text() == "todo\nbuy milk\n"
+
+
+def test_a_folder_name_too_long_on_the_way_to_a_file_is_named(capsys, tmp_path):
+    """`--out DIR/NAME/p.json` with a NAME over the file system's limit: the line names that
+    name and the most, not a world.json the user never gave (the world-file check looks for one
+    in every folder above the output, and a name that long is no folder with a world in it)."""
+    most = os.pathconf(tmp_path, "PC_NAME_MAX")
+    out = tmp_path / ("e" * (most + 1)) / "p.json"
+    one_line(*run(capsys, *PLAN, "--out", out)[::2],
+             f"cannot write {out}: the name {'e' * 24}... is {most + 1} bytes long; the most here is {most}; "
+             "choose a shorter one")
+    assert list(tmp_path.iterdir()) == []
