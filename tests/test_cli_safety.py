@@ -501,3 +501,14 @@ def test_a_folder_name_too_long_on_the_way_to_a_file_is_named(capsys, tmp_path):
              f"cannot write {out}: the name {'e' * 24}... is {most + 1} bytes long; the most here is {most}; "
              "choose a shorter one")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_quoted_value_is_cut_only_beyond_its_width():
+    """errors.shown quotes a user's value in a message: a repr of exactly the width is shown
+    whole, one character more is cut to the width with '...'."""
+    from robot_ipp.errors import shown
+
+    exact = "x" * 38  # repr adds the two quotes: 40 characters
+    assert shown(exact) == repr(exact) and len(shown(exact)) == 40
+    assert shown(exact + "y") == repr(exact + "y")[:37] + "..." and len(shown(exact + "y")) == 40
+    assert shown(12345, width=5) == "12345" and shown(123456, width=5) == "12..."
