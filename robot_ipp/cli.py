@@ -713,8 +713,10 @@ def cmd_run(args) -> None:
     world = _load_world(args.world)  # once: the plan step and the simulation use it as it is
     check_problem(world, args.start, args.end, args.budget)
     kernel = world_kernel(world, args.kernel)
-    name = args.name or (f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
-                         + (f"_s{args.seed}" if args.seed else ""))  # another seed is another run, not this one again
+    name = args.name
+    if name is None:  # another seed is another run, not this one again
+        name = (f"{Path(args.world).name}_{args.start}_{args.end}_B{args.budget:g}_{args.planner}"
+                + (f"_s{args.seed}" if args.seed else ""))
     if args.name is not None and (Path(name).name != name or name in ("", ".", "..")):
         raise UserError(f"--name must be a folder name inside --out-dir, not a path; got '{name}'")
     folder = _writable(Path(args.out_dir) / name, folder=True)

@@ -422,6 +422,7 @@ def test_run_into_a_used_folder_drops_the_older_validation(tmp_path, capsys, mon
     (["--world", "nowhere"], "unknown world 'nowhere'"),
     (["--name", "../elsewhere"], "--name must be a folder name inside --out-dir"),
     (["--name", ".."], "--name must be a folder name inside --out-dir, not a path; got '..'"),  # --out-dir's parent
+    (["--name", ""], "--name must be a folder name inside --out-dir, not a path; got ''"),  # not the default name
 ])
 def test_run_bad_input_is_one_line_before_any_progress_line(tmp_path, capsys, argv, message):
     base = {"--world": "area_one", "--start": "0", "--end": "0", "--budget": "12", "--planner": "greedy"}
