@@ -214,20 +214,25 @@ def cmd_world_render(args) -> None:
         _, var = pilot_posterior(world, kernel).predict(pts, full_cov=False)
         layer, label = entropy_of_variance(var, kernel.noise), "posterior entropy given pilot data [nats]"
     elif args.layer == "rss":
+        j = None if args.ap == "max" else _ap_index(args.ap, len(world.access_points))  # before the field's work
         rss = RSSField(world).value(pts)
-        if args.ap == "max":
+        if j is None:
             layer, label = rss.max(axis=1), "strongest AP RSS [dBm]"
         else:
-            try:
-                j = int(args.ap)
-                if j < 0:
-                    raise IndexError(j)
-                layer = rss[:, j]
-            except (ValueError, IndexError):
-                raise UserError(f"--ap must be 'max' or an AP index 0-{len(world.access_points) - 1}") from None
-            label = f"RSS of AP {j} [dBm]"
+            layer, label = rss[:, j], f"RSS of AP {j} [dBm]"
     out = render_map(world, args.out, layer=layer, layer_label=label, cmap="magma" if args.layer == "entropy" else "viridis")
     print(f"wrote {out}")
+
+
+def _ap_index(text: str, n_aps: int) -> int:
+    """`world render --ap`: an index of one of the world's ``n_aps`` access points, or one line."""
+    try:
+        j = int(text)
+    except ValueError:
+        j = -1
+    if not 0 <= j < n_aps:
+        raise UserError(f"--ap must be 'max' or an AP index 0-{n_aps - 1}")
+    return j
 
 
 def cmd_world_build(args) -> None:

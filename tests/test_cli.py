@@ -481,3 +481,19 @@ def test_render_of_a_world_folder_goes_to_recordings_by_default(capsys, tmp_path
     assert rc == 0, err
     assert out == "wrote recordings/w.png\n" and (tmp_path / "recordings" / "w.png").read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in (tmp_path / "worlds").iterdir()) == ["w"]
+
+
+def test_an_ap_out_of_range_is_refused_before_the_field_is_computed(capsys, tmp_path, monkeypatch):
+    """`world render --layer rss --ap 99` on a world of 10 access points: the line comes before
+    the RSS of the whole map grid is computed (seconds on area_one), and nothing is written."""
+    import robot_ipp.field
+
+    def no_field(*a, **k):
+        raise AssertionError("computed the field before refusing --ap")
+
+    monkeypatch.setattr(robot_ipp.field.RSSField, "value", no_field)
+    for ap in ("99", "10", "-1", "x"):
+        rc, out, err = run(capsys, "world", "render", "area_one", "--layer", "rss", "--ap", ap,
+                           "--out", str(tmp_path / "r.png"))
+        assert (rc, out, err) == (2, "", "robot-ipp: error: --ap must be 'max' or an AP index 0-9\n"), ap
+    assert list(tmp_path.iterdir()) == []
