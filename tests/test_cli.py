@@ -486,12 +486,15 @@ def test_render_of_a_world_folder_goes_to_recordings_by_default(capsys, tmp_path
 def test_an_ap_out_of_range_is_refused_before_the_field_is_computed(capsys, tmp_path, monkeypatch):
     """`world render --layer rss --ap 99` on a world of 10 access points: the line comes before
     the RSS of the whole map grid is computed (seconds on area_one), and nothing is written."""
-    import robot_ipp.field
+    from robot_ipp.field import RSSField
 
-    def no_field(*a, **k):
-        raise AssertionError("computed the field before refusing --ap")
+    value = RSSField.value
 
-    monkeypatch.setattr(robot_ipp.field.RSSField, "value", no_field)
+    def no_map_field(self, pts, *a, **k):  # the world's own check reads it at its 27 vertices and pilot points
+        assert len(pts) < 1000, "computed the field over the map grid before refusing --ap"
+        return value(self, pts, *a, **k)
+
+    monkeypatch.setattr(RSSField, "value", no_map_field)
     for ap in ("99", "10", "-1", "x"):
         rc, out, err = run(capsys, "world", "render", "area_one", "--layer", "rss", "--ap", ap,
                            "--out", str(tmp_path / "r.png"))
