@@ -237,13 +237,15 @@ def plot_bench_mi(summary: dict, out: str | Path) -> Path:
     (the paper's Figs. 8-9). summary: (world, v_s, v_t, B) -> planner -> {mean, std, complete}."""
     out = Path(out)
     panels = sorted({(w, s, t) for (w, s, t, _) in summary})
-    cols = max(1, len({p[0] for p in panels}))
-    rows = max(1, -(-len(panels) // cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 4.2 * rows), dpi=110, squeeze=False)
     by_world = sorted({p[0] for p in panels})
+    column = {w: [p for p in panels if p[0] == w] for w in by_world}  # a world's configurations, down its column
+    cols = max(1, len(by_world))
+    rows = max([1, *map(len, column.values())])
+    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 4.2 * rows), dpi=110, squeeze=False)
+    used = set()
     for (w, s, t) in panels:
-        same = [p for p in panels if p[0] == w]
-        ax = axes[same.index((w, s, t)), by_world.index(w)]
+        ax = axes[column[w].index((w, s, t)), by_world.index(w)]
+        used.add(ax)
         keys = sorted(k for k in summary if k[:3] == (w, s, t))
         for planner, (colour, marker) in _PLANNER_STYLE.items():
             pts = [(k[3], summary[k][planner]) for k in keys if planner in summary[k]]
@@ -261,8 +263,9 @@ def plot_bench_mi(summary: dict, out: str | Path) -> Path:
         ax.set_ylabel("best path MI [nats]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    for ax in axes.ravel()[len(panels):]:
-        ax.set_visible(False)
+    for ax in axes.ravel():
+        if ax not in used:  # a column shorter than the longest
+            ax.set_visible(False)
     fig.tight_layout()
     return _save(fig, out)
 
