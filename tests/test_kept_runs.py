@@ -295,8 +295,12 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
     of the seeds beyond the paper's five) shares its kept run's training, the walks its climb starts
     from and the climb's trials, differs from it only in climb-only options, never ends below the
     trained answer; two of them (area_one: the one whose answer the shift moved, and one it did not)
-    are derived again here and give the kept cell's walk and winning start (its MI to 1e-12
-    relative: on another processor, e.g. one with AVX-512, numpy rounds the last bits differently)."""
+    are derived again here and give the kept cell's walk and winning start, and each start's MI
+    before and after its climb (MIs to 1e-12 relative: on another processor, e.g. one with AVX-512,
+    numpy rounds the last bits differently). A tour and the same tour driven the other way take
+    the same samples, so their MIs differ in the last bits only, and which of them a climb ends
+    at, and so which start wins, is then that processor's rounding: the 30 m tour's seed 0 ends at
+    its kept walk reversed, won by another start, on a Zen 5 AVX-512 machine (2026-12-24)."""
     rows = reclimbed_rows()
     assert len(rows) >= 115  # the table's 100 RL rows and 15 more seeds
     only = set(rl_variants.CLIMB_ONLY)
@@ -312,7 +316,11 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
     assert len(moved) == 1  # the 40 m non-tour's seed 0; and one that stayed
     for row, src in moved + [area_one[0]]:
         again = rl_variants.reclimbed(src, {k: v for k, v in row["options"].items() if k in only}, models[row["world"]])
-        assert (again["path"], again["polish"]["won"]) == (row["path"], row["polish"]["won"])
+        if again["path"] == row["path"]:
+            assert again["polish"]["won"] == row["polish"]["won"]
+        else:  # the tie of a tour and its reverse, broken the other way
+            assert row["start"] == row["end"] and again["path"] == row["path"][::-1]
+        assert np.asarray(again["polish"]["starts"]) == pytest.approx(np.asarray(row["polish"]["starts"]), rel=1e-12)
         assert again["mi"] == pytest.approx(row["mi"], rel=1e-12)  # the same walk: another processor rounds its last bits
         if (cpu_model(), torch_cpu()) == (row["cpu"], row["torch_cpu"]):  # the kind that derived it: to the last bit
             assert again["mi"] == row["mi"]
