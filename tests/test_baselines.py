@@ -678,6 +678,78 @@ def test_options_given_override_the_registry_defaults_and_none_is_not_given():
         check_options_apply("greedy", {"episodes": 5, "generations": None})
 
 
+def test_check_options_apply_names_every_foreign_option_by_its_flag_and_its_planners():
+    """Two foreign options are named together (plural), an option's flag has dashes for its
+    underscores, and an option no planner has says so."""
+    from robot_ipp.planners import check_options_apply
+
+    for given, message in (({"episodes": 5, "depth": 2},
+                            "--episodes (rl, rl-naive), --depth (rg) are not options of the greedy planner; drop them"),
+                           ({"init_from": "p.pt"},
+                            "--init-from (rl, rl-naive, policy) is not an option of the greedy planner; drop it"),
+                           ({"bogus_knob": 1}, "--bogus-knob (no planner) is not an option of the greedy planner; drop it")):
+        with pytest.raises(UserError) as e:
+            check_options_apply("greedy", given)
+        assert str(e.value) == message
+    check_options_apply("rg", {"depth": 1, "split_step": 0.5})  # its own options pass
+
+
+def test_the_registry_maps_each_name_to_its_own_planner_and_options():
+    from robot_ipp.planners import brute_force, genetic, greedy, policy, recursive_greedy, rl
+
+    want = {"rl": (rl.plan_rl, rl.RLOptions), "rl-naive": (rl.plan_rl, rl.RLOptions),
+            "brute": (brute_force.plan_brute, brute_force.BruteOptions),
+            "rg": (recursive_greedy.plan_rg, recursive_greedy.RGOptions),
+            "greedy": (greedy.plan_greedy, greedy.GreedyOptions), "ga": (genetic.plan_ga, genetic.GAOptions),
+            "policy": (policy.plan_zero_shot, policy.ZeroShotOptions)}
+    assert {name: spec.load() for name, spec in REGISTRY.items()} == want
+    assert {name: spec.defaults for name, spec in REGISTRY.items() if spec.defaults} == {"rl-naive": {"exploration": "naive"}}
+
+
+def test_run_planner_hands_on_its_rng_progress_and_registry_defaults_and_checks_the_answer(model, monkeypatch):
+    """run_planner calls the registered function with the caller's Generator and progress callback
+    (not copies or defaults), with make_options(name) when no options are given (rl-naive's own
+    default exploration included), and refuses an answer that is no valid walk of the problem."""
+    from robot_ipp.planners import PlanResult, rl
+
+    seen = []
+    answer = [[0, 1, 0]]
+
+    def fake(problem, rng, options, progress):
+        seen.append((rng, options, progress))
+        return PlanResult(list(answer[0]), 0.0, 5.0, 0.0)
+
+    monkeypatch.setattr(rl, "plan_rl", fake)
+    problem = Problem(model, 0, 0, 16.0)
+    rng = np.random.default_rng(7)
+
+    def progress(done, total, stats):
+        pass
+
+    assert run_planner("rl-naive", problem, rng, None, progress).path == [0, 1, 0]
+    assert seen[-1][0] is rng and seen[-1][2] is progress
+    assert seen[-1][1] == make_options("rl-naive") and seen[-1][1].exploration == "naive"
+    given = make_options("rl", episodes=3)
+    run_planner("rl", problem, rng, given)
+    assert seen[-1][1] is given and seen[-1][2] is None
+    for bad, message in (([0, 1], "does not run 0 -> 0"), ([0, 1, 0, 1, 0], "passes v_t"),
+                         ([0, 1, 3, 1, 3, 1, 3, 1, 0], "over the budget")):
+        answer[0] = bad
+        with pytest.raises(AssertionError, match=message):
+            run_planner("rl", problem, rng, given)
+
+
+def test_a_problem_is_checked_when_it_is_made(model):
+    """Problem refuses, in one line, vertices not in the world, a negative budget, and a budget
+    below the shortest walk from start to end."""
+    for args, message in (((0, 99, 20.0), "end vertex 99 is not in world area_one"),
+                          ((-1, 0, 20.0), "start vertex -1 is not in world"),
+                          ((0, 0, -1.0), "budget must be a non-negative distance"),
+                          ((0, 26, 5.0), "no path from 0 to 26 within 5 m")):
+        with pytest.raises(UserError, match=message):
+            Problem(model, *args)
+
+
 def test_random_walk_fits_a_budget_of_exactly_the_shortest_walk(tmp_path):
     """A budget equal to the shortest walk's length leaves room for that walk alone, also where
     subtracting its steps one by one rounds below the last step (0.1 + 0.9 + 1.4 m along a line:

@@ -213,6 +213,26 @@ def test_a_plans_world_folder_is_absolute(capsys, tmp_path, monkeypatch):
     assert plan_world(plan).root == tmp_path / "w" and plan_world(plan).n_vertices == 4
 
 
+def test_check_plan_refuses_a_path_not_from_start_to_end_and_a_folder_of_another_world():
+    """check_plan: area_one's 20 m tour from 0 to 0 passes; the same plan claiming another start
+    or end is refused, as is one whose world_dir holds another world than the one it names."""
+    from robot_ipp.errors import UserError
+    from robot_ipp.planners import check_plan
+    from robot_ipp.world import WORLDS_DIR
+
+    plan = {"planner": "brute", "world": "area_one", "start": 0, "end": 0, "budget": 20.0,
+            "path": [0, 1, 3, 4, 7, 6, 5, 2, 0], "mi": 17.76}
+    world, path = check_plan(plan, "p.json")
+    assert world.name == "area_one" and path == plan["path"]
+    for over, message in (({"end": 1}, "p.json: the path does not run from start 0 to end 1"),
+                          ({"start": 2}, "p.json: the path does not run from start 2 to end 0"),
+                          ({"world_dir": str(WORLDS_DIR / "area_two")},
+                           "the plan is for world 'area_one', but its folder holds world 'area_two'")):
+        with pytest.raises(UserError) as e:
+            check_plan({**plan, **over}, "p.json")
+        assert str(e.value) == message
+
+
 def test_plan_options_are_every_planner_flag_of_the_parser():
     """cmd_plan passes PLAN_OPTIONS on to the planner (and checks them): every flag of `plan` that
     is no flag of the problem or the output is in it, and every entry is some planner's option."""

@@ -1021,6 +1021,17 @@ def test_polish_shift_is_checked_and_left_out_of_the_fingerprint_of_a_run_that_d
     assert options_fingerprint("rl", episodes=5000) == "eac3667d0bcd"  # the defaults' kept runs
 
 
+def test_beyond_defaults_leaves_out_an_inert_option_given_at_another_value():
+    """A run that does not climb names no polish_shift in its cell, whatever value it was given
+    (it is inert there); a run that climbs names it."""
+    from robot_ipp.planners import beyond_defaults
+
+    for shift in (0.5, 1.0):
+        assert beyond_defaults("rl", {"polish_share": 0.0, "polish_shift": shift}) == {"polish_share": 0.0}
+        assert beyond_defaults("rl", {"polish": 100, "polish_share": 0.0, "polish_shift": shift}) == {
+            "polish": 100, "polish_share": 0.0, "polish_shift": shift}
+
+
 def test_a_run_with_another_climb_is_the_climb_of_the_kept_runs_start_walks(model):
     """The climb-only polish_shift changes neither the training nor the walks it climbs from, so the
     cell of a run with shift 0.5 (a full bench-paper cell, planned here) is what

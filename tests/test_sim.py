@@ -249,3 +249,101 @@ def test_unknown_robot_and_follower_are_one_line_errors(area_one, model):
         _mission(area_one, model, robot="rover")
     with pytest.raises(UserError, match="unknown follower"):
         _mission(area_one, model, follower="lqr")
+
+
+# ------------------------------------------------------------------ followers: closed-form commands
+
+
+def test_heading_follower_corrects_in_proportion_and_aligns_within_align_rad():
+    """Heading error e = bearing of the waypoint - yaw: within align_rad it drives at full speed
+    (2 m out) with omega = heading_gain * e; beyond it turns in place at that rate; the error is
+    wrapped to (-pi, pi], so a waypoint 0.28 rad to the left across the +-pi seam is a left turn."""
+    p = FollowerParams()
+    f = Follower(np.array([[0.0, 0.0], [0.0, 2.0]]), p)
+    for e in (0.03, -0.03, 0.049):
+        v, w = f.command(np.zeros(2), np.pi / 2 - e)
+        assert v == pytest.approx(p.max_speed) and w == pytest.approx(p.heading_gain * e)
+    for e in (0.051, 0.07, -0.2):
+        v, w = f.command(np.zeros(2), np.pi / 2 - e)
+        assert v == 0.0 and w == pytest.approx(p.heading_gain * e)
+    seam = Follower(np.array([[0.0, 0.0], [2 * np.cos(-3.0), 2 * np.sin(-3.0)]]), p)
+    v, w = seam.command(np.zeros(2), 3.0)  # bearing -3.0 rad, yaw 3.0 rad: e = 2 pi - 6 = 0.283
+    assert v == 0.0 and w == pytest.approx(p.heading_gain * (2 * np.pi - 6.0))
+
+
+def test_heading_follower_slows_linearly_over_slow_radius_to_min_speed_within_max_speed():
+    p = FollowerParams()
+    f = Follower(np.array([[0.0, 0.0], [0.0, 2.0]]), p)
+    for dist in (0.4, 0.1, 0.05):
+        v, _ = f.command(np.array([0.0, 2.0 - dist]), np.pi / 2)
+        assert v == pytest.approx(p.max_speed * dist / p.slow_radius)
+    v, _ = f.command(np.array([0.0, 1.99]), np.pi / 2)
+    assert v == pytest.approx(p.min_speed)  # 0.01 m out: the floor
+    slow = Follower(np.array([[0.0, 0.0], [0.0, 2.0]]), FollowerParams(max_speed=0.01))  # below min_speed
+    assert slow.command(np.array([0.0, 1.9]), np.pi / 2)[0] == pytest.approx(0.01)
+    assert slow.command(np.zeros(2), np.pi / 2)[0] == pytest.approx(0.01)
+
+
+def test_heading_follower_reaches_intermediate_waypoints_only_within_tolerance():
+    """The heading follower keeps to the planned edges: a corner 0.3 m ahead (inside the look-ahead)
+    stays the target until the robot is within tolerance of it; pure pursuit passes it at once."""
+    wp = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 2.0]])
+    f = Follower(wp, FollowerParams())
+    v, w = f.command(np.zeros(2), 0.0)
+    assert f.target == 1 and v == pytest.approx(0.5 * 0.3 / 0.5) and w == 0.0
+    f.command(np.array([0.299, 0.0]), 0.0)
+    assert f.target == 2 and not f.done
+    pp = Follower(wp, FollowerParams(), "pure_pursuit")
+    pp.command(np.zeros(2), 0.0)
+    assert pp.target == 2
+
+
+def test_pure_pursuit_curvature_is_two_sin_alpha_over_the_lookahead():
+    """Robot at the origin heading +x, next waypoint (2, 1) (not the last): the look-ahead point is
+    L = 0.4 m towards it, alpha = atan2(1, 2), omega = v * 2 sin(alpha) / L at full speed (1.118 <
+    1.5 rad/s).
+    Towards (1, +-1) (alpha = pi/4) 2 v sin(alpha) / L = 1.77 rad/s is over the limit: omega is the
+    limit and v drops to keep the curvature."""
+    p = FollowerParams()
+    f = Follower(np.array([[0.0, 0.0], [2.0, 1.0], [4.0, 1.0]]), p, "pure_pursuit")
+    v, w = f.command(np.zeros(2), 0.0)
+    assert v == pytest.approx(p.max_speed) and w == pytest.approx(p.max_speed * 2 * np.sin(np.arctan2(1, 2)) / p.lookahead)
+    for side in (1.0, -1.0):
+        f = Follower(np.array([[0.0, 0.0], [1.0, side], [2.0, side]]), p, "pure_pursuit")
+        v, w = f.command(np.zeros(2), 0.0)
+        kappa = 2 * np.sin(np.pi / 4) / p.lookahead
+        assert w == pytest.approx(side * p.max_turn_rate) and v == pytest.approx(p.max_turn_rate / kappa)
+
+
+def test_pure_pursuit_turns_in_place_only_for_a_target_behind_and_towards_it():
+    p = FollowerParams()
+    for deg, side in ((100.0, 1.0), (-100.0, -1.0), (170.0, 1.0)):
+        a = np.radians(deg)
+        f = Follower(np.array([[0.0, 0.0], [2 * np.cos(a), 2 * np.sin(a)]]), p, "pure_pursuit")
+        v, w = f.command(np.zeros(2), 0.0)
+        assert v == 0.0 and w == pytest.approx(side * min(p.max_turn_rate, p.heading_gain * abs(a)))
+    a = np.radians(60.0)  # ahead (|alpha| < pi/2): it drives on the arc, at the turn-rate limit
+    f = Follower(np.array([[0.0, 0.0], [2 * np.cos(a), 2 * np.sin(a)]]), p, "pure_pursuit")
+    v, w = f.command(np.zeros(2), 0.0)
+    assert w == pytest.approx(p.max_turn_rate) and v == pytest.approx(p.max_turn_rate * p.lookahead / (2 * np.sin(a)))
+
+
+def test_pure_pursuit_slows_towards_its_last_waypoint_and_stops_within_tolerance():
+    """The last waypoint is reached within tolerance (not within the look-ahead, as the others):
+    0.2 m out the robot still drives, at max_speed * 0.2 / slow_radius straight at it."""
+    p = FollowerParams()
+    f = Follower(np.array([[0.0, 0.0], [0.2, 0.0]]), p, "pure_pursuit")
+    v, w = f.command(np.zeros(2), 0.0)
+    assert not f.done and v == pytest.approx(p.max_speed * 0.2 / p.slow_radius) and w == pytest.approx(0.0)
+    assert f.command(np.array([0.19, 0.0]), 0.0)[0] == pytest.approx(p.min_speed)
+    assert f.command(np.array([0.199, 0.0]), 0.0) == (0.0, 0.0) and f.done
+
+
+def test_the_robot_starts_where_and_facing_as_asked(area_one):
+    """After settling, the base link frame is at the start (x, y) on the floor, at the requested yaw."""
+    spec = robot_spec("diffbot")
+    for yaw in (np.pi / 2, -2.0, 3.0):
+        with Physics(area_one, spec, area_one.vertices[5], yaw) as ph:
+            p, y, _ = ph.pose()
+        assert np.allclose(p[:2], area_one.vertices[5], atol=2e-3) and p[2] == pytest.approx(spec.spawn_z, abs=5e-3)
+        assert abs((y - yaw + np.pi) % (2 * np.pi) - np.pi) < 5e-3
