@@ -347,3 +347,34 @@ def test_the_robot_starts_where_and_facing_as_asked(area_one):
             p, y, _ = ph.pose()
         assert np.allclose(p[:2], area_one.vertices[5], atol=2e-3) and p[2] == pytest.approx(spec.spawn_z, abs=5e-3)
         assert abs((y - yaw + np.pi) % (2 * np.pi) - np.pi) < 5e-3
+
+
+def test_pure_pursuit_aims_at_the_planned_edge_not_at_the_waypoint():
+    """A robot 0.3 m beside the edge (0, 0) -> (5, 0) aims at the edge's point 0.4 m from it,
+    (1 + sqrt(0.4^2 - 0.3^2), 0), and so rejoins the edge (a look-ahead point on the line to the
+    waypoint would leave it parallel to the edge for metres); 1 m beside it, out of the look-ahead,
+    it heads for the waypoint."""
+    p = FollowerParams()
+    f = Follower(np.array([[0.0, 0.0], [5.0, 0.0], [5.0, 5.0]]), p, "pure_pursuit")
+    ahead = np.sqrt(0.4**2 - 0.3**2)
+    assert f._lookahead_point(np.array([1.0, 0.3])) == pytest.approx([1.0 + ahead, 0.0])
+    v, w = f.command(np.array([1.0, 0.3]), 0.0)
+    alpha = np.arctan2(-0.3, ahead)
+    assert w == pytest.approx(-p.max_turn_rate) and v == pytest.approx(p.max_turn_rate * p.lookahead / (2 * abs(np.sin(alpha))))
+    assert f._lookahead_point(np.array([1.0, 1.0])) == pytest.approx([5.0, 0.0])
+    f.command(np.array([4.8, 0.1]), 0.0)  # the corner inside the look-ahead: on along the next edge
+    assert f.target == 2 and f._lookahead_point(np.array([4.8, 0.1])) == pytest.approx(
+        [5.0, 0.1 + np.sqrt(0.4**2 - 0.2**2)])
+
+
+def test_pure_pursuit_drives_the_last_edge_at_full_speed_until_slow_radius_from_its_end():
+    """Slowing is over the last slow_radius metres to the end of the walk: on a 5 m last edge the
+    robot drives at max_speed (the distance to the look-ahead point, at most 0.4 m, is no measure
+    of that), 0.3 m from the end at max_speed * 0.3 / slow_radius."""
+    p = FollowerParams()
+    for wp in ([[0.0, 0.0], [5.0, 0.0]], [[-1.0, 0.0], [0.0, 0.0], [5.0, 0.0]]):
+        f = Follower(np.array(wp), p, "pure_pursuit")
+        f.command(np.array([-0.3, 0.0]), 0.0)  # (the corner at the origin is inside the look-ahead: passed)
+        assert f.target == len(wp) - 1
+        assert f.command(np.array([0.5, 0.0]), 0.0) == pytest.approx((p.max_speed, 0.0))
+        assert f.command(np.array([4.7, 0.0]), 0.0) == pytest.approx((p.max_speed * 0.3 / p.slow_radius, 0.0))

@@ -6,9 +6,10 @@ and say when the current waypoint counts as reached (within ``tolerance`` metres
 - ``heading`` (default): turn in place until the heading error is below ``align_rad``, then
   drive with proportional heading correction, slowing down over the last ``slow_radius`` metres.
   The trajectory stays on the planned edges, so samples fall where the planner put them.
-- ``pure_pursuit``: track a look-ahead point ``lookahead`` metres ahead along the polyline
-  (curvature 2 sin(alpha) / L, Coulter 1992). Smoother and faster at corners, but it cuts them,
-  so the samples drift off the planned edges by up to about the look-ahead.
+- ``pure_pursuit``: track the point of the planned polyline ``lookahead`` metres from the robot,
+  farthest along the edge being driven (curvature 2 sin(alpha) / L, Coulter 1992), slowing over the
+  last ``slow_radius`` metres to the end. Smoother and faster at corners, but it cuts them, so the
+  samples drift off the planned edges by up to about a quarter of the look-ahead.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ class FollowerParams:
     heading_gain: float = 4.0
     """omega per radian of heading error [1/s]."""
     slow_radius: float = 0.5
-    """distance over which the heading follower slows towards a waypoint [m]."""
+    """distance over which a follower slows: the heading follower towards each waypoint, pure pursuit towards the end [m]."""
     min_speed: float = 0.03
     """speed floor while approaching [m/s] (so the last centimetres do not take forever)."""
     lookahead: float = 0.4
@@ -97,8 +98,9 @@ class Follower:
             return self._limit(0.0, self.p.heading_gain * alpha)
         last = self.target == len(self.wp) - 1
         v = self.p.max_speed
-        if last:
-            v = max(self.p.min_speed, v * min(1.0, dist / self.p.slow_radius))
+        if last:  # slowing over the last slow_radius metres to the end (the look-ahead point is at most L away)
+            to_end = float(np.hypot(*(self.wp[-1] - xy)))
+            v = max(self.p.min_speed, v * min(1.0, to_end / self.p.slow_radius))
         kappa = 2.0 * np.sin(alpha) / max(dist, 1e-6)
         w = v * kappa
         if abs(w) > self.p.max_turn_rate:  # keep the curvature, slow down
@@ -107,11 +109,13 @@ class Follower:
         return self._limit(v, w)
 
     def _lookahead_point(self, xy):
-        """First point at distance ``lookahead`` from xy along the remaining polyline (else its end)."""
+        """The point of the planned polyline at distance ``lookahead`` from xy, farthest along the
+        edge being driven (waypoint target - 1 to target) or, where that edge ends inside the circle,
+        a later one; the polyline's end once it is within the look-ahead. A robot more than the
+        look-ahead off the edge heads for the edge's end, and takes the edge again as it nears it."""
         L = self.p.lookahead
-        prev = xy
         for i in range(self.target, len(self.wp)):
-            a, b = (prev if i == self.target else self.wp[i - 1]), self.wp[i]
+            a, b = self.wp[i - 1], self.wp[i]
             if np.linalg.norm(b - xy) >= L:
                 # solve |a + t (b - a) - xy| = L for the largest t in [0, 1]
                 f, dv = a - xy, b - a
