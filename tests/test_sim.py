@@ -237,9 +237,17 @@ def test_stop_request_interrupts(area_one, model):
 
 
 def test_pure_pursuit_completes_and_cuts_corners(area_one, model):
+    """It cuts the tour's corners but keeps to its edges elsewhere: every sample within 0.11 m of
+    the planned polyline, 0.02 m on average (0.098 and 0.015 m here; aiming along the line to
+    the next waypoint instead of at the edge, it was 0.140 and 0.025 m)."""
     res, _ = _mission(area_one, model, follower="pure_pursuit")
     assert res.status == "completed"
     assert res.distance_m < 19.5  # corners cut (the heading follower drives 20.0 m to within 5 cm)
+    a, b = area_one.vertices[TOUR20[:-1]], area_one.vertices[TOUR20[1:]]
+    xy = np.array([s.xy for s in res.samples])
+    t = np.clip(np.einsum("skj,kj->sk", xy[:, None] - a, b - a) / np.einsum("kj,kj->k", b - a, b - a), 0, 1)
+    off = np.linalg.norm(a + t[..., None] * (b - a) - xy[:, None], axis=-1).min(axis=1)
+    assert off.max() < 0.11 and off.mean() < 0.02, (off.max(), off.mean())
 
 
 def test_unknown_robot_and_follower_are_one_line_errors(area_one, model):
@@ -353,7 +361,8 @@ def test_pure_pursuit_aims_at_the_planned_edge_not_at_the_waypoint():
     """A robot 0.3 m beside the edge (0, 0) -> (5, 0) aims at the edge's point 0.4 m from it,
     (1 + sqrt(0.4^2 - 0.3^2), 0), and so rejoins the edge (a look-ahead point on the line to the
     waypoint would leave it parallel to the edge for metres); 1 m beside it, out of the look-ahead,
-    it heads for the waypoint."""
+    it aims 0.4 m towards the waypoint, so it turns on an arc of the look-ahead's scale (an arc
+    through the waypoint itself would swing metres wide)."""
     p = FollowerParams()
     f = Follower(np.array([[0.0, 0.0], [5.0, 0.0], [5.0, 5.0]]), p, "pure_pursuit")
     ahead = np.sqrt(0.4**2 - 0.3**2)
@@ -361,7 +370,11 @@ def test_pure_pursuit_aims_at_the_planned_edge_not_at_the_waypoint():
     v, w = f.command(np.array([1.0, 0.3]), 0.0)
     alpha = np.arctan2(-0.3, ahead)
     assert w == pytest.approx(-p.max_turn_rate) and v == pytest.approx(p.max_turn_rate * p.lookahead / (2 * abs(np.sin(alpha))))
-    assert f._lookahead_point(np.array([1.0, 1.0])) == pytest.approx([5.0, 0.0])
+    towards = np.array([4.0, -1.0]) / np.sqrt(17.0)
+    assert f._lookahead_point(np.array([1.0, 1.0])) == pytest.approx(np.array([1.0, 1.0]) + 0.4 * towards)
+    v, w = f.command(np.array([1.0, 1.0]), 0.0)
+    kappa = 2 * np.sin(np.arctan2(-1.0, 4.0)) / p.lookahead
+    assert w == pytest.approx(v * kappa) and v == pytest.approx(p.max_speed)
     f.command(np.array([4.8, 0.1]), 0.0)  # the corner inside the look-ahead: on along the next edge
     assert f.target == 2 and f._lookahead_point(np.array([4.8, 0.1])) == pytest.approx(
         [5.0, 0.1 + np.sqrt(0.4**2 - 0.2**2)])

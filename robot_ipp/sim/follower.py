@@ -9,7 +9,7 @@ and say when the current waypoint counts as reached (within ``tolerance`` metres
 - ``pure_pursuit``: track the point of the planned polyline ``lookahead`` metres from the robot,
   farthest along the edge being driven (curvature 2 sin(alpha) / L, Coulter 1992), slowing over the
   last ``slow_radius`` metres to the end. Smoother and faster at corners, but it cuts them, so the
-  samples drift off the planned edges by up to about a quarter of the look-ahead.
+  samples drift off the planned edges (by up to half the look-ahead where a walk turns back).
 """
 
 from __future__ import annotations
@@ -111,8 +111,10 @@ class Follower:
     def _lookahead_point(self, xy):
         """The point of the planned polyline at distance ``lookahead`` from xy, farthest along the
         edge being driven (waypoint target - 1 to target) or, where that edge ends inside the circle,
-        a later one; the polyline's end once it is within the look-ahead. A robot more than the
-        look-ahead off the edge heads for the edge's end, and takes the edge again as it nears it."""
+        a later one; the polyline's end once it is within the look-ahead. Where the circle meets
+        no point of the edge ahead (a robot pushed more than the look-ahead off it, or behind its
+        start), the point ``lookahead`` towards the edge's end: the robot turns towards it on a
+        tight arc, not a wide one through the waypoint, and takes the edge again as it nears it."""
         L = self.p.lookahead
         for i in range(self.target, len(self.wp)):
             a, b = self.wp[i - 1], self.wp[i]
@@ -125,7 +127,7 @@ class Follower:
                     t = (-qb + np.sqrt(disc)) / (2 * qa)
                     if 0.0 <= t <= 1.0:
                         return a + t * dv
-                return b
+                return xy + L * (b - xy) / np.linalg.norm(b - xy)
             if i == len(self.wp) - 1:
                 return b
         return self.wp[-1]
