@@ -251,6 +251,8 @@ def cmd_world_build(args) -> None:
         raise UserError(f"--scale must be a finite number > 0 m per pixel, got {args.scale}")
     if args.n_aps < 1:
         raise UserError(f"--n-aps must be >= 1, got {args.n_aps}")
+    if args.name is not None and not args.name.strip():
+        raise UserError(f"--name must name the world, got {args.name!r}; leave it out to name it after --out's folder")
     pilot = _points(args.pilot, "--pilot")
     if (len(pilot) if pilot is not None else args.n_pilot) < 3:  # the world's default kernel is fitted to them
         raise UserError(f"a world needs at least 3 pilot locations to fit its kernel, got "

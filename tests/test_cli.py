@@ -445,6 +445,8 @@ def test_ci_runs_the_readme_test_command():
      "--ap must be 'max' or an AP index 0-0"),  # the small world has one access point
     (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--pilot", "1,1;2,2", "--out", "/tmp/x"],
      "a world needs at least 3 pilot locations to fit its kernel, got 2"),  # --pilot counts, not --n-pilot's default
+    (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--name", " ", "--out", "/tmp/x"],
+     "--name must name the world, got ' '; leave it out to name it after --out's folder"),  # not the folder's name
 ])
 def test_a_bad_input_line_is_exactly_this(capsys, two_rooms_png, tmp_path, argv, line):
     """The whole line: a usage error names the command's --help, a --seed that is no integer is

@@ -268,7 +268,7 @@ def test_progress_bar_shows_rate_and_best_mi(capsys):
     assert rc == 0
     assert "ep/s" in err and "best_mi=" in err and "30/30" in err
     # the bar's first line already knows the total: no "0ep [00:00, ?ep/s]" line without one
-    first = err.replace("\r", "\n").strip().splitlines()[0]
+    first = next(line for line in err.replace("\r", "\n").splitlines() if "ep" in line)
     assert "/" in first.split("|")[-1].split("[")[0], first
 
 

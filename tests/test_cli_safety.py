@@ -395,9 +395,10 @@ def test_a_descriptor_not_open_is_refused_before_the_work(capsys, tmp_path, monk
     naming it, before any planning (it used to fail only when the plan was written)."""
     import robot_ipp.planners
 
-    fd = 1000
+    fd = os.open(os.devnull, os.O_WRONLY)
+    os.close(fd)  # a descriptor number that is not open now
     with pytest.raises(OSError):
-        os.fstat(fd)  # not open here
+        os.fstat(fd)
 
     def no_planning(*a, **k):
         raise AssertionError("planned before refusing the output")
@@ -469,6 +470,7 @@ def test_a_sigterm_ignored_by_whoever_started_us_stays_ignored():
             assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         with sigterm_as_interrupt(), pytest.raises(KeyboardInterrupt):
+            assert signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, signal.SIG_IGN)  # (else it would end pytest)
             signal.raise_signal(signal.SIGTERM)
         assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     finally:

@@ -316,13 +316,14 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
     assert len(moved) == 1  # the 40 m non-tour's seed 0; and one that stayed
     for row, src in moved + [area_one[0]]:
         again = rl_variants.reclimbed(src, {k: v for k, v in row["options"].items() if k in only}, models[row["world"]])
-        if again["path"] == row["path"]:
-            assert again["polish"]["won"] == row["polish"]["won"]
-        else:  # the tie of a tour and its reverse, broken the other way
+        same_kind = (cpu_model(), torch_cpu()) == (row["cpu"], row["torch_cpu"])  # the kind of machine that derived it
+        if again["path"] == row["path"] or same_kind:
+            assert (again["path"], again["polish"]["won"]) == (row["path"], row["polish"]["won"])
+        else:  # the tie of a tour and its reverse, broken the other way (and so, maybe, by another start)
             assert row["start"] == row["end"] and again["path"] == row["path"][::-1]
         assert np.asarray(again["polish"]["starts"]) == pytest.approx(np.asarray(row["polish"]["starts"]), rel=1e-12)
         assert again["mi"] == pytest.approx(row["mi"], rel=1e-12)  # the same walk: another processor rounds its last bits
-        if (cpu_model(), torch_cpu()) == (row["cpu"], row["torch_cpu"]):  # the kind that derived it: to the last bit
+        if same_kind:  # to the last bit
             assert again["mi"] == row["mi"]
 
 
