@@ -1192,3 +1192,267 @@ def test_learn_keeps_its_books(model, monkeypatch):
         check_answer(problem, p)
         assert f == pytest.approx(model.f(p), rel=1e-9)
     assert res.mi == pytest.approx(max(f for f, _ in offered), rel=1e-12)
+
+
+# ------------------------------------------------------------------ closed forms of the parts (mutation tests)
+
+
+def test_epsilon_starts_at_eps_start_and_falls_to_eps_end_over_the_decay():
+    """epsilon = start + (end - start) min(1, n / D), D = min(eps_decay_epochs * epoch_episodes, N // 2):
+    a given eps_start is where it begins (fine-tuning's 0.3), and the decay counts whole epochs."""
+    tuned = RLOptions(episodes=5000, eps_start=0.3)
+    assert epsilon(tuned, 0) == pytest.approx(0.3) and epsilon(tuned, 1250) == pytest.approx(0.25)
+    assert epsilon(tuned, 2500) == pytest.approx(0.2)
+    short = RLOptions(episodes=5000, eps_decay_epochs=2, epoch_episodes=10)  # D = 20
+    assert epsilon(short, 10) == pytest.approx(0.55) and epsilon(short, 20) == pytest.approx(0.2)
+    assert epsilon(RLOptions(episodes=300), 75) == pytest.approx(0.9 - 0.7 * 75 / 150)  # D = N // 2 = 150
+    assert epsilon(RLOptions(episodes=1), 0) == pytest.approx(0.9)  # D is at least 1
+
+
+def test_normalised_coords_centre_the_bounding_box_on_its_longer_half_side(model):
+    """(v - centre) / s: centre the bounding box's, s half its longer side, so the longer axis spans
+    exactly [-1, 1] and the other is centred on 0."""
+    problem = Problem(model, 0, 0, 20.0)
+    v = model.world.vertices
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    s = max(hi - lo) / 2
+    got = normalised_coords(problem).double().numpy()
+    assert np.allclose(got, (v - (lo + hi) / 2) / s, atol=1e-6)
+    long_axis = int(np.argmax(hi - lo))
+    assert got[:, long_axis].min() == pytest.approx(-1.0, abs=1e-6) and got[:, long_axis].max() == pytest.approx(1.0, abs=1e-6)
+    assert np.allclose(got.min(axis=0) + got.max(axis=0), 0.0, atol=1e-6)
+
+
+def test_budget_features_of_a_partial_walk_by_hand(model):
+    """The step-by-step features of <0, 26, 30> along 0 -> 1 -> 3: (x, y), B_r / B and
+    (B_r - ShortestPath(v, v_t)) / B, B_r from the edge lengths of the walk so far (v_t's distances,
+    not v_s's)."""
+    problem = Problem(model, 0, 26, 30.0)
+    net = QNet(normalised_coords(problem), hidden=8, embed=4, budget=BudgetContext.of(problem))
+    seen = []
+    net.embed.register_forward_hook(lambda mod, inp, out: seen.append(inp[0].detach().double().numpy()))
+    w, walk = model.world, [0, 1, 3]
+    q, hc = net.step(torch.tensor([0]))
+    for a in walk[1:]:
+        q, hc = net.step(torch.tensor([a]), hc)
+    coords = normalised_coords(problem).double().numpy()
+    for t, v in enumerate(walk):
+        rem = 30.0 - sum(w.edge_length[(walk[i], walk[i + 1])] for i in range(t))
+        want = [*coords[v], rem / 30.0, (rem - w.shortest[v, 26]) / 30.0]
+        assert seen[t][0] == pytest.approx(want, abs=1e-6)
+    assert w.shortest[3, 26] != w.shortest[3, 0]  # start and end distances differ (so the check has teeth)
+
+
+def test_naive_exploration_draws_every_neighbour_uniformly(model):
+    """Naive exploration: a uniform draw over all neighbours of v_k, whatever the budget or the visits."""
+    env = IPPEnv(model, 0, 0, 2.0)  # no step fits: A' is empty
+    env.reset()
+    nbrs = list(model.world.neighbours[0])
+    rng = np.random.default_rng(0)
+    draws = [explore(env, {0, *nbrs}, naive=True, rng=rng) for _ in range(300 * len(nbrs))]
+    counts = [draws.count(a) for a in nbrs]
+    assert set(draws) == set(nbrs) and min(counts) > 200 and max(counts) < 400
+
+
+def test_constrained_exploration_draws_the_unvisited_of_a_prime_uniformly(model):
+    """Constrained: uniform over the unvisited vertices of A' while there are some, then over A'."""
+    env = IPPEnv(model, 0, 26, 30.0)
+    env.reset()
+    valid = env.valid_actions()
+    assert len(valid) >= 2
+    rng = np.random.default_rng(1)
+    fresh = valid[1:]
+    draws = [explore(env, {0, valid[0]}, naive=False, rng=rng) for _ in range(300 * len(fresh))]
+    assert set(draws) == set(fresh) and min(draws.count(a) for a in fresh) > 200
+    everything = [explore(env, {0, *valid}, naive=False, rng=rng) for _ in range(100 * len(valid))]
+    assert set(everything) == set(valid)
+
+
+def test_greedy_rollout_takes_the_argmax_of_q_plus_the_mask_of_v_k(model):
+    """greedy_rollout: each step argmax(Q + Q_m[v_k]), Q_m = 0 on v_k's neighbours, M elsewhere: with
+    Q(a) = a, the largest neighbour of the current vertex, until v_t or an invalid step."""
+    from robot_ipp.planners.rl import greedy_rollout, neighbour_mask
+
+    problem = Problem(model, 0, 26, 30.0)
+    n, w = model.world.n_vertices, model.world
+    mask = neighbour_mask(problem, RLOptions())
+    for u in range(n):
+        assert (mask[u, w.neighbours[u]] == 0).all() and (np.delete(mask[u], w.neighbours[u]) == -1e6).all()
+
+    class ByIndex:
+        def step(self, ids, state=None, end=None, budget=None):
+            return torch.arange(n, dtype=torch.float32).expand(len(ids), n), None
+
+    valid, f, path = greedy_rollout(IPPEnv(model, 0, 26, 30.0), ByIndex(), mask, torch.device("cpu"))
+    env, want = IPPEnv(model, 0, 26, 30.0), [0]
+    env.reset()
+    while True:
+        a = max(w.neighbours[want[-1]])
+        _, _, done, _, info = env.step(a)
+        if done:
+            break
+        want.append(a)
+    assert path[: len(want)] == want and len(want) > 2 and valid == info["valid"]
+
+
+def test_n_step_returns_discount_each_later_reward_once_more():
+    """With n_step 2, gamma 0.5: R_t = r_t + 0.5 r_{t+1}, the last window a single reward, all done at the end."""
+    from robot_ipp.planners.replay import PrioritizedReplay
+    from robot_ipp.planners.rl import store_walk
+
+    buf = PrioritizedReplay(8, 8)
+    store_walk(buf, [0, 1, 3, 4], [1.0, 2.0, 4.0], RLOptions(n_step=2, gamma=0.5), 4, 30.0)
+    assert buf.reward[:3].tolist() == [2.0, 4.0, 4.0] and buf.done[:3].tolist() == [False, True, True]
+    assert buf.boot[:3].tolist() == [3, 4, 4]
+
+
+def test_go_explore_cell_is_the_floor_of_the_budget_share(model):
+    """The budget bin is floor(cells * spent / B), not rounded: 7.5 m of 25 m in 3 bins is bin 0 (0.9);
+    a walk of MI equal to the cell's keeps the first one."""
+    from robot_ipp.planners.rl import archive_cell, archive_offer
+
+    env = IPPEnv(model, 0, 26, 25.0)
+    env.reset()
+    for a in (1, 3, 4):
+        env.step(a)
+    cost = model.world.check_path([0, 1, 3, 4])
+    assert cost == pytest.approx(7.5) and archive_cell(env, 3) == (4, 0)  # where round would give 1
+    archive: dict = {}
+    archive_offer(archive, env, 2.0, 3)
+    other = IPPEnv(model, 0, 26, 25.0)
+    other.reset()
+    for a in (2, 3, 4):
+        other.step(a)
+    assert archive_cell(other, 3) == archive_cell(env, 3) and other.path != env.path
+    archive_offer(archive, other, 2.0, 3)
+    assert archive[(4, 0)] == (2.0, [0, 1, 3, 4])
+
+
+def test_elites_at_exactly_the_distance_are_another_basin():
+    """A walk whose Jaccard distance to a kept walk equals ``distance`` is of another basin (``<`` is the
+    basin), so a worse one joins rather than being dropped."""
+    from robot_ipp.planners.rl import Elites, jaccard_distance
+
+    a, b = [0, 1, 2, 3, 0], [0, 1, 2, 4, 0]
+    d = jaccard_distance(set(a), set(b))
+    el = Elites(size=3, distance=d)
+    el.offer(2.0, a)
+    el.offer(1.0, b)
+    assert el.walks == [(2.0, a), (1.0, b)]
+
+
+def test_elite_turn_rotates_through_the_runner_up_basins():
+    from robot_ipp.planners.rl import Elites, elite_turn
+
+    el = Elites(size=4, distance=0.5)
+    best, second, third = [0, 1, 3, 1, 0], [0, 5, 6, 0], [0, 8, 9, 8, 0]
+    for f, p in ((3.0, best), (2.0, second), (1.0, third)):
+        el.offer(f, p)
+    assert [elite_turn(el, best, t) for t in range(4)] == [second, third, second, third]
+    assert elite_turn(None, best, 0) is None and elite_turn(Elites(2, 0.5, [(1.0, best)]), best, 3) is None
+
+
+def test_runner_up_imitation_ends_after_elite_until_of_the_run(model, monkeypatch):
+    """A runner-up basin's walk is imitated at every imitation up to and including episode
+    elite_until * N (here 30 of 60), none after it."""
+    from robot_ipp.planners import rl
+
+    log = []
+    real_turn, real_store = rl.elite_turn, rl.store_walk
+
+    def spy_turn(elites, best, turn):
+        out = real_turn(elites, best, turn)
+        log.append(("turn", turn, out))
+        return out
+
+    def spy_store(replay, path, rewards, opts, end, budget):
+        log.append(("store", list(path)))
+        return real_store(replay, path, rewards, opts, end, budget)
+
+    monkeypatch.setattr(rl, "elite_turn", spy_turn)
+    monkeypatch.setattr(rl, "store_walk", spy_store)
+    run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(1),
+                v1_options(episodes=60, imitate_elites=3, elite_until=0.5, learning_starts=10**6, greedy_every=10**6))
+    turns = [(i, e) for i, e in enumerate(log) if e[0] == "turn"]
+    assert any(e[1] == 3 and e[2] is not None for _, e in turns)  # a runner-up at episode 30 (the check has teeth)
+    for i, (_, turn, runner_up) in turns:
+        stored = i + 1 < len(log) and log[i + 1] == ("store", runner_up)
+        assert stored == (runner_up is not None and turn * 10 <= 30)
+
+
+def test_share_trials_rounds_the_share_of_the_episodes():
+    from robot_ipp.planners.rl import climb_trials, share_trials, within_effort
+
+    assert share_trials(RLOptions(episodes=10, polish_share=0.35)) == 4  # round(3.5) = 4, not int's 3
+    assert share_trials(RLOptions(episodes=10, polish_share=0.99)) == 9  # at least one episode trains
+    assert share_trials(RLOptions()) == 2000 == climb_trials(RLOptions())  # 0.4 of the 5000 default
+    assert share_trials(RLOptions(polish_share=0.00035)) == 2  # of the default 5000: a run that names no N climbs
+    assert climb_trials(RLOptions(episodes=10, polish=7, polish_share=0.0)) == 7
+    effort = within_effort(RLOptions(episodes=10, polish_share=0.35))
+    assert (effort.episodes, effort.polish, effort.polish_share) == (6, 4, 0.0)
+
+
+def test_climb_each_asks_with_the_trials_of_all_climbs_and_the_best_so_far(model):
+    """ask(trials run in all the climbs so far, the best f_D of all of them): 9 trials over three
+    climbs as 3 + 3 + 3 are asked at 0..8, and the best never falls."""
+    from robot_ipp.planners.rl import climb_each
+
+    problem = Problem(model, 0, 26, 30.0)
+    starts = [model.world.shortest_path(0, 26)] * 3
+    asked = []
+    climbs = climb_each(problem, starts, np.random.default_rng(9), 9, lambda ran, best: asked.append((ran, best)) or False)
+    assert [r for r, _ in asked] == list(range(9)) and len(climbs) == 3
+    bests = [b for _, b in asked]
+    assert all(a <= b for a, b in zip(bests, bests[1:])) and bests[0] == pytest.approx(model.f(starts[0]), rel=1e-12)
+    assert max(c.mi for c in climbs[:1]) > model.f(starts[0])  # the first climb rose (so the checks have teeth)
+
+
+def test_run_seed_is_the_seed_of_a_default_rng_only():
+    from robot_ipp.planners.rl import run_seed
+
+    assert run_seed(np.random.default_rng(7)) == 7
+    assert run_seed(np.random.default_rng(7).spawn(1)[0]) is None
+    assert run_seed(np.random.default_rng([1, 2])) is None
+
+
+def test_a_checkpoint_round_trip_restores_every_field(model, tmp_path):
+    """restore_state of a saved run: every field of the TrainState, the networks, the optimiser, the
+    replay and the generator, as they were saved."""
+    from robot_ipp.planners.rl import Elites, new_state, restore_state, save_checkpoint, store_walk, walk_rewards
+
+    problem = Problem(model, 0, 26, 25.0)
+    opts = RLOptions(episodes=100, imitate_elites=3)
+    env = IPPEnv(model, 0, 26, 25.0)
+    rng = np.random.default_rng(11)
+    st = new_state(problem, opts, rng, torch.device("cpu"), env.max_len)
+    walk = model.world.shortest_path(0, 26)
+    store_walk(st.replay, walk, walk_rewards(env, walk), opts, 26, 25.0)
+    st.episodes, st.env_steps, st.updates, st.update_credit = 40, 321, 17, 0.375
+    st.curve, st.epoch_rewards, st.epoch_valid = [{"epoch": 1, "avg_reward": 1.5}], [0.5, 2.0], [True, False]
+    st.archive = {(3, 2): (1.25, [0, 1, 3]), (4, 7): (2.5, [0, 1, 3, 4])}
+    st.elites = Elites(3, 0.25, [(3.0, walk), (2.0, [0, 1, 0])])
+    st.best_mi, st.best_path, st.seed = 3.0, list(walk), 11
+    rng.random()
+    ck = tmp_path / "st.pt"
+    save_checkpoint(ck, st, problem, opts, rng, 12.5)
+    other = np.random.default_rng(0)
+    back = restore_state(load_checkpoint(ck), problem, opts, other, torch.device("cpu"), ck)
+    assert other.bit_generator.state == rng.bit_generator.state
+    for name in ("episodes", "env_steps", "updates", "update_credit", "best_mi", "best_path", "curve", "epoch_rewards",
+                 "epoch_valid", "archive", "seed"):
+        assert getattr(back, name) == getattr(st, name), name
+    assert back.elapsed_s == 12.5 and back.elites is not None and back.elites.walks == st.elites.walks
+    for a, b in ((back.qnet, st.qnet), (back.target, st.target)):
+        assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values(), strict=True))
+    assert str(back.optim.state_dict()) == str(st.optim.state_dict())
+    assert len(back.replay) == len(st.replay) and np.array_equal(back.replay.reward, st.replay.reward)
+
+
+@pytest.mark.parametrize("bad, message", [({"exploration": "greedy"}, "exploration must be 'constrained' or 'naive'"),
+                                          ({"episodes": 0}, r"episodes \(--episodes\) must be >= 1"),
+                                          ({"init_replay": True}, "--init-replay needs --init-from"),
+                                          ({"resume": "a.pt", "init_from": "b.pt"}, "give one")])
+def test_rl_options_are_checked(bad, message):
+    with pytest.raises(UserError, match=message):
+        check_options(RLOptions(**{"episodes": 10, **bad}))
+    check_options(RLOptions(episodes=1, exploration="naive", elite_until=0.0, go_explore_end=1.0))
