@@ -206,6 +206,9 @@ def cmd_world_render(args) -> None:
     from robot_ipp.reward import entropy_of_variance, pilot_posterior, world_kernel
 
     world = _load_world(args.name)
+    if args.ap is not None and args.layer != "rss":
+        raise UserError(f"--ap {args.ap} picks the access point of --layer rss, not of --layer {args.layer}; "
+                        "add --layer rss or drop --ap")
     _writable(args.out, kind="a PNG figure")
     pts, _, _ = map_grid(world)
     layer, label = None, ""
@@ -214,7 +217,7 @@ def cmd_world_render(args) -> None:
         _, var = pilot_posterior(world, kernel).predict(pts, full_cov=False)
         layer, label = entropy_of_variance(var, kernel.noise), "posterior entropy given pilot data [nats]"
     elif args.layer == "rss":
-        j = None if args.ap == "max" else _ap_index(args.ap, len(world.access_points))  # before the field's work
+        j = None if args.ap in (None, "max") else _ap_index(args.ap, len(world.access_points))  # before the field's work
         rss = RSSField(world).value(pts)
         if j is None:
             layer, label = rss.max(axis=1), "strongest AP RSS [dBm]"
@@ -928,7 +931,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", default=None, help="PNG path (default: recordings/NAME.png)")
     q.add_argument("--layer", choices=("entropy", "rss", "none"), default="entropy",
                    help="colour layer: posterior entropy from pilot data, ground-truth RSS, or none")
-    q.add_argument("--ap", default="max", help="with --layer rss: AP index, or 'max' for the strongest AP")
+    q.add_argument("--ap", default=None, help="with --layer rss: AP index, or 'max' for the strongest AP (the default)")
     kernel_opt(q)
     q.set_defaults(func=cmd_world_render)
     q = wsub.add_parser("build", help="turn a floor-plan image into a world folder")

@@ -445,6 +445,10 @@ def test_ci_runs_the_readme_test_command():
      "--ap must be 'max' or an AP index 0-0"),  # the small world has one access point
     (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--pilot", "1,1;2,2", "--out", "/tmp/x"],
      "a world needs at least 3 pilot locations to fit its kernel, got 2"),  # --pilot counts, not --n-pilot's default
+    (["world", "render", "W", "--ap", "0", "--out", "/tmp/x.png"],
+     "--ap 0 picks the access point of --layer rss, not of --layer entropy; add --layer rss or drop --ap"),
+    (["world", "render", "W", "--layer", "none", "--ap", "max", "--out", "/tmp/x.png"],
+     "--ap max picks the access point of --layer rss, not of --layer none; add --layer rss or drop --ap"),
     (["world", "build", "--floorplan", "PLAN", "--scale", "0.05", "--name", " ", "--out", "/tmp/x"],
      "--name must name the world, got ' '; leave it out to name it after --out's folder"),  # not the folder's name
 ])
