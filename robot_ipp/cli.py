@@ -419,7 +419,8 @@ def cmd_plan(args, loaded=None) -> None:
         _writable(args.checkpoint, kind="a checkpoint")
     curve = curve_path(out) if out is not None and not is_stream(out) else None  # (none beside /dev/null)
     if curve:
-        _writable(curve, kind="a CSV table")
+        if args.planner.startswith("rl"):  # only an RL plan writes one; the others remove an earlier plan's
+            _writable(curve, kind="a CSV table")
         if os.path.lexists(curve) and not _is_learning_curve(curve):  # it is written over, or removed
             raise UserError(f"{curve} is there and is not a learning curve (a CSV of {', '.join(CURVE_FIELDS[:3])}, "
                             "...); move it, or give --out another name")

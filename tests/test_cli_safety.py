@@ -514,3 +514,19 @@ def test_a_quoted_value_is_cut_only_beyond_its_width():
     assert shown(exact) == repr(exact) and len(shown(exact)) == 40
     assert shown(exact + "y") == repr(exact + "y")[:37] + "..." and len(shown(exact + "y")) == 40
     assert shown(12345, width=5) == "12345" and shown(123456, width=5) == "12..."
+
+
+def test_a_plan_name_with_no_room_for_a_learning_curve_is_refused_only_where_one_is_written(capsys, tmp_path):
+    """NAME.curve.csv is 5 bytes longer than NAME.json: with NAME.json 2 bytes short of the most,
+    an RL plan (which writes the curve) is refused naming the curve, a greedy plan (which writes
+    none) is written."""
+    from robot_ipp.files import TMP_EXTRA
+
+    room = os.pathconf(tmp_path, "PC_NAME_MAX") - TMP_EXTRA
+    out = tmp_path / ("p" * (room - 2 - len(".json")) + ".json")
+    rc, _, err = run(capsys, *PLAN[:-3], "--planner", "rl", "--episodes", "2", "--quiet", "--out", out)
+    one_line(rc, err, f"is {room + 3} bytes long; the most here is {room}")
+    assert "curve.csv" in err and list(tmp_path.iterdir()) == []
+    rc, _, err = run(capsys, *PLAN, "--out", out)
+    assert rc == 0, err
+    assert json.loads(out.read_text())["planner"] == "greedy" and list(tmp_path.iterdir()) == [out]
