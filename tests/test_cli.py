@@ -392,9 +392,15 @@ def test_an_input_that_is_a_folder_is_called_one(capsys, tmp_path, argv, what):
 
 
 def test_the_learning_curve_beside_a_plan_is_checked_before_planning(capsys, tmp_path):
+    """A folder where the plan's learning curve goes: an RL plan, which would write the curve there,
+    is told it is a folder; a greedy plan, which would remove an earlier plan's curve, is told it
+    is no learning curve. Both before planning."""
     (tmp_path / "q.curve.csv").mkdir()
-    rc, _, err = run(capsys, "plan", *PLAN_ARGS, "--planner", "greedy", "--quiet", "--out", str(tmp_path / "q.json"))
-    assert rc == 2 and "it is a folder; give the path of a file" in err and not (tmp_path / "q.json").exists()
+    for planner, message in (("rl", "it is a folder; give the path of a file"),
+                             ("greedy", "q.curve.csv is there and is not a learning curve")):
+        rc, _, err = run(capsys, "plan", *PLAN_ARGS, "--planner", planner, "--quiet", "--out", str(tmp_path / "q.json"))
+        assert rc == 2 and message in err and err.count("\n") == 1, planner
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["q.curve.csv"]
 
 
 def test_reward_of_a_walk_of_more_samples_than_the_gp_holds_is_one_line(capsys):
