@@ -384,7 +384,9 @@ def _no_bar(quiet: bool) -> bool:
 def _progress_bar(quiet: bool, planner: str):
     if _no_bar(quiet):
         return None, None
-    bar = _LazyBar("ep" if planner.startswith("rl") else "walk")
+    from robot_ipp.planners import get_planner
+
+    bar = _LazyBar("ep" if get_planner(planner).trains else "walk")
     return bar, bar
 
 
@@ -402,12 +404,21 @@ def cmd_plan(args, loaded=None) -> None:
     import time
 
     from robot_ipp.files import is_stream
-    from robot_ipp.planners import Problem, check_options_apply, climb_on_top, make_options, run_planner, stops_when_asked
+    from robot_ipp.planners import (
+        Problem,
+        check_options_apply,
+        climb_on_top,
+        get_planner,
+        make_options,
+        run_planner,
+        stops_when_asked,
+    )
     from robot_ipp.reward import RewardModel, world_kernel
     from robot_ipp.world import write_json_atomic
 
     given = _plan_options(args)
     check_options_apply(args.planner, given)  # (an unknown planner is one line here too)
+    trains = get_planner(args.planner).trains
     if loaded is None:
         world = _load_world(args.world)
         kernel = world_kernel(world, args.kernel)
@@ -419,7 +430,7 @@ def cmd_plan(args, loaded=None) -> None:
         _writable(args.checkpoint, kind="a checkpoint")
     curve = curve_path(out) if out is not None and not is_stream(out) else None  # (none beside /dev/null)
     if curve:
-        if args.planner.startswith("rl"):  # only an RL plan writes one; the others remove an earlier plan's
+        if trains:  # only an RL plan writes one; the others remove an earlier plan's
             _writable(curve, kind="a CSV table")
         if os.path.lexists(curve) and not _is_learning_curve(curve):  # it is written over, or removed
             raise UserError(f"{curve} is there and is not a learning curve (a CSV of {', '.join(CURVE_FIELDS[:3])}, "
@@ -439,7 +450,7 @@ def cmd_plan(args, loaded=None) -> None:
                 bar.close()
     if res.extra.get("interrupted"):
         where = (f"; checkpoint {args.checkpoint}, continue with --resume {args.checkpoint}"
-                 if args.checkpoint and args.planner.startswith("rl") else "")  # the policy planner keeps none
+                 if args.checkpoint and trains else "")  # the policy planner keeps none
         done = (f"{res.extra['polish']['trials']} climbing trials" if args.planner == "policy"
                 else f"{res.episodes} episodes")
         print(f"robot-ipp: interrupted after {done}{where}; no plan was written", file=sys.stderr)

@@ -704,6 +704,8 @@ def test_the_registry_maps_each_name_to_its_own_planner_and_options():
             "policy": (policy.plan_zero_shot, policy.ZeroShotOptions)}
     assert {name: spec.load() for name, spec in REGISTRY.items()} == want
     assert {name: spec.defaults for name, spec in REGISTRY.items() if spec.defaults} == {"rl-naive": {"exploration": "naive"}}
+    # the two that train in episodes (a learning curve, checkpoints, a bar counting episodes)
+    assert {name for name, spec in REGISTRY.items() if spec.trains} == {"rl", "rl-naive"}
 
 
 def test_run_planner_hands_on_its_rng_progress_and_registry_defaults_and_checks_the_answer(model, monkeypatch):

@@ -196,6 +196,15 @@ def test_a_plan_without_a_curve_removes_an_earlier_plans_curve(capsys, tmp_path)
     assert not (tmp_path / "p.curve.csv").exists() and json.loads(out.read_text())["planner"] == "greedy"
 
 
+def test_the_naive_ablation_writes_its_learning_curve_too(capsys, tmp_path):
+    """rl-naive trains in episodes as rl does: its plan has its learning curve beside it."""
+    out = tmp_path / "p.json"
+    assert run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet",
+               "--planner", "rl-naive", "--episodes", "100", "--out", str(out))[0] == 0
+    head = (tmp_path / "p.curve.csv").read_text().splitlines()[0]
+    assert head.startswith("epoch,episodes,avg_reward") and json.loads(out.read_text())["planner"] == "rl-naive"
+
+
 def test_a_plans_world_folder_is_absolute(capsys, tmp_path, monkeypatch):
     """A world given by a relative path is written as an absolute world_dir, so the plan reads
     the same world from any other folder (it used to fall back on the shipped world of its name)."""

@@ -113,6 +113,9 @@ class PlannerSpec:
     options: str
     help: str
     defaults: dict = field(default_factory=dict)
+    #: trains in episodes: its progress is counted in episodes, and it writes a learning curve
+    #: beside its plan and keeps checkpoints
+    trains: bool = False
 
     def load(self) -> tuple[Callable[..., PlanResult], type]:
         mod = importlib.import_module(self.module)
@@ -123,10 +126,11 @@ REGISTRY: dict[str, PlannerSpec] = {
     spec.name: spec
     for spec in (
         PlannerSpec("rl", "robot_ipp.planners.rl", "plan_rl", "RLOptions",
-                    "Q-learning with an LSTM Q-network, constrained exploration (the paper's planner)"),
+                    "Q-learning with an LSTM Q-network, constrained exploration (the paper's planner)",
+                    trains=True),
         PlannerSpec("rl-naive", "robot_ipp.planners.rl", "plan_rl", "RLOptions",
                     "the same with naive exploration (any neighbour, budget or not): the ablation",
-                    {"exploration": "naive"}),
+                    {"exploration": "naive"}, trains=True),
         PlannerSpec("brute", "robot_ipp.planners.brute_force", "plan_brute", "BruteOptions",
                     "exhaustive depth-first search over walks (the optimum, when it completes)"),
         PlannerSpec("rg", "robot_ipp.planners.recursive_greedy", "plan_rg", "RGOptions",
