@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 
 from robot_ipp.cli import main
 from robot_ipp.field import RSSField, pilot_data
-from robot_ipp.log import McapRecorder, read_run
+from robot_ipp.log import McapRecorder, RunLog, read_run
 from robot_ipp.reward import RewardModel
 from robot_ipp.validate import validate_run
 from robot_ipp.world import load_world
@@ -101,6 +101,12 @@ def _entropy(k: dict, xv: np.ndarray, x: np.ndarray) -> float:
     return 0.5 * float(logdet)
 
 
+def _mi(k: dict, xv: np.ndarray, xa: np.ndarray) -> float:
+    """MI(y_V; y_A) = H(y_V) - H(y_V | y_A) [nats] of noisy readings, with numpy."""
+    prior = 0.5 * np.linalg.slogdet(2 * np.pi * np.e * (_exponential(k, xv, xv) + _s2(k) * np.eye(len(xv))))[1]
+    return float(prior) - _entropy(k, xv, xa)
+
+
 def _samples(recorded) -> tuple[np.ndarray, np.ndarray]:
     """The /wifi/rss records decoded here: positions (n, 2) and readings (n, APs)."""
     recs = [json.loads(m.data) for m in recorded["msgs"]["/wifi/rss"]]
@@ -173,6 +179,68 @@ def test_random_comparison_is_its_own_valid_walk_within_the_budget(recorded):
     assert rand["n_samples"] == int(np.floor(cost / spec["sample_interval"] + 1e-9)) + 1
 
 
+def test_realised_mi_is_the_plans_kernels_mi_of_the_recorded_samples_and_the_pilot(recorded):
+    """realized_mi = MI(y_V; y_{samples + pilot}) under the plan's kernel (area_one's paper one,
+    not the re-fitted kernel_after), with numpy; each comparison walk is sampled at its exact
+    positions, so its realised MI is its planned MI."""
+    world, v = recorded["world"], recorded["report"]
+    xd, _ = pilot_data(world)
+    xs, _ = _samples(recorded)
+    paper = {"name": "exponential", **json.loads((Path(world.root) / "world.json").read_text())["kernel"]["paper"],
+             "jitter": v["kernel_after"]["jitter"]}
+    assert v["realized_mi"] == pytest.approx(_mi(paper, world.vertices, np.concatenate([xd, xs])), abs=1e-6)
+    assert v["realized_mi"] != pytest.approx(_mi(v["kernel_after"], world.vertices, np.concatenate([xd, xs])), abs=1e-3)
+    for name, c in v["comparisons"].items():
+        assert c["realized_mi"] == pytest.approx(c["planned_mi"], abs=1e-6), name
+
+
+def test_grid_errors_are_on_the_free_cells_of_half_a_metre(recorded):
+    """grid_rmse / grid_mae: the posterior mean's errors at the centres of the plan's 0.5 m cells
+    more than 5 cm from a wall (the floor plan's clearance), before and after."""
+    world, v = recorded["world"], recorded["report"]
+    fp = world.floorplan
+    xmin, xmax, ymin, ymax = fp.extent
+    gx, gy = np.meshgrid(np.arange(xmin + 0.25, xmax, 0.5), np.arange(ymin + 0.25, ymax, 0.5))
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    pts = pts[fp.clearance_at(pts) > 0.05]
+    assert 0 < len(pts) < gx.size
+    truth = RSSField(world).value(pts)
+    xd, yd = pilot_data(world)
+    xs, ys = _samples(recorded)
+    for when, x, y in (("before", xd, yd), ("after", np.concatenate([xd, xs]), np.concatenate([yd, ys]))):
+        err = _posterior_mean(v[f"kernel_{when}"], x, y, pts) - truth
+        assert v[f"grid_rmse_{when}"] == pytest.approx(float(np.sqrt(np.mean(err**2))), rel=1e-6)
+        assert v[f"grid_mae_{when}"] == pytest.approx(float(np.mean(np.abs(err))), rel=1e-6)
+
+
+def test_comparisons_are_the_seeds_walk_and_noisy_readings_at_every_d(recorded):
+    """validate's seed (0) draws, from one Generator, the random walk and then the noisy readings
+    (ground truth + N(0, noise_db^2), as a robot's) of the shortest path and of the random walk, at
+    every d metres of each: their errors and entropy after, recomputed with numpy, under each
+    comparison's own kernel_after, from pilot + those readings."""
+    from robot_ipp.planners import Problem
+    from robot_ipp.planners.walks import WalkSpace
+    from robot_ipp.reward import arc_samples
+
+    world, v = recorded["world"], recorded["report"]
+    rng = np.random.default_rng([0, 4])
+    walk = WalkSpace(Problem(RewardModel.for_world(world, "paper"), LOOP[0], LOOP[-1], BUDGET)).problem_walk(rng)
+    assert v["comparisons"]["random"]["path"] == walk
+    field = RSSField(world)
+    xd, yd = pilot_data(world)
+    truth = field.value(world.vertices)
+    for name in ("shortest", "random"):
+        c = v["comparisons"][name]
+        pos = arc_samples(world.vertices[c["path"]], world.sample_interval)
+        ys = field.measure(pos, rng)
+        assert len(pos) == c["n_samples"] and np.abs(ys - field.value(pos)).max() > 0
+        x, y = np.concatenate([xd, pos]), np.concatenate([yd, ys])
+        err = _posterior_mean(c["kernel_after"], x, y, world.vertices) - truth
+        assert c["rmse_after"] == pytest.approx(float(np.sqrt(np.mean(err**2))), rel=1e-6), name
+        assert c["mae_after"] == pytest.approx(float(np.mean(np.abs(err))), rel=1e-6), name
+        assert c["entropy_after"] == pytest.approx(_entropy(c["kernel_after"], world.vertices, x), abs=1e-6), name
+
+
 # ------------------------------------------------------------------------------ the MCAP log
 
 
@@ -235,3 +303,78 @@ def test_cmd_vel_v_and_omega_are_the_commanded_speeds(recorded):
     assert float(np.sum(w[:-1] * dt)) == pytest.approx(float(np.sum(turned)), abs=0.5)
     assert float(np.sum(np.abs(w[:-1]) * dt)) == pytest.approx(float(np.sum(np.abs(turned))), rel=0.15)
     assert np.all(v >= 0) and v.max() <= 1.0  # the heading follower never reverses; a diffbot's speeds
+
+
+# ------------------------------------------------------------------------------ validate of runs built here
+
+
+def _run_of(world, plan: dict, xy: np.ndarray, rss: np.ndarray, world_json: bytes | None = None) -> RunLog:
+    """A decoded recording of samples (xy, rss) taken on ``plan``, with no poses."""
+    n = len(xy)
+    atts = {"plan.json": json.dumps(plan).encode(),
+            "world.json": world_json if world_json is not None else (Path(world.root) / "world.json").read_bytes()}
+    return RunLog(Path("built.mcap"), {}, atts, {}, 0, 0, np.arange(n, dtype=float), xy, np.arange(n) * world.sample_interval,
+                  rss, np.zeros(0), np.zeros((0, 2)), {"status": "completed", "distance_m": 7.5, "duration_s": 40.0})
+
+
+def test_validate_scores_under_the_plans_kernel_preset_and_walks_from_its_start_to_its_end():
+    """A plan 0 -> 4 (7.5 m shortest, budget 12.5 m) under area_one's *fitted* kernel (its default
+    is paper), sampled exactly where it plans: realised MI = planned MI; the shortest path is
+    0 -> 4, the random walk goes 0 -> 4 within the budget; both sampled at their exact positions."""
+    from robot_ipp.reward import arc_samples, world_kernel
+
+    world = load_world("area_one")
+    path = [0, 1, 3, 4]
+    fitted = RewardModel(world, world_kernel(world, "fitted"))
+    plan = {"planner": "brute", "world": "area_one", "start": 0, "end": 4, "budget": 12.5, "path": path,
+            "mi": fitted.f(path), "cost": 7.5, "kernel": {"preset": "fitted"}}
+    assert abs(plan["mi"] - RewardModel.for_world(world, "paper").f(path)) > 1.0  # the two kernels are told apart
+    xy = arc_samples(world.vertices[path], world.sample_interval)
+    v = validate_run(_run_of(world, plan, xy, RSSField(world).measure(xy, np.random.default_rng(1))))
+    assert v["n_samples"] == 16 and v["distance_m"] == 7.5
+    assert v["realized_mi"] == pytest.approx(plan["mi"], abs=1e-6)
+    shortest, rand = v["comparisons"]["shortest"], v["comparisons"]["random"]
+    assert shortest["path"] == path and shortest["cost"] == pytest.approx(7.5)
+    assert rand["path"][0] == 0 and rand["path"][-1] == 4 and rand["cost"] <= 12.5 + 1e-9
+    for c in (shortest, rand):
+        assert c["realized_mi"] == pytest.approx(c["planned_mi"], abs=1e-6) == fitted.f(c["path"])
+
+
+def test_validate_refuses_a_recording_of_another_world():
+    """The world found by the plan's name must be the one attached: a vertex 1 um off, one vertex
+    fewer or no vertex list is refused in one line; 1e-12 m off (a JSON round trip) is the same world."""
+    from robot_ipp.errors import UserError
+    from robot_ipp.validate import world_of_run
+
+    world = load_world("area_one")
+    plan = {"planner": "brute", "world": "area_one", "start": 0, "end": 0, "budget": 10.0, "path": LOOP,
+            "mi": 1.0, "cost": 10.0, "kernel": {"preset": "paper"}}
+    spec = json.loads((Path(world.root) / "world.json").read_text())
+
+    def run_with(attached: dict) -> RunLog:
+        return _run_of(world, plan, world.vertices[:1], np.zeros((1, 10)), json.dumps(attached).encode())
+
+    vertices = np.asarray(spec["vertices"], dtype=float)
+    near, off = vertices.copy(), vertices.copy()
+    near[5, 1] += 1e-12
+    off[5, 1] += 1e-6
+    assert world_of_run(run_with({**spec, "vertices": near.tolist()}))[1] == plan
+    for attached, message in (({**spec, "vertices": off.tolist()}, "differs from the one attached"),
+                              ({**spec, "vertices": vertices[:-1].tolist()}, "differs from the one attached"),
+                              ({k: x for k, x in spec.items() if k != "vertices"}, "holds no vertex list")):
+        with pytest.raises(UserError, match=message):
+            world_of_run(run_with(attached))
+
+
+def test_summary_gives_the_realised_mi_against_the_planned_in_percent():
+    from robot_ipp.validate import summary_lines
+
+    c = {"realized_mi": 1.0, "entropy_after": 2.0, "rmse_after": 3.0}
+    r = {"status": "completed", "reason": "", "n_samples": 21, "distance_m": 10.004, "planned_mi": 8.0, "realized_mi": 7.0,
+         "entropy_before": 50.0, "entropy_after": 40.0, "rmse_before": 4.0, "rmse_after": 2.0, "grid_rmse_before": 5.0,
+         "grid_rmse_after": 3.0, "comparisons": {"shortest": c}}
+    lines = summary_lines(r)
+    assert lines[0] == "status completed; 21 samples over 10.00 m"
+    assert lines[1] == "MI planned 8.0000 nats, realised 7.0000 nats (-12.5 %)"
+    assert summary_lines({**r, "planned_mi": 0.0})[1] == "MI realised 7.0000 nats"  # no percent of nothing
+    assert lines[-1] == "same budget, other walks (MI / entropy after / RMSE after): shortest 1.000 / 2.00 / 3.00 dB"

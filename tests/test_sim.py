@@ -391,3 +391,175 @@ def test_pure_pursuit_drives_the_last_edge_at_full_speed_until_slow_radius_from_
         assert f.target == len(wp) - 1
         assert f.command(np.array([0.5, 0.0]), 0.0) == pytest.approx((p.max_speed, 0.0))
         assert f.command(np.array([4.7, 0.0]), 0.0) == pytest.approx((p.max_speed * 0.3 / p.slow_radius, 0.0))
+
+
+class Steps(Collect):
+    """Collect, plus every state record (one per physics step at state_hz = 240) and tick."""
+
+    def __init__(self):
+        super().__init__()
+        self.states, self.ticks = [], []
+
+    def state(self, t, pos, quat, yaw, cmd, wheels, distance):
+        self.states.append((t, np.array(pos[:2]), yaw, cmd, distance))
+
+    def tick(self, t):
+        self.ticks.append(t)
+
+
+def test_each_sample_interpolates_the_two_physics_steps_around_its_multiple_of_d(area_one, model):
+    """Path 0 -> 2 -> 3 (north 2.5 m, then east 2.5 m), a state record at every physics step: the
+    distance grows by each step's forward component (displacement . (cos yaw, sin yaw), so it
+    shrinks where the base rocks back); sample k (k * d) is the linear interpolation, in position
+    and time, between the two steps whose distances bracket k * d; the arrival sample is the
+    final pose, at the true distance. The robot starts facing the first edge (it drives at once);
+    the live map is drawn at the start, at samples 0, 10, 20, .. and at the end; progress and
+    tick come once per simulated second, with the default timeout 2 x 5 m / 0.5 m/s + 3 s x 3
+    waypoints + 30 s = 59 s."""
+    path = [0, 2, 3]
+    sink, calls = Steps(), []
+    res = run_mission(area_one, area_one.vertices[path], RSSField(area_one), model.kernel, np.random.default_rng(0),
+                      MissionParams(state_hz=240.0), sink, path=path, progress=lambda t, timeout: calls.append((t, timeout)))
+    d = area_one.sample_interval
+    assert res.status == "completed" and (res.waypoints_reached, res.n_waypoints) == (2, 2)
+    assert len(sink.states) == res.physics_steps + 1 and sink.states[-1][3] == (0.0, 0.0)  # + the stop record
+    steps = sink.states[:-1]
+    t = np.array([0.0] + [s[0] for s in steps])
+    xy = np.array([res.samples[0].xy] + [s[1] for s in steps])
+    yaw = np.array([s[2] for s in steps])
+    dist = np.array([0.0] + [s[4] for s in steps])
+    np.testing.assert_allclose(t, np.arange(len(t)) * TIME_STEP, atol=1e-9)
+    assert abs(yaw[0] - np.pi / 2) < 0.01 and steps[0][3][0] > 0  # facing north, driving
+    forward = np.einsum("ij,ij->i", np.diff(xy, axis=0), np.stack([np.cos(yaw), np.sin(yaw)], axis=1))
+    np.testing.assert_allclose(np.diff(dist), forward, atol=1e-12)
+    assert forward.min() < 0  # the base rocks back now and then: no absolute value
+    inner = res.samples[1:-1]
+    assert len(inner) == 9 and [s.index for s in res.samples] == list(range(11))
+    for s in inner:
+        assert s.distance == pytest.approx(s.index * d, abs=1e-12)
+        i = int(np.argmax(dist >= s.distance))
+        f = (s.distance - dist[i - 1]) / (dist[i] - dist[i - 1])
+        np.testing.assert_allclose(s.xy, xy[i - 1] + f * (xy[i] - xy[i - 1]), atol=1e-12)
+        assert s.t == pytest.approx(t[i - 1] + f * (t[i] - t[i - 1]), abs=1e-12)
+    last = res.samples[-1]
+    assert last.distance == res.distance_m == dist[-1] and last.t == res.duration_s == t[-1]
+    np.testing.assert_array_equal(last.xy, xy[-1])
+    assert [g.n_samples for g in sink.grids] == [0, 1, 11]
+    assert [g.origin for g in sink.grids] == [tuple(area_one.floorplan.extent[::2])] * 3
+    assert sink.ticks == [float(k) for k in range(1, int(res.duration_s) + 1)]
+    assert calls == [(k, 59.0) for k in sink.ticks]
+
+
+def test_default_timeout_is_twice_the_driving_time_plus_3_s_a_waypoint_plus_30_s():
+    from robot_ipp.sim.mission import default_timeout
+
+    wp = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 4.0], [0.0, 0.0]])  # 3 + 4 + 5 = 12 m
+    assert default_timeout(wp, MissionParams()) == pytest.approx(2 * 12 / 0.5 + 3 * 4 + 30)
+    assert default_timeout(wp, MissionParams(follow=FollowerParams(max_speed=2.0))) == pytest.approx(2 * 12 / 2 + 12 + 30)
+    assert default_timeout(wp[:1], MissionParams()) == pytest.approx(3 + 30)
+
+
+def test_a_mission_needs_a_waypoint(area_one, model):
+    from robot_ipp.errors import UserError
+
+    for wp in (np.zeros((0, 2)), np.zeros(2), np.zeros((2, 3))):
+        with pytest.raises(UserError, match="at least one"):
+            run_mission(area_one, wp, RSSField(area_one), model.kernel, np.random.default_rng(0))
+
+
+def test_a_stopped_mission_takes_no_arrival_sample_counts_the_waypoints_passed_and_warns(area_one, model):
+    """Stopped 0.47 m out (within arrival_slack_m of the next multiple of d): no arrival sample,
+    that is for a completed mission; stopped 6 m along the tour (2.5 m edges), two waypoints are
+    behind it. The last log line is a warning; the last state record commands (0, 0)."""
+    for stop_at, n_samples, reached in ((0.47, 1, 0), (6.0, 13, 2)):
+        sink = Steps()
+        res = run_mission(area_one, area_one.vertices[TOUR20], RSSField(area_one), model.kernel,
+                          np.random.default_rng(0), MissionParams(state_hz=240.0), sink,
+                          stop=lambda sink=sink, at=stop_at: bool(sink.states) and sink.states[-1][4] >= at)
+        assert res.status == "interrupted" and stop_at <= res.distance_m < stop_at + 0.02
+        assert [s.distance for s in res.samples] == pytest.approx(np.arange(n_samples) * 0.5, abs=1e-12)
+        assert (res.waypoints_reached, res.n_waypoints) == (reached, 8)
+        assert sink.logs[-1][0] == "WARN"
+        assert sink.states[-2][3][0] > 0 and sink.states[-1][3] == (0.0, 0.0)  # driving, then the stop record
+
+
+def test_stuck_and_timeout_end_the_mission_at_the_control_step_they_are_due(area_one, model):
+    """A robot that never moves is stuck after exactly stuck_s (the first control step with a pose
+    stuck_s old to compare with); the timeout ends it at exactly timeout_s."""
+    res, _ = _mission(area_one, model, follow=FollowerParams(max_speed=1e-4, min_speed=1e-4), stuck_s=2.0)
+    assert res.reason.startswith("stuck") and res.duration_s == pytest.approx(2.0, abs=1e-9)
+    res, _ = _mission(area_one, model, timeout_s=3.0)
+    assert res.reason.startswith("timeout") and res.duration_s == pytest.approx(3.0, abs=1e-9)
+
+
+def test_a_robot_that_stops_after_driving_is_stuck_and_one_turning_in_place_is_not(area_one, model, monkeypatch):
+    """Stuck is no progress over the last stuck_s, not since the start: a follower that commands
+    (0, 0) after driving 2 s east (0.99 m), or 1.5 s west (where the yaw at rest flickers between
+    +pi and -pi: the turn is wrapped; unwrapped, it was stuck 0.5 s late), fails stuck stuck_s later. A slow U-turn in place
+    (0.3 rad/s, 10 s for pi) is progress: that mission completes with stuck_s = 2 s."""
+    import robot_ipp.sim.mission as mission_mod
+
+    res, _ = _mission(area_one, model, path=[0, 1, 0], follow=FollowerParams(max_turn_rate=0.3), stuck_s=2.0)
+    assert res.status == "completed" and res.duration_s > 15.0
+
+    for path, calls in ((TOUR20, 120), ([1, 0], 90)):  # control steps at 60 Hz
+
+        class Stalls(Follower):
+            n = 0
+
+            def command(self, xy, yaw, calls=calls):
+                type(self).n += 1
+                return super().command(xy, yaw) if type(self).n <= calls else (0.0, 0.0)
+
+        monkeypatch.setattr(mission_mod, "Follower", Stalls)
+        res, _ = _mission(area_one, model, path=path, stuck_s=2.0)
+        assert res.reason.startswith("stuck") and res.distance_m > 0.4
+        assert abs(res.duration_s - (calls / 60 + 2.0)) < 0.1, (path, res.duration_s)  # it stops at once
+
+
+def test_real_time_factor_is_simulated_over_wall_time():
+    from robot_ipp.sim.records import MissionResult
+
+    def result(duration, wall):
+        return MissionResult("completed", "", duration, 1.0, 1.0, [], 1, 1, wall, 10)
+
+    assert result(30.0, 0.5).real_time_factor == pytest.approx(60.0)
+    assert result(30.0, 2.0).real_time_factor == pytest.approx(15.0)
+    assert result(3.0, 0.0).real_time_factor == pytest.approx(3e9)  # no division by zero
+
+
+def test_the_arrival_sample_is_taken_only_within_arrival_slack_of_the_next_multiple_of_d(area_one, model):
+    """d = 0.5 m, arrival_slack_m = 0.05 m: a 0.97 m walk ends 0.03 m short of 1.0 m and gets an
+    arrival sample there (at its true distance); a 0.93 m walk, 0.07 m short, gets none."""
+    for length, arrival in ((0.97, True), (0.93, False)):
+        wp = np.array([area_one.vertices[0], area_one.vertices[0] + [0.0, length]])
+        res = run_mission(area_one, wp, RSSField(area_one), model.kernel, np.random.default_rng(0))
+        assert res.status == "completed" and res.distance_m == pytest.approx(length, abs=0.005)
+        dist = [s.distance for s in res.samples]
+        assert dist == pytest.approx([0.0, 0.5] + ([res.distance_m] if arrival else []), abs=1e-12)
+
+
+def test_a_one_waypoint_mission_or_an_immediate_stop_ends_at_the_first_control_step(area_one, model):
+    """A walk of one vertex (a plan [v]) is done before the first physics step: completed at t = 0
+    with its one sample at the start; a stop requested at once interrupts at t = 0 as well."""
+    for wp, stop, status in ((area_one.vertices[[5]], None, "completed"), (area_one.vertices[TOUR20], lambda: True, "interrupted")):
+        res = run_mission(area_one, wp, RSSField(area_one), model.kernel, np.random.default_rng(0), stop=stop)
+        assert (res.status, res.physics_steps, res.duration_s, res.distance_m) == (status, 0, 0.0, 0.0)
+        assert len(res.samples) == 1 and res.samples[0].distance == 0.0 and res.waypoints_reached == 0
+
+
+def test_the_live_maps_cell_r_c_is_the_gp_at_its_centre_from_the_plans_lower_left_corner(area_two):
+    """area_two's plan spans x -4 .. 68 m, y -2 .. 31 m: a snapshot's origin is (-4, -2), and its
+    cell (r, c), rows along y, holds the GP (pilot data only) at origin + ((c + 1/2), (r + 1/2)) x cell."""
+    from robot_ipp.field import pilot_data
+    from robot_ipp.gp import GPPosterior
+    from robot_ipp.sim.mission import LiveMap
+
+    kernel = RewardModel.for_world(area_two, "paper").kernel
+    g = LiveMap(area_two, kernel, 0.5).snapshot([])
+    assert g.origin == (-4.0, -2.0) and g.cell == 0.5 and g.shape == (66, 144) and g.n_samples == 0
+    rc = np.array([[0, 0], [65, 0], [0, 143], [30, 77]])
+    centres = np.array([-4.0, -2.0]) + (rc[:, ::-1] + 0.5) * 0.5
+    mu, var = GPPosterior.fit(kernel, *pilot_data(area_two)).predict(centres, full_cov=False)
+    np.testing.assert_allclose(g.best_mean[rc[:, 0], rc[:, 1]], mu.max(axis=1), atol=1e-9)
+    np.testing.assert_allclose(g.std[rc[:, 0], rc[:, 1]], np.sqrt(var), atol=1e-9)

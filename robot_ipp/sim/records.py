@@ -16,9 +16,11 @@ class Sample:
     t: float
     """simulation time [s]."""
     xy: np.ndarray
-    """true position [m] (interpolated to the exact multiple of d)."""
+    """true position [m]: interpolated to the exact multiple of d, or the final pose for the
+    arrival sample."""
     distance: float
-    """ground-truth distance travelled [m] (= index * d)."""
+    """ground-truth distance travelled [m]: index * d, or the whole distance driven for the
+    arrival sample (within arrival_slack_m short of index * d)."""
     rss: np.ndarray
     """(k,) noisy readings [dBm], one per access point."""
 
