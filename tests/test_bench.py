@@ -448,3 +448,147 @@ def test_process_workers_run_one_thread_each_leave_ctrl_c_to_the_parent_and_are_
     assert sorted(r["i"] for r in got) == [0, 1, 2]
     assert all(r["threads"] == ["1", "1", "1"] and r["sigint_ignored"] for r in got)
     assert len({r["pid"] for r in got}) == 1 and got[0]["pid"] != os.getpid()
+
+
+def _row(end: int, budget: float, planner: str, seed: int, mi: float, complete: bool = True) -> dict:
+    """A finished row of area_one <0, end, budget> (what summarise and the table read)."""
+    return {"world": "area_one", "start": 0, "end": end, "budget": float(budget), "planner": planner, "seed": seed,
+            "mi": mi, "cost": float(budget), "wall_s": 1.0, "path": [0, end], "complete": complete, "effort": 1}
+
+
+def test_each_loss_line_tests_rl_against_the_best_baseline_by_scipy():
+    """A loss is stated only where RL is not best: against the best baseline, by Welch's t-test when
+    that planner is seeded and the one-sample t-test when it ran once (scipy.stats here, the
+    oracle), also when RL's seeds differ by less than 1e-3; RL best or tied states none, and a tie
+    counts for RL whichever planner comes first."""
+    from scipy import stats
+
+    rl_a, rl_b, ga_b = [20.0, 20.0005, 20.001], [21.0, 21.2, 21.1], [21.5, 21.3, 21.6]
+    rows = ([_row(0, 30, "rl", k, v) for k, v in enumerate(rl_a)] + [_row(0, 30, "greedy", 0, 20.01)]
+            + [_row(0, 30, "ga", k, v) for k, v in enumerate((19.0, 19.5))]
+            + [_row(26, 30, "rl", k, v) for k, v in enumerate(rl_b)] + [_row(26, 30, "ga", k, v) for k, v in enumerate(ga_b)]
+            + [_row(26, 30, "greedy", 0, 20.0)]
+            + [_row(0, 35, "rl", k, 22.0) for k in range(2)] + [_row(0, 35, "ga", k, v) for k, v in enumerate((21.0, 21.5))]
+            + [_row(26, 35, "brute", 0, 23.0)] + [_row(26, 35, "rl", k, 23.0) for k in range(2)])
+    text = markdown_table(summarise(rows), "t")
+    p1 = stats.ttest_1samp(rl_a, 20.01).pvalue
+    pw = stats.ttest_ind(rl_b, ga_b, equal_var=False).pvalue
+    assert 0 < p1 < 0.05 and 0 < pw < 0.05
+    losses = text.split("seed-to-seed noise):\n")[1].splitlines()
+    assert losses == [
+        f"- area_one 0 → 0, B = 30 m: RL 20.0005 vs greedy 20.0100 ({100 * (20.0005 - 20.01) / 20.01:+.2f} %; "
+        f"one-sample t-test p = {p1:.2g})",
+        f"- area_one 0 → 26, B = 30 m: RL 21.1000 vs ga 21.4667 ({100 * (21.1 - 64.4 / 3) / (64.4 / 3):+.2f} %; "
+        f"Welch t-test p = {pw:.2g})"]
+    assert "**RL is best (or tied) in 2 of 4 configurations.**" in text
+    assert "| area_one | 0 → 0 | 30 | 20.0005 ± 0.0005 | 19.2500 ± 0.3536 | **20.0100** | — |" in text  # bold: the best only
+    assert "| area_one | 0 → 26 | 35 | **23.0000 ± 0.0000** | — | — | **23.0000** |" in text
+
+
+def test_a_capped_brute_force_is_marked_and_not_counted_as_the_optimum():
+    """A brute force stopped at its cap is marked † (and the legend says what † is) and is no
+    optimum RL can equal; a complete one is, also against a single RL run. A mean over runs of
+    which any was capped is capped."""
+    rows = [_row(0, 40, "brute", 0, 25.0, complete=False), *(_row(0, 40, "rl", k, 25.0) for k in range(2)),
+            _row(0, 30, "brute", 0, 21.0), _row(0, 30, "rl", 0, 21.0)]
+    summary = summarise(rows)
+    assert summary[("area_one", 0, 0, 40.0)]["brute"]["complete"] is False
+    text = markdown_table(summary, "t")
+    assert "| area_one | 0 → 0 | 40 | **25.0000 ± 0.0000** | **25.0000 †** |" in text
+    assert "RL equals the brute-force optimum in 1 of 1 runs on the 1 configurations where brute force completed." in text
+    assert "; † brute force stopped at its time cap (best walk so far, not the optimum)." in text
+    text = markdown_table(summarise(rows[:3]), "t")  # every brute force capped: no optimum to equal, † still told
+    assert "brute-force optimum" not in text and "† brute force stopped at its time cap" in text
+    for flags in ((True, False), (False, True)):
+        mixed = [_row(0, 40, "brute", k, 25.0, complete=c) for k, c in enumerate(flags)]
+        assert summarise(mixed)[("area_one", 0, 0, 40.0)]["brute"]["complete"] is False
+
+
+def test_rounding_is_all_a_tie_or_the_optimum_allows():
+    """1e-9 relative, no more: an RL run 1e-8 below the brute-force optimum (2e-7 nats at 20, well
+    past float rounding, invisible in 4 decimals) does not equal it; means that are all equal tie,
+    zero included; a single planner run once is "run once", with no dangling "and"."""
+    opt = 20.0
+    rows = [_row(0, 30, "brute", 0, opt), _row(0, 30, "rl", 0, opt), _row(0, 30, "rl", 1, opt * (1 - 1e-8))]
+    assert "RL equals the brute-force optimum in 1 of 2 runs" in markdown_table(summarise(rows), "t")
+    assert best_planners({"rl": {"mean": 0.0}, "ga": {"mean": 0.0}}) == {"rl", "ga"}
+    assert best_planners({"rl": {"mean": 3.0}, "greedy": {"mean": 3.0}, "rg": {"mean": 2.0}}) == {"rl", "greedy"}
+    text = markdown_table(summarise([_row(0, 30, "rl", 0, 1.0), _row(0, 30, "greedy", 0, 2.0)]), "t")
+    assert " seeds); greedy run once; bold: the best mean." in text
+
+
+def test_runs_csv_has_one_row_per_run_in_order_with_its_values(tmp_path):
+    """runs.csv: configurations in order, then the planners in the table's order, then seeds; MI to
+    6 decimals, cost to 3, wall time to 2; each column holds its own value; the walk space-separated."""
+    from robot_ipp.bench.paper import write_csv
+
+    rows = [{**_row(0, 35, "greedy", 0, 1.23456789), "wall_s": 7.891, "cost": 34.56789, "path": [0, 5, 0],
+             "defaults": "d1", "cpu": "CPU X", "options": {}},
+            {**_row(0, 30, "rl", 1, 2.0), "defaults": "d2", "cpu": "CPU Y", "options": {"episodes": 5}},
+            {**_row(0, 30, "ga", 0, 3.0), "defaults": "d3", "cpu": "CPU Z", "options": {"generations": 2}},
+            {**_row(0, 30, "rl", 0, 4.0), "defaults": "d2", "cpu": "CPU Y", "options": {"episodes": 5}}]
+    write_csv(tmp_path / "runs.csv", rows)
+    with (tmp_path / "runs.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert [(r["budget"], r["planner"], r["seed"]) for r in table] == [("30.0", "rl", "0"), ("30.0", "rl", "1"),
+                                                                       ("30.0", "ga", "0"), ("35.0", "greedy", "0")]
+    g = table[-1]
+    assert (g["mi"], g["cost"], g["wall_s"], g["path"]) == ("1.234568", "34.568", "7.89", "0 5 0")
+    assert (g["defaults"], g["cpu"], g["effort_unit"], g["options"], g["complete"]) == ("d1", "CPU X", "evaluations", "{}", "True")
+    assert json.loads(table[2]["options"]) == {"generations": 2} and table[2]["effort_unit"] == "distinct walks scored"
+
+
+def test_seeds_saved_reads_the_seed_after_the_last_dash_s(tmp_path):
+    """1 + the highest seed among the saved cells, also when an option's name starts with 's'
+    (RL's ``stop``: "-stop0.5" comes before "-s3" in the name)."""
+    from robot_ipp.bench.paper import seeds_saved
+
+    (tmp_path / "cells").mkdir()
+    assert seeds_saved(tmp_path) == 0
+    cell = {"world": "area_one", "start": 0, "end": 26, "budget": 30.0, "planner": "rl", "seed": 3, "options": {"stop": 0.5}}
+    (tmp_path / "cells" / f"{cell_id(cell)}.json").write_text("{}")
+    assert "-stop0.5-s3" in cell_id(cell) and seeds_saved(tmp_path) == 4
+
+
+def test_sweep_clock_adds_to_the_time_and_invocations_kept_before(tmp_path):
+    """sweep.json's wall time and invocations are sums over every invocation on the folder."""
+    from robot_ipp.bench.paper import sweep_clock
+
+    (tmp_path / "sweep.json").write_text(json.dumps({"bench": "paper", "wall_s": 100.0, "invocations": 3}))
+    with sweep_clock(tmp_path, 1, "process", "paper") as meta:
+        assert (meta["wall_s"], meta["invocations"]) == (100.0, 3)
+    kept = json.loads((tmp_path / "sweep.json").read_text())
+    assert kept["invocations"] == 4 and kept["wall_s"] >= 100.0 and kept["bench"] == "paper"
+
+
+def test_plan_cells_takes_up_to_max_seeds():
+    from robot_ipp.bench.paper import MAX_SEEDS, plan_cells
+
+    assert len(plan_cells(PROFILES["quick"], ("area_one",), MAX_SEEDS, ("ga",))) == 4 * MAX_SEEDS
+    with pytest.raises(UserError, match=f"--seeds must be from 1 to {MAX_SEEDS}, got {MAX_SEEDS + 1}"):
+        plan_cells(PROFILES["quick"], ("area_one",), MAX_SEEDS + 1, ("ga",))
+
+
+def test_a_ray_address_is_checked_only_in_the_host_port_form():
+    """check_ray_address: ray://HOST:PORT is checked at HOST:PORT (passes where something listens);
+    a form without a host (":PORT") is left to Ray, like "auto"."""
+    import socket
+
+    from robot_ipp.bench.runner import check_ray_address
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # nothing listens here once closed
+    assert check_ray_address(f":{port}") is None
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        assert check_ray_address(f"ray://127.0.0.1:{s.getsockname()[1]}") is None
+
+
+def test_run_cells_checks_the_workers_itself():
+    """run_cells refuses a worker count below 1 in one line, whoever calls it (not only the CLI)."""
+    from robot_ipp.bench.runner import run_cells
+
+    with pytest.raises(UserError, match="--workers must be >= 1, got 0"):
+        list(run_cells(fake_run, make_cells(PROFILES["quick"], ("area_one",))[:2], workers=0))

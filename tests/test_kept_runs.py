@@ -406,8 +406,9 @@ def test_compare_pairs_kept_runs_with_their_reruns(tmp_path, capsys):
     assert e.value.code == 2 and capsys.readouterr().err.strip().startswith("rl_variants: no run in")
 
 
-def _table_rows(text: str) -> dict[tuple[str, str, str], dict[str, str]]:
-    """(world, v_s → v_t, B) -> the cells of a ``bench paper`` markdown table, bold marks dropped."""
+def _table_rows(text: str, strip: bool = True) -> dict[tuple[str, str, str], dict[str, str]]:
+    """(world, v_s → v_t, B) -> the cells of a ``bench paper`` markdown table, bold marks dropped
+    (kept with ``strip=False``)."""
     lines = text.splitlines()
     head = next(i for i, line in enumerate(lines) if line.startswith("| world | v_s → v_t | B [m] | rl |"))
     cols = [c.strip() for c in lines[head].strip("|").split("|")]
@@ -415,7 +416,7 @@ def _table_rows(text: str) -> dict[tuple[str, str, str], dict[str, str]]:
     for line in lines[head + 2:]:
         if not line.startswith("| "):
             break
-        cells = [c.strip().strip("*") for c in line.strip("|").split("|")]
+        cells = [c.strip().strip("*") if strip else c.strip() for c in line.strip("|").split("|")]
         rows[(cells[0], cells[1], cells[2])] = dict(zip(cols[3:], cells[3:]))
     return rows
 
@@ -437,6 +438,48 @@ def test_the_readme_table_is_the_kept_runs_where_all_are_kept():
                 assert kept[key][planner] == readme[key][planner], (key, planner)
         checked += 1
     assert checked >= 10
+
+
+def test_the_readmes_comparison_is_the_kept_runs_table_bold_counts_and_losses_included():
+    """The README's comparison, from its header row to its last "Where RL loses" line, is the kept
+    runs' table line for line (bold, counts, legend, losses); and its bold cells, its count of RL
+    best, its brute-force optimum line and its losses are recomputed here from the kept runs' MI
+    (means by numpy, 1e-9 relative ties, the t-tests by scipy.stats)."""
+    rows = paper.saved_rows(BENCH / "runs", paper.PROFILES["full"])
+    table = rl_variants.kept_table(paper.summarise(rows))
+    readme = (BENCH.parent / "README.md").read_text()
+    assert table[table.index("| world |"):] in readme
+    mi: dict[tuple, dict[str, list[float]]] = {}
+    complete: dict[tuple, bool] = {}
+    for r in rows:
+        key = (r["world"], r["start"], r["end"], r["budget"])
+        mi.setdefault(key, {}).setdefault(r["planner"], []).append(r["mi"])
+        if r["planner"] == "brute":
+            complete[key] = r["complete"]
+    bold = {k: {c for c, v in cells.items() if v.startswith("**")} for k, cells in _table_rows(readme, strip=False).items()}
+    best = optimum = runs = 0
+    losses = []
+    for key, by in mi.items():
+        means = {p: float(np.mean(v)) for p, v in by.items()}
+        top = max(means.values())
+        assert bold[(key[0], f"{key[1]} → {key[2]}", f"{key[3]:g}")] == {p for p, m in means.items() if m >= top * (1 - 1e-9)}
+        if means["rl"] >= top * (1 - 1e-9):
+            best += 1
+        else:
+            w = max((p for p in means if p != "rl"), key=means.get)
+            if len(by[w]) > 1:
+                test = f"Welch t-test p = {stats.ttest_ind(by['rl'], by[w], equal_var=False).pvalue:.2g}"
+            else:
+                test = f"one-sample t-test p = {stats.ttest_1samp(by['rl'], by[w][0]).pvalue:.2g}"
+            losses.append(f"- {key[0]} {key[1]} → {key[2]}, B = {key[3]:g} m: RL {means['rl']:.4f} vs {w} {means[w]:.4f} "
+                          f"({100 * (means['rl'] - means[w]) / means[w]:+.2f} %; {test})")
+        if complete.get(key):
+            optimum += sum(abs(v - by["brute"][0]) <= 1e-9 * by["brute"][0] for v in by["rl"])
+            runs += len(by["rl"])
+    assert len(mi) == 20 and best == 17 and (optimum, runs, sum(complete.values())) == (29, 30, 6)
+    assert f"**RL is best (or tied) in {best} of 20 configurations.**" in readme
+    assert f"RL equals the brute-force optimum in {optimum} of {runs} runs on the 6 configurations" in readme
+    assert len(losses) == 3 and "seed-to-seed noise):\n" + "\n".join(losses) + "\n\n" in readme
 
 
 def test_table_of_an_empty_folder_is_one_line_and_exit_2(capsys, tmp_path):
