@@ -201,6 +201,8 @@ def _reference_rg(model, space, prefix, s, t, budget, depth, step, f=None):
                 continue
             p1 = prefix + first[1]
             second = _reference_rg(model, space, p1, v, t, budget - model.world.check_path(p1) + model.world.check_path(prefix), depth - 1, step, f)
+            if second is not None and v == space.end:
+                second = (0.0, [])  # the first half has arrived at v_t: the walk ends there
             if second is not None and f(p1 + second[1]) - base > best[0] + 1e-12:
                 best = (f(p1 + second[1]) - base, first[1] + second[1])
     return best
@@ -839,3 +841,446 @@ def test_hill_climb_of_a_walk_of_one_vertex_returns_it(model):
     problem = Problem(model, 0, 0, 10.0)
     assert hill_climb(problem, [0], np.random.default_rng(0), 50) == ([0], model.f([0]), [])
     assert hill_climb(problem, [0], np.random.default_rng(0), 50, shift=1.0) == ([0], model.f([0]), [])
+
+
+# ------------------------------------------------------------------------------ brute force, against a plain search
+
+
+def _plain_search(problem, f):
+    """The brute force written out plainly: every walk v_s -> v_t (v_t only at its end) whose steps
+    each leave v_t reachable within the budget, in depth-first order over ``world.neighbours``.
+    Returns (nodes: steps taken, the walks in the order found, the first walk of the largest f)."""
+    world, end, budget = problem.world, problem.end, problem.budget + 1e-9
+    walks, nodes = [], 0
+
+    def dfs(walk, cost):
+        nonlocal nodes
+        for a in world.neighbours[walk[-1]]:
+            c = cost + world.edge_length[(walk[-1], a)]
+            if c + world.shortest[a, end] > budget:
+                continue
+            nodes += 1
+            if a == end:
+                walks.append(walk + [a])
+            else:
+                dfs(walk + [a], c)
+
+    dfs([problem.start], 0.0)
+    fs = [f(w) for w in walks]
+    return nodes, walks, walks[fs.index(max(fs))]
+
+
+class _CountingEvaluator:
+    """A stand-in for the reward's PathEvaluator whose f is exact: the number of distinct
+    vertices the walk has visited (so many walks tie, and which of them wins is exact)."""
+
+    def __init__(self, world, start):
+        from robot_ipp.reward import WalkMark
+
+        self._mark, self.world, self.path, self.cost = WalkMark, world, [start], 0.0
+
+    @property
+    def f(self):
+        return float(len(set(self.path)))
+
+    def step(self, v):
+        f0 = self.f
+        self.cost += self.world.edge_length[(self.path[-1], v)]
+        self.path.append(v)
+        return self.f - f0
+
+    def mark(self):
+        return self._mark(len(self.path), self.cost, 0)
+
+    def rewind(self, m):
+        del self.path[m.length:]
+        self.cost = m.cost
+
+
+def _counting_model(world):
+    """A reward model whose f_D is the number of distinct vertices of a walk (see above)."""
+    from types import SimpleNamespace
+
+    f = lambda walk: float(len(set(walk)))  # noqa: E731
+    return SimpleNamespace(world=world, f=f, f_direct=f, evaluator=lambda start: _CountingEvaluator(world, start))
+
+
+@pytest.mark.parametrize("end,budget", [(0, 16.0), (0, 22.0), (26, 22.0), (5, 14.0)])
+def test_brute_is_the_plain_depth_first_search_and_keeps_the_first_best(area_one, model, end, budget):
+    """The brute force's nodes, complete walks and optimum are those of the plain search (each
+    step pruned by the shortest path to v_t, no more and no less); with an f that ties many walks
+    exactly (distinct vertices visited) its answer is the first best walk in depth-first order."""
+    from robot_ipp.planners.brute_force import BruteOptions, plan_brute
+
+    problem = Problem(model, 0, end, budget)
+    nodes, walks, _ = _plain_search(problem, model.f)
+    res = plan_brute(problem, np.random.default_rng(0), BruteOptions())
+    assert (res.extra["nodes"], res.extra["walks"], res.effort) == (nodes, len(walks), len(walks))
+    assert res.mi == pytest.approx(max(model.f(w) for w in walks), rel=1e-12) and res.path in walks
+    counting = Problem(_counting_model(area_one), 0, end, budget)
+    nodes, walks, first_best = _plain_search(counting, counting.model.f)
+    res = plan_brute(counting, np.random.default_rng(0), BruteOptions())
+    assert (res.extra["nodes"], res.extra["walks"]) == (nodes, len(walks))
+    assert res.path == first_best and res.mi == counting.model.f(first_best)
+    assert sum(counting.model.f(w) == res.mi for w in walks) > 1  # the tie this is about
+
+
+def test_brute_time_limit_counts_from_its_start_and_stops_past_it(model, monkeypatch):
+    """A fake clock that reads 1000 s at the start and ticks 1 s a reading: the limit counts from
+    the start (not from the clock's zero), the search stops at the first node strictly past it
+    (a limit of 65 s: node 66, whose reading is 1066 s), and the wall time is the clock's from
+    start to answer."""
+    from robot_ipp.planners import brute_force
+
+    for limit, stop in ((64.5, 65), (65.0, 66)):
+        ticks = iter(range(1000, 10**9))
+        monkeypatch.setattr(brute_force, "_now", lambda ticks=ticks: float(next(ticks)))
+        res = run_planner("brute", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
+                          make_options("brute", time_limit=limit))
+        assert res.extra["complete"] is False and res.extra["nodes"] == stop
+        assert stop < res.wall_s <= stop + 2  # 1000 + stop read at the last node, one more for the wall time
+
+
+def test_brute_and_greedy_fit_budgets_their_sums_round_above(tmp_path):
+    """A budget equal to the shortest walk's length, where the pruning's sum (the first step plus
+    the shortest path on) rounds above it (0.1 + (0.1 + 1.0) > (0.1 + 0.1) + 1.0 m along a line):
+    BUDGET_EPS absorbs the rounding and the brute force finds that walk as a complete walk; so does
+    it for the greedy, whose route through the far end adds up to more than the budget of 2.4 m."""
+    from tests.conftest import small_spec, write_world
+
+    folder = write_world(tmp_path / "line", small_spec(name="line", vertices=[[0.3, 1.0], [0.4, 1.0], [0.5, 1.0], [1.5, 1.0]],
+                                                       edges=[[0, 1], [1, 2], [2, 3]]))
+    model = RewardModel.for_world(load_world(folder), "paper")
+    w = model.world
+    budget = float(w.shortest[0, 3])
+    assert w.edge_length[(0, 1)] + w.shortest[1, 3] > budget  # the rounding this is about
+    res = run_planner("brute", Problem(model, 0, 3, budget), np.random.default_rng(0), make_options("brute"))
+    assert res.path == [0, 1, 2, 3] and res.extra == {"complete": True, "walks": 1, "nodes": 3}
+    # the greedy's route to the far end and back, a tour of 2.4 m, adds up to more than 2.4
+    tour = [0, 1, 2, 3, 2, 1, 0]
+    assert w.check_path(tour) > 2.4
+    assert run_planner("greedy", Problem(model, 0, 0, 2.4), np.random.default_rng(0), make_options("greedy")).path == tour
+
+
+# ------------------------------------------------------------------------------ greedy's routes, against networkx
+
+
+def test_steiner_route_of_exact_max_stops_is_exact_without_annealing(model):
+    """EXACT_MAX = 9 stops are still ordered exactly (Held-Karp, no annealing solve): the route's
+    cost is the least over all 9! orders (every permutation scored at once), for a path and a tour."""
+    from robot_ipp.planners.greedy import EXACT_MAX
+
+    assert EXACT_MAX == 9
+    stops = [1, 4, 7, 9, 12, 15, 18, 21, 24]
+    perms = np.array(list(itertools.permutations(stops)))
+    for end in (26, 0):
+        space = WalkSpace(Problem(model, 0, end, 200.0))
+        router = SteinerRouter(space, 0, end, np.random.default_rng(0), 10)
+        walk, cost = router.route(frozenset(stops))
+        d = space.dist
+        every = d[0, perms[:, 0]] + d[perms[:, :-1], perms[:, 1:]].sum(axis=1) + d[perms[:, -1], end]
+        assert router.solves == 0 and set(stops) <= set(walk) and walk[0] == 0 and walk[-1] == end
+        assert cost == pytest.approx(every.min(), rel=1e-12)
+
+
+SCATTER = [[2.98, 5.38], [4.01, 4.4], [3.55, 3.59], [1.46, 5.35], [1.74, 1.63], [3.92, 1.37], [0.62, 3.54], [3.72, 0.81],
+           [3.63, 0.77], [2.38, 3.07], [1.75, 2.84], [1.66, 5.0], [1.57, 3.62], [2.29, 3.07], [2.52, 2.98], [2.7, 1.79]]
+"""16 vertices scattered in the two-rooms plan's left room, each joined to its 3 nearest: no grid, so
+networkx's annealing tours differ by move and seed (on area_one's grid they all find the same length)"""
+
+
+def test_steiner_route_above_exact_max_is_the_shorter_of_networkx_annealings(tmp_path):
+    """Above EXACT_MAX stops the route is the shorter of networkx's two simulated-annealing tours
+    (swap and insertion moves, from its greedy tour, at the mean edge weight of the metric closure
+    as temperature, ``iterations`` outer iterations, a seed drawn from the router's generator for
+    each), replayed here on the metric closure (with a dummy vertex that cuts a path's cycle open
+    between v_s and v_t); on some of these the two moves differ, so the shorter one is checked."""
+    from tests.conftest import small_spec, write_world
+
+    xy = np.array(SCATTER)
+    edges = sorted({tuple(sorted((i, int(j)))) for i in range(16) for j in np.argsort(np.hypot(*(xy - xy[i]).T))[1:4]})
+    folder = write_world(tmp_path / "scatter", small_spec(name="scatter", vertices=SCATTER, edges=[list(e) for e in edges]))
+    model = RewardModel.for_world(load_world(folder), "paper")
+    differ = 0
+    for end, seed in ((0, 2), (0, 7), (9, 4), (3, 7), (12, 7), (6, 0)):
+        space = WalkSpace(Problem(model, 0, end, 400.0))
+        router = SteinerRouter(space, 0, end, np.random.default_rng(seed), 10)
+        inner = [v for v in range(1, 16) if v != end]
+        walk, cost = router.route(frozenset(inner))
+        d, g = space.dist, nx.Graph()
+        nodes = [0, *inner] + ([end] if end else [])
+        g.add_weighted_edges_from((a, b, float(d[a, b])) for a, b in itertools.combinations(nodes, 2))
+        temp = float(np.mean([w for _, _, w in g.edges(data="weight")]))
+        if end:
+            big = 10.0 * (g.size(weight="weight") + 1.0)
+            g.add_weighted_edges_from(("dummy", v, 0.0 if v in (0, end) else big) for v in nodes)
+        replay = np.random.default_rng(seed)
+        lengths = [nx.path_weight(g, nx.approximation.simulated_annealing_tsp(
+            g, "greedy", source=0, temp=temp, move=move, max_iterations=10, seed=int(replay.integers(2**31))), "weight")
+            for move in ("1-1", "1-0")]
+        assert walk[0] == 0 and walk[-1] == end and set(inner) <= set(walk) and end not in walk[1:-1]
+        assert router.solves == 1 and cost == pytest.approx(min(lengths), rel=1e-12), (end, seed, lengths, cost)
+        differ += not np.isclose(*lengths)
+    assert differ == 5
+
+
+# ------------------------------------------------------------------------------ recursive greedy, deeper and at its limits
+
+
+@pytest.mark.parametrize("world,end,budget", [("area_one", 0, 10.0), ("area_one", 5, 13.0), ("area_two", 1, 15.0)])
+def test_rg_of_depth_three_equals_the_plain_recursion(world, end, budget, request):
+    """At depth 3 the second half of a split is itself split after a first half that has spent
+    something: each level's second half gets what its own first half left (B - C(P1) of that
+    level, not of the whole walk so far), so every call of a half fits its budget; the gain is the
+    plain recursion's."""
+    model = RewardModel.for_world(request.getfixturevalue(world), "paper")
+    problem = Problem(model, 0, end, budget)
+    rg = _RecursiveGreedy(problem, RGOptions(depth=3, split_step=2.5))
+    calls, solve = [], rg.solve
+
+    def spy(s, t, b, depth):
+        calls.append((depth, b - rg.dist[s, t], rg.ev.cost))
+        return solve(s, t, b, depth)
+
+    rg.solve = spy  # every level's halves: each fits its budget (B - C(P1) >= B - B1 >= C(v -> t))
+    gain, tail = rg.solve(0, end, budget, 3)
+    assert min(slack for _, slack, _ in calls) >= -1e-9
+    assert any(d == 1 and spent > 0 for d, _, spent in calls)  # halves of a half, after a first half spent
+    ref_gain, _ = _reference_rg(model, WalkSpace(problem), [0], 0, end, budget, 3, 2.5, _cached_f(model))
+    assert gain == pytest.approx(ref_gain, rel=1e-9, abs=1e-9)
+    assert model.f([0, *tail]) - model.f([0]) == pytest.approx(gain, rel=1e-9)
+
+
+def test_rg_accepts_its_limits_and_reports_the_walks_mi(model):
+    """--depth MAX_DEPTH = 6 and a split step that cuts the budget into exactly MAX_SPLITS = 10000
+    splits are accepted (one more of either is refused); the progress report's best MI is the
+    answer's f_D (the gain plus f_D of v_s alone)."""
+    from robot_ipp.planners.recursive_greedy import MAX_DEPTH, MAX_SPLITS
+
+    assert (MAX_DEPTH, MAX_SPLITS) == (6, 10_000)
+    problem = Problem(model, 0, 0, 10.0)
+    _RecursiveGreedy(problem, RGOptions(depth=6))
+    _RecursiveGreedy(problem, RGOptions(split_step=0.001))  # 10 m / 0.001 m = 10000 splits
+    for bad in (RGOptions(depth=7), RGOptions(split_step=0.00099)):
+        with pytest.raises(UserError):
+            _RecursiveGreedy(problem, bad)
+    seen = []
+    res = run_planner("rg", Problem(model, 0, 26, 25.0), np.random.default_rng(0), RGOptions(depth=1),
+                      lambda done, total, info: seen.append((done, total, info["best_mi"])))
+    assert seen == [(1, 1, pytest.approx(res.mi, rel=1e-12))] and res.mi > model.f([0]) + 1.0
+
+
+def test_ga_refuses_zero_generations_and_a_population_of_one(model):
+    """--generations 0 would leave no walk scored to answer, and a population of one walk has no
+    pair to cross, even with a tournament of one: both refused; the smallest accepted run works."""
+    problem = Problem(model, 0, 26, 30.0)
+    with pytest.raises(UserError, match=r"--generations >= 1 \(got 0\)"):
+        run_planner("ga", problem, np.random.default_rng(0), GAOptions(generations=0))
+    with pytest.raises(UserError, match=r"--population >= 2 \(got 1\)"):
+        run_planner("ga", problem, np.random.default_rng(0), GAOptions(population=1, tournament=1))
+    assert run_planner("ga", problem, np.random.default_rng(0), GAOptions(generations=1, population=4, tournament=2)).extra["walks_scored"] <= 4
+
+
+def test_hill_climb_of_a_walk_of_one_edge_climbs(model):
+    """A walk of two vertices (v_s next to v_t) has one sub-walk, the whole walk: the climb
+    replaces it by detours and keeps the gains, within the budget."""
+    from robot_ipp.planners.local_search import hill_climb
+
+    problem = Problem(model, 0, 1, 15.0)
+    climb = hill_climb(problem, [0, 1], np.random.default_rng(0), 50)
+    check_answer(problem, climb.path)
+    assert climb.steps and climb.mi > model.f([0, 1]) + 1.0 and climb.mi == pytest.approx(model.f(climb.path), rel=1e-12)
+
+
+def _capped_model(model, cap):
+    """The reward model with f_D capped at ``cap`` nats: past it, no vertex gains."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(world=model.world, f=lambda walk: min(model.f(walk), cap))
+
+
+def test_greedy_stops_when_no_vertex_gains(model):
+    """With f_D capped at what the first round reaches, the second round's vertices all
+    gain nothing: the greedy stops after one round (the plain greedy's answer), although more
+    vertices fit the budget."""
+    problem = Problem(model, 0, 26, 30.0)
+    router = SteinerRouter(WalkSpace(problem), 0, 26, np.random.default_rng(0), 10)
+    _, _, rounds = _reference_greedy(problem, router)
+    capped = Problem(_capped_model(model, rounds[0]), 0, 26, 30.0)
+    walk, stops, capped_rounds = _reference_greedy(capped, SteinerRouter(WalkSpace(capped), 0, 26, np.random.default_rng(0), 10))
+    res = run_planner("greedy", capped, np.random.default_rng(0), make_options("greedy"))
+    assert len(capped_rounds) == 1 and (res.path, res.extra["stops"]) == (walk, stops)
+    assert len(rounds) > 1  # uncapped, more rounds would fit
+
+
+def test_steiner_route_across_a_cut_terminal_is_infeasible(tmp_path):
+    """A stop that v_t cuts off from v_s (the bowtie: every walk from 0 to 3 passes 2) has no route:
+    ([], inf), without trying to join the stops; a stop on v_s's side has one."""
+    from tests.conftest import small_spec, write_world
+
+    folder = write_world(tmp_path / "bowtie", small_spec(name="bowtie", **CUT_WORLDS["bowtie"]))
+    model = RewardModel.for_world(load_world(folder), "paper")
+    router = SteinerRouter(WalkSpace(Problem(model, 0, 2, 20.0)), 0, 2, np.random.default_rng(0), 10)
+    assert router.route(frozenset({3})) == ([], np.inf)
+    assert router.route(frozenset({1, 3})) == ([], np.inf)
+    walk, cost = router.route(frozenset({1}))
+    assert walk == [0, 1, 2] and cost == pytest.approx(model.world.check_path(walk))
+
+
+def _tie_rule_rg(problem, space, prefix, s, t, budget, depth, step):
+    """RG written out for an exact f (``_counting_model``) with its rule for ties: at depth 1 the
+    best detour s -> v -> t is the cheapest of the best (then the lowest v); above, the direct
+    answer of one level less, replaced only by a split P1 + P2 that gains strictly more, splits
+    tried in order (v ascending, budgets ascending). Returns (gain, tail) or None."""
+    f, d, eps = problem.model.f, space.dist, 1e-9
+    if d[s, t] > budget + eps:
+        return None
+    if depth == 0:
+        tail = space.leg(s, t)[1:]
+        return f(prefix + tail) - f(prefix), tail
+    mids = [v for v in range(problem.world.n_vertices) if (v != space.end or v == t) and d[s, v] + d[v, t] <= budget + eps]
+    if depth == 1:
+        cands = []
+        for v in mids:
+            tail = space.join([s, v, t])[1:]
+            cands.append((-(f(prefix + tail) - f(prefix)), float(d[s, v] + d[v, t]), v, tail))
+        g, _, _, tail = min(cands, key=lambda c: c[:3])
+        return -g, tail
+    best = _tie_rule_rg(problem, space, prefix, s, t, budget, depth - 1, step)
+    for v in mids:
+        b1, b1_max = d[s, v], budget - d[v, t]
+        splits = list(np.arange(b1, b1_max + eps, step))
+        if splits[-1] < b1_max - eps:
+            splits.append(b1_max)
+        for b in splits:
+            first = _tie_rule_rg(problem, space, prefix, s, v, b, depth - 1, step)
+            if first is None:
+                continue
+            p1 = prefix + first[1]
+            second = _tie_rule_rg(problem, space, p1, v, t, budget - problem.world.check_path(p1) + problem.world.check_path(prefix),
+                                  depth - 1, step)
+            if second is not None and v == space.end:
+                second = (0.0, [])
+            if second is not None and first[0] + second[0] > best[0]:
+                best = (first[0] + second[0], first[1] + second[1])
+    return best
+
+
+@pytest.mark.parametrize("end,budget,depth", [(26, 22.0, 1), (0, 12.5, 1), (26, 22.0, 2), (0, 12.5, 2), (5, 17.5, 2)])
+def test_rg_breaks_ties_as_its_rule_says(area_one, end, budget, depth):
+    """With an f that ties many walks exactly (distinct vertices visited), RG's walk is the one its
+    tie rule picks (the plain recursion above): ties of detours go to the cheapest, and a split
+    replaces the best so far only when it gains strictly more."""
+    counting = Problem(_counting_model(area_one), 0, end, budget)
+    rg = _RecursiveGreedy(counting, RGOptions(depth=depth, split_step=2.5))
+    gain, tail = rg.solve(0, end, budget, depth)
+    assert (gain, list(tail)) == _tie_rule_rg(counting, WalkSpace(counting), [0], 0, end, budget, depth, 2.5)
+
+
+# ------------------------------------------------------------------------------ genetic algorithm, its answer and crossover
+
+
+def test_ga_answers_the_best_walk_it_ever_scored(model):
+    """Without elitism (and with random parents, mutants only) a generation can lose the best walk
+    so far: the answer is still the best walk of every generation scored, and progress reports
+    the best so far, not the last generation's."""
+    lost = 0
+    for seed in range(3):
+        seen = []
+        res = run_planner("ga", Problem(model, 0, 26, 30.0), np.random.default_rng(seed),
+                          GAOptions(population=10, generations=6, elite=0, tournament=1, offspring_ratio=0.0),
+                          lambda done, total, info, seen=seen: seen.append(info["best_mi"]))
+        history = res.extra["best_per_generation"]
+        assert res.mi == max(history) and seen == list(np.maximum.accumulate(history))
+        lost += history[-1] < max(history)
+    assert lost >= 2  # the case this is about
+
+
+def test_ga_answers_the_shortest_of_its_best_walks(area_one):
+    """With an f that ties many walks exactly (distinct vertices visited, capped at 10), the answer
+    is the shortest (fewest vertices) of the best walks scored, the first scored of those."""
+    from types import SimpleNamespace
+
+    problem = Problem(SimpleNamespace(world=area_one, f=lambda walk: float(min(len(set(walk)), 10))), 0, 26, 30.0)
+    ga = _GA(problem, np.random.default_rng(0), GAOptions(population=20, generations=5))
+    best, f, _ = ga.run(None)
+    top = [w for w, g in ga.fitness.items() if g == max(ga.fitness.values())]
+    assert f == max(ga.fitness.values()) and best == min(top, key=len)
+    assert len({len(w) for w in top}) > 1  # the tie this is about
+
+
+def _replayed_crossover(p1, p2, seed, cost, budget, p=0.9):
+    """GA crossover written out, its draws replayed from ``default_rng(seed)``."""
+    r = np.random.default_rng(seed)
+    common = sorted(set(p1[1:-1]) & set(p2[1:-1]))
+    if r.random() >= p or not common:
+        return p1
+    c = common[r.integers(len(common))]
+    i = int(r.choice([n for n in range(1, len(p1) - 1) if p1[n] == c]))
+    j = int(r.choice([n for n in range(1, len(p2) - 1) if p2[n] == c]))
+    return next((ch for ch in (p1[:i] + p2[j:], p2[:j] + p1[i:]) if cost(list(ch)) <= budget + 1e-9), p1)
+
+
+def test_ga_crossover_of_walks_that_revisit_their_start_or_spend_the_budget(model, tmp_path):
+    """Crossover, replayed, on walks written out: v_s revisited inside both parents (it is a
+    common inner vertex, crossed at an inner position only: a crossing at position 0 would draw
+    otherwise), and on a line a parent whose cost adds up to just over its budget of 2.4 m (its
+    child that is itself is kept: BUDGET_EPS absorbs the rounding)."""
+    from tests.conftest import small_spec, write_world
+
+    w = model.world
+    p1 = tuple([0, 1, 0] + w.shortest_path(0, 26)[1:])
+    p2 = tuple([0, 2, 0] + w.shortest_path(0, 26)[1:])
+    ga = _GA(Problem(model, 0, 26, 30.0), np.random.default_rng(0), GAOptions())
+    for seed in range(40):
+        ga.rng = np.random.default_rng(seed)
+        assert ga.crossover(p1, p2) == _replayed_crossover(p1, p2, seed, w.check_path, 30.0), seed
+    folder = write_world(tmp_path / "line", small_spec(name="line", vertices=[[0.3, 1.0], [0.4, 1.0], [0.5, 1.0], [1.5, 1.0]],
+                                                       edges=[[0, 1], [1, 2], [2, 3]]))
+    line = RewardModel.for_world(load_world(folder), "paper")
+    p1, p2 = (0, 1, 2, 3, 2, 1, 0), (0, 1, 0)
+    assert line.world.check_path(list(p1)) > 2.4
+    ga = _GA(Problem(line, 0, 0, 2.4), np.random.default_rng(0), GAOptions())
+    got = set()
+    for seed in range(40):
+        ga.rng = np.random.default_rng(seed)
+        got.add(ga.crossover(p1, p2))
+        ga.rng = np.random.default_rng(seed)
+        assert ga.crossover(p1, p2) == _replayed_crossover(p1, p2, seed, line.world.check_path, 2.4), seed
+    assert got == {p1, p2}
+
+
+# ------------------------------------------------------------------------------ walk space, on mixed edge lengths
+
+
+def test_random_walk_stops_at_its_first_arrival_where_it_could_go_on(tmp_path):
+    """On a line 0 -0.1- 1 -0.1- 2 -1.0- 3 (v_t = 3), a walk 2 -> 1 within 0.5 m must step onto its
+    goal first (the way on past 3 cannot come back in time) and ends there, although the 0.4 m left
+    would let it go on to 0 and back."""
+    from tests.conftest import small_spec, write_world
+
+    folder = write_world(tmp_path / "line", small_spec(name="line", vertices=[[0.3, 1.0], [0.4, 1.0], [0.5, 1.0], [1.5, 1.0]],
+                                                       edges=[[0, 1], [1, 2], [2, 3]]))
+    space = WalkSpace(Problem(RewardModel.for_world(load_world(folder), "paper"), 0, 3, 5.0))
+    for seed in range(5):
+        assert space.random_walk(2, 1, 0.5, np.random.default_rng(seed)) == [2, 1]
+        assert space.random_walk(0, 1, 0.5, np.random.default_rng(seed)) == [0, 1]
+
+
+def test_shift_mutates_a_cut_of_one_edge(model):
+    """v_s next to v_t: a shift whose sub-walk is the whole walk cuts it to that one edge, a walk
+    of 2 vertices, which the mutation then replaces by a detour (only a cut to one vertex, a whole
+    tour, leaves the walk as it was); replayed with the same draws."""
+    problem = Problem(model, 0, 1, 15.0)
+    space = WalkSpace(problem)
+    walk = tuple(space.random_walk(0, 1, 15.0, np.random.default_rng(0)))
+    edge = 0
+    for k in range(60):
+        got = space.shift(walk, 15.0, np.random.default_rng(k))
+        check_answer(problem, list(got))
+        replay = np.random.default_rng(k)
+        i, j = sorted(int(x) for x in replay.choice(len(walk), size=2, replace=False))
+        cut = walk[:i] + tuple(space.leg(walk[i], walk[j])) + walk[j + 1:]
+        assert got == space.mutate(cut, 15.0, replay)
+        edge += cut == (0, 1) and got != walk
+    assert edge >= 1
