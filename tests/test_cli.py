@@ -2,6 +2,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -512,3 +513,106 @@ def test_an_ap_out_of_range_is_refused_before_the_field_is_computed(capsys, tmp_
                            "--out", str(tmp_path / "r.png"))
         assert (rc, out, err) == (2, "", "robot-ipp: error: --ap must be 'max' or an AP index 0-9\n"), ap
     assert list(tmp_path.iterdir()) == []
+
+
+def test_world_list_is_sorted_one_name_a_line(capsys, tmp_path, monkeypatch):
+    """`world list` prints the worlds' names sorted, one a line (--json: the same list), and says
+    where it looked when there are none."""
+    import robot_ipp.world as world_mod
+
+    names = ["zeta", "alpha", "mid", "beta", "omega", "kappa"]
+    for n in names:
+        write_world(tmp_path / "worlds" / n, small_spec(name=n))
+    (tmp_path / "worlds" / "not_a_world").mkdir()
+    monkeypatch.setattr(world_mod, "WORLDS_DIR", tmp_path / "worlds")
+    assert run(capsys, "world", "list") == (0, "\n".join(sorted(names)) + "\n", "")
+    assert run(capsys, "world", "list", "--json") == (0, json.dumps(sorted(names)) + "\n", "")
+    monkeypatch.setattr(world_mod, "WORLDS_DIR", tmp_path / "none")
+    assert run(capsys, "world", "list") == (0, f"no worlds in {tmp_path / 'none'}\n", "")
+    assert run(capsys, "world", "list", "--json") == (0, "[]\n", "")
+
+
+def test_world_show_text_is_the_worlds_counts_kernel_and_description(capsys, tmp_path):
+    """The text of `world show`: counts of vertices, edges, access points and pilot locations (each
+    a different number here), the sampling interval, the kernel preset's values and the description."""
+    spec = small_spec(edges=[[0, 1], [0, 2], [1, 3], [2, 3], [0, 3]], access_points=[[8.0, 3.0], [6.0, 1.0]],
+                      description="the left room")
+    spec["kernel"]["paper"] = {"name": "exponential", "variance": 50.0, "lengthscale": 4.5, "noise_variance": 1.25}
+    folder = write_world(tmp_path / "w", spec)
+    assert run(capsys, "world", "show", str(folder)) == (0, (
+        "small: 4 vertices, 5 edges, d = 0.5 m, 2 access points, 3 pilot locations\n"
+        "kernel: exponential, variance 50 dB^2, lengthscale 4.5 m, noise 1.25 dB^2\nthe left room\n"), "")
+
+
+def test_world_show_gives_the_kernel_asked_for(capsys, area_one):
+    """--kernel fitted shows the fit to the pilot data, not the world's default (the paper's)."""
+    from robot_ipp.reward import world_kernel
+
+    for preset in ("fitted", "paper"):
+        rc, out, _ = run(capsys, "world", "show", "area_one", "--json", "--kernel", preset)
+        assert rc == 0 and json.loads(out)["kernel"] == world_kernel(area_one, preset).to_json()
+    assert world_kernel(area_one, "fitted").to_json() != world_kernel(area_one, "paper").to_json()
+
+
+def test_world_render_draws_each_layer_of_its_values(capsys, tmp_path, monkeypatch, area_one):
+    """What `world render` hands render_map, against the library: --layer entropy is the pilot
+    posterior's entropy 0.5 log(2 pi e (var + noise)) of the kernel asked for (magma); rss the
+    strongest AP's RSS (also --ap max), or one AP's with --ap J (viridis); none no layer."""
+    import robot_ipp.plots as plots
+    from robot_ipp.field import RSSField
+    from robot_ipp.reward import pilot_posterior, world_kernel
+
+    got = {}
+
+    def capture(world, out, layer=None, layer_label="", cmap="viridis", **kw):
+        got.update(layer=layer, cmap=cmap)
+        return Path(out)
+
+    monkeypatch.setattr(plots, "render_map", capture)
+    pts, _, _ = plots.map_grid(area_one)
+    rss = RSSField(area_one).value(pts)
+    kernel = world_kernel(area_one, "fitted")
+    _, var = pilot_posterior(area_one, kernel).predict(pts, full_cov=False)
+    entropy = 0.5 * np.log(2 * np.pi * np.e * (var + kernel.noise))  # noise_variance + jitter
+    out = str(tmp_path / "m.png")
+    cases = [(["--layer", "entropy", "--kernel", "fitted"], entropy, "magma"),
+             (["--layer", "rss"], rss.max(axis=1), "viridis"), (["--layer", "rss", "--ap", "max"], rss.max(axis=1), "viridis"),
+             (["--layer", "rss", "--ap", "3"], rss[:, 3], "viridis"), (["--layer", "none"], None, "viridis")]
+    for argv, layer, cmap in cases:
+        got.clear()
+        assert run(capsys, "world", "render", "area_one", "--out", out, *argv) == (0, f"wrote {out}\n", ""), argv
+        assert got["cmap"] == cmap, argv
+        if layer is None:
+            assert got["layer"] is None
+        else:
+            assert np.allclose(got["layer"], layer, rtol=0, atol=1e-9), argv
+
+
+def test_world_build_passes_every_option_on_and_reports_the_world(capsys, two_rooms_png, tmp_path):
+    """`world build` with every option away from its default writes the world build_world writes
+    for the same settings and seed, byte for byte; its line counts what the file holds."""
+    from robot_ipp.world import BuildParams, build_world
+
+    out = tmp_path / "cli"
+    rc, text, err = run(capsys, "world", "build", "--floorplan", str(two_rooms_png), "--scale", "0.05", "--spacing", "0.75",
+                        "--origin", "2,-1", "--clearance", "0.25", "--diagonal", "--sample-interval", "0.25",
+                        "--aps", "3.2345,2.5;11.125,4.0", "--n-pilot", "4", "--seed", "5", "--name", "mine", "--out", str(out))
+    assert rc == 0, err
+    build_world(two_rooms_png, 0.05, tmp_path / "lib", BuildParams(spacing=0.75, clearance=0.25, diagonal=True,
+                                                                    sample_interval=0.25, n_pilot=4),
+                np.random.default_rng(5), origin=(2.0, -1.0), access_points=np.array([[3.2345, 2.5], [11.125, 4.0]]),
+                name="mine")
+    assert (out / "world.json").read_bytes() == (tmp_path / "lib" / "world.json").read_bytes()
+    spec = json.loads((out / "world.json").read_text())
+    assert spec["floorplan"]["origin"] == [2.0, -1.0] and spec["name"] == "mine" and spec["sample_interval"] == 0.25
+    assert text == (f"wrote {out / 'world.json'}: {len(spec['vertices'])} vertices, {len(spec['edges'])} edges, "
+                    "2 access points, 4 pilot locations\n")
+    assert len(spec["vertices"]) != len(spec["edges"])
+
+
+def test_reward_text_is_the_walks_mi_samples_and_cost(capsys, area_one):
+    """The text of `reward`: f_D to 6 decimals, the samples (cost / d + 1 on a walk of whole
+    steps of d), the cost, the world and the kernel."""
+    mi = RewardModel.for_world(area_one, "paper").f_direct([0, 1, 3, 1, 0])
+    assert run(capsys, "reward", "--world", "area_one", "--path", "0,1,3,1,0") == (
+        0, f"f_D = {mi:.6f} nats over 21 samples, cost 10.00 m (area_one, exponential kernel)\n", "")

@@ -1,11 +1,14 @@
 import json
+import re
+from pathlib import Path
 
 import pytest
 import torch
 
 from robot_ipp.cli import main
 from robot_ipp.planners.rl import load_checkpoint
-from robot_ipp.reward import RewardModel
+from robot_ipp.reward import RewardModel, world_kernel
+from tests.conftest import small_spec, write_world
 
 PLAN_KEYS = {"planner", "world", "start", "end", "budget", "path", "mi", "cost", "episodes", "wall_s", "seed"}
 
@@ -341,3 +344,89 @@ def test_curves_of_a_missing_file_or_a_folder_named_as_a_curve_is_one_line(capsy
         assert err == (f"robot-ipp: error: no learning curve (*.curve.csv) in {item}; pass run folders written by "
                        "`robot-ipp plan --out`\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_plan_json_fields_are_the_problem_the_walk_and_the_world(capsys, tmp_path, area_one):
+    """A greedy plan of a world given by its folder: the world's name (not the path given), the
+    absolute folder, start and end as given, the kernel preset (the world's default when none is
+    given), n_samples = cost / d + 1 on area_one's 2.5 m grid, the greedy's evaluations (its
+    effort), and the time it took; the text names the same and the file written."""
+    from robot_ipp.world import WORLDS_DIR
+
+    out = tmp_path / "p.json"
+    common = ["plan", "--world", str(WORLDS_DIR / "area_one"), "--start", "0", "--end", "26", "--budget", "25",
+              "--planner", "greedy", "--quiet", "--out", str(out)]
+    rc, text, err = run(capsys, *common)
+    assert rc == 0, err
+    plan = json.loads(out.read_text())
+    assert (plan["world"], plan["world_dir"], plan["start"], plan["end"], plan["budget"]) == (
+        "area_one", str(WORLDS_DIR / "area_one"), 0, 26, 25.0)
+    assert plan["path"][0] == 0 and plan["path"][-1] == 26
+    assert plan["kernel"] == {"preset": "paper", **world_kernel(area_one, "paper").to_json()}
+    assert plan["n_samples"] == len(RewardModel.for_world(area_one, "paper").samples(plan["path"]))
+    assert plan["n_samples"] == round(plan["cost"] / 0.5) + 1 and len(plan["path"]) < plan["n_samples"]
+    assert plan["evaluations"] > 0 and plan["effort"] == plan["evaluations"] != plan["episodes"]
+    assert plan["wall_s"] > 0
+    path = ",".join(map(str, plan["path"]))
+    assert re.fullmatch(rf"greedy on area_one <0, 26, 25 m>: f_D = {plan['mi']:.6f} nats, cost {plan['cost']:.2f} m, "
+                        rf"{len(plan['path'])} vertices, \d+\.\d s\npath: {path}\nwrote {re.escape(str(out))}\n", text), text
+    rc, text, err = run(capsys, *common, "--kernel", "fitted", "--json")
+    assert rc == 0, err
+    assert json.loads(text)["kernel"] == {"preset": "fitted", **world_kernel(area_one, "fitted").to_json()}
+    no_default = tmp_path / "w"
+    spec = small_spec()
+    del spec["kernel"]
+    write_world(no_default, spec)
+    rc, text, err = run(capsys, "plan", "--world", str(no_default), "--start", "0", "--end", "3", "--budget", "6",
+                        "--planner", "greedy", "--quiet", "--json")
+    assert rc == 0, err
+    assert json.loads(text)["kernel"]["preset"] == "fitted"
+
+
+def test_plan_records_each_planners_own_extras(capsys):
+    """rl-naive records its exploration, ga the walks it scored (its effort), brute whether it was
+    complete and its walks."""
+    common = ["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "15", "--quiet", "--json"]
+    rc, text, err = run(capsys, *common, "--planner", "rl-naive", "--episodes", "20")
+    assert rc == 0, err
+    assert json.loads(text)["exploration"] == "naive"
+    rc, text, err = run(capsys, *common, "--planner", "ga", "--generations", "3", "--population", "10")
+    assert rc == 0, err
+    plan = json.loads(text)
+    assert plan["walks_scored"] == plan["effort"] > 0
+
+
+def test_the_learning_curve_has_a_row_per_epoch_of_50_episodes(capsys, tmp_path):
+    """An RL plan of 300 episodes (180 trained, the default share of 0.4 climbing): 3 epochs of 50,
+    the CSV's episodes column counting them; best_mi never falls."""
+    import csv
+
+    out = tmp_path / "p.json"
+    assert run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet",
+               "--episodes", "300", "--out", str(out))[0] == 0
+    with open(tmp_path / "p.curve.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3] and [int(r["episodes"]) for r in rows] == [50, 100, 150]
+    best = [float(r["best_mi"]) for r in rows]
+    assert best == sorted(best) and best[-1] <= json.loads(out.read_text())["mi"] + 1e-9
+
+
+def test_curves_plots_every_run_labelled_by_its_plan(capsys, tmp_path, monkeypatch):
+    """`curves` of a run folder: each *.curve.csv in name order, every row as numbers, labelled
+    "planner B=budget" from the plan beside it, or by its name without one."""
+    import robot_ipp.plots as plots
+
+    got = []
+    monkeypatch.setattr(plots, "plot_curves", lambda runs, out: got.extend(runs) or Path(out))
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    header = "epoch,episodes,avg_reward,valid_frac,best_mi,epsilon,wall_s\n"
+    (folder / "b.curve.csv").write_text(header + "1,50,0.5,1.0,20.5,0.3,1.2\n2,100,0.75,1.0,21.25,0.2,2.5\n")
+    (folder / "a.curve.csv").write_text(header + "1,50,1.5,0.5,10,0.9,0.5\n")
+    (folder / "b.json").write_text(json.dumps({"planner": "rl", "budget": 22.5}))
+    out = tmp_path / "c.png"
+    assert run(capsys, "curves", str(folder), "--out", str(out)) == (0, f"wrote {out}\n", "")
+    keys = header.strip().split(",")
+    assert got == [("a", [dict(zip(keys, [1.0, 50.0, 1.5, 0.5, 10.0, 0.9, 0.5]))]),
+                   ("rl B=22.5", [dict(zip(keys, [1.0, 50.0, 0.5, 1.0, 20.5, 0.3, 1.2])),
+                                  dict(zip(keys, [2.0, 100.0, 0.75, 1.0, 21.25, 0.2, 2.5]))])]

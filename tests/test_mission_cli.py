@@ -755,3 +755,91 @@ def test_run_refuses_a_killed_runs_part_in_its_folder_before_planning(tmp_path, 
     assert err == (f"robot-ipp: error: {part} holds the unfinished recording of an earlier run; salvage it with "
                    f"`robot-ipp recover {part} -o FIXED.mcap`, or delete it, then run again\n")
     assert part.read_bytes() == b"a killed run's chunks" and [p.name for p in folder.iterdir()] == [part.name]
+
+
+def test_inspect_text_is_the_recordings_summary(mission, tmp_path, capsys):
+    """The text of `inspect`, line by line against read_run: status, duration, the distance of
+    /mission/status and the sample count, a line per topic with its count, the metadata and
+    attachment names, and a line per file written; --json carries the same values."""
+    _, _, rec = mission
+    r = read_run(rec)
+    csv_out = tmp_path / "s.csv"
+    rc, out, err = run(capsys, "inspect", rec, "--csv", csv_out)
+    assert rc == 0, err
+    assert out.splitlines() == [
+        f"{rec}: completed",
+        f"duration {r.duration_s:.1f} s, distance {r.status['distance_m']:.2f} m, 41 samples",
+        *[f"  {topic:18} {n:7d}" for topic, n in sorted(r.topics.items())],
+        f"metadata: {', '.join(sorted(r.metadata))}; attachments: {', '.join(sorted(r.attachments))}",
+        f"wrote {csv_out}"]
+    assert r.status["distance_m"] == pytest.approx(20.0, abs=0.5)
+    rc, out, _ = run(capsys, "inspect", rec, "--json")
+    info = json.loads(out)
+    assert (info["distance_m"], info["status"], info["reason"]) == (r.status["distance_m"], "completed", "")
+    assert info["attachments"] == sorted(r.attachments) and info["metadata"] == sorted(r.metadata)
+    assert info["topics"] == r.topics and info["duration_s"] == r.duration_s
+
+
+def test_inspect_of_a_failed_mission_says_why(mission, tmp_path, capsys):
+    """A mission out of time: the first line of `inspect` gives its status and, in brackets, the reason."""
+    out = tmp_path / "short.mcap"
+    with pytest.raises(SystemExit):
+        main(["simulate", "--plan", str(mission[1]), "--out", str(out), "--timeout", "2", "--quiet"])
+    capsys.readouterr()
+    rc, text, _ = run(capsys, "inspect", out)
+    reason = read_run(out).status["reason"]
+    assert rc == 0 and reason.startswith("timeout after 2 s")
+    assert text.splitlines()[0] == f"{out}: failed ({reason})"
+
+
+def test_validate_text_and_its_figure_beside_the_recording(mission, tmp_path, capsys):
+    """`validate REC` without --png writes REC's stem + .validation.png beside it and says so on
+    its last line after the summary; --seed reaches the validation (another seed: another random
+    walk to compare with)."""
+    from robot_ipp.validate import summary_lines, validate_run
+
+    rec = tmp_path / "tour.mcap"
+    shutil.copy(mission[2], rec)
+    rc, out, err = run(capsys, "validate", rec)
+    assert rc == 0, err
+    png = tmp_path / "tour.validation.png"
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    report = validate_run(read_run(rec), None, 0)
+    assert out == "\n".join(summary_lines(report) + [f"wrote {png}"]) + "\n"
+    rc, out, err = run(capsys, "validate", rec, "--json", "--seed", "2")
+    assert rc == 0, err
+    random = json.loads(out)["comparisons"]["random"]
+    assert random["path"] != report["comparisons"]["random"]["path"] and random["cost"] <= 20.0 + 1e-9
+
+
+def test_run_folder_holds_the_plan_recording_and_validation_of_its_seed(tmp_path, capsys):
+    """`run --seed 7`: the recording's mission seed and the validation's random walk are those of
+    seed 7; validation.json names the recording and the plan; the text ends with the files
+    written, and the plan step's own line comes on stderr."""
+    from robot_ipp.validate import validate_run
+
+    rc, out, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 0, "--budget", 10, "--planner",
+                       "greedy", "--seed", 7, "--out-dir", tmp_path, "--name", "r", "--quiet")
+    assert rc == 0, err
+    folder = tmp_path / "r"
+    rec, plan_path = folder / "mission.mcap", folder / "plan.json"
+    assert sorted(p.name for p in folder.iterdir()) == ["mission.mcap", "plan.json", "validation.json", "validation.png"]
+    v = json.loads((folder / "validation.json").read_text())
+    assert (v["recording"], v["plan"], v["png"]) == (str(rec), str(plan_path), str(folder / "validation.png"))
+    r = read_run(rec)
+    assert json.loads(r.metadata["mission"]["seed"]) == 7
+    assert v["comparisons"] == json.loads(json.dumps(validate_run(r, None, 7)["comparisons"]))
+    lines = out.splitlines()
+    assert lines[0] == f"robot-ipp run: {rec}" and lines[-1] == f"wrote {plan_path}, {folder / 'validation.json'}, {v['png']}"
+    assert "\ngreedy on area_one <0, 0, 10 m>: f_D = " in err
+
+
+def test_a_run_whose_mission_fails_exits_1_after_validating_it(tmp_path, capsys):
+    """`run` of a mission out of time: the recording is validated all the same, and the run exits 1."""
+    with pytest.raises(SystemExit) as end:
+        main(["run", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10", "--planner", "greedy",
+              "--timeout", "8", "--out-dir", str(tmp_path), "--name", "r", "--quiet", "--json"])
+    out, _ = capsys.readouterr()
+    v = json.loads(out)
+    assert end.value.code == 1 and v["status"] == "failed" and v["reason"].startswith("timeout after 8 s")
+    assert json.loads((tmp_path / "r" / "validation.json").read_text()) == v

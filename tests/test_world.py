@@ -361,3 +361,109 @@ def test_farthest_points_is_greedy_farthest_point_sampling():
             chosen.append(int(np.argmax(gap)))
         assert got.tolist() == pts[chosen].tolist()
     assert len(_farthest_points(pts[:3], 8, np.random.default_rng(0))) == 3  # at most all of them
+
+
+def test_a_world_of_one_vertex_loads_with_its_graph(tmp_path):
+    """A world of one vertex and no edge is connected: its graph holds the vertex, the walk [0]
+    costs 0 and the shortest walk 0 -> 0 is [0]."""
+    w = load_world(write_world(tmp_path / "w", small_spec(vertices=[[1.0, 1.0]], edges=[])))
+    assert list(w.graph.nodes) == [0] and w.neighbours == [[]]
+    assert w.shortest.tolist() == [[0.0]] and w.shortest_path(0, 0) == [0] and w.check_path([0]) == 0.0
+
+
+def test_neighbours_sorted_edges_both_ways_and_ends_ordered(tmp_path):
+    """Edges listed in any order and either direction: World.edges has u < v (sorted per row, in
+    the file's order), neighbours are sorted ids and edge_length holds both directions, against
+    networkx on the graph rebuilt from the file."""
+    spec = small_spec(vertices=[[1.0, 1.0], [4.0, 3.0], [1.3, 1.3], [1.0, 2.0], [1.3, 1.7]],
+                      edges=[[4, 3], [3, 1], [4, 2], [1, 0], [2, 0], [3, 0]])
+    folder = write_world(tmp_path / "w", spec)
+    w = load_world(folder)
+    assert w.edges.tolist() == [[3, 4], [1, 3], [2, 4], [0, 1], [0, 2], [0, 3]]
+    g = _oracle_graph(folder)
+    assert w.neighbours == [sorted(g.neighbors(v)) for v in range(5)] == [[1, 2, 3], [0, 3], [0, 4], [0, 1, 4], [2, 3]]
+    for u, v, data in g.edges(data=True):
+        assert w.edge_length[(u, v)] == w.edge_length[(v, u)] == pytest.approx(data["weight"], abs=1e-12)
+    assert w.check_path([4, 3, 1, 0, 2, 4]) == pytest.approx(sum(g[a][b]["weight"] for a, b in
+                                                                 [(4, 3), (3, 1), (1, 0), (0, 2), (2, 4)]))
+
+
+def test_a_world_files_defaults_and_description(tmp_path):
+    """Without "name", a world is named after its folder; without "kernel", its kernel is the fit
+    to its pilot data; a description is kept as written."""
+    spec = small_spec(description="two rooms, the left one")
+    for key in ("name", "kernel"):
+        del spec[key]
+    w = load_world(write_world(tmp_path / "my_folder", spec))
+    assert (w.name, w.kernel, w.description) == ("my_folder", {"default": "fitted"}, "two rooms, the left one")
+
+
+def test_a_path_is_never_read_as_a_shipped_worlds_name(tmp_path, monkeypatch):
+    """"./area_one" is a path: where the current folder has no area_one it is an unknown world,
+    not the shipped one of that name."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(UserError, match=r"unknown world '\./area_one'"):
+        load_world("./area_one")
+    assert load_world("area_one").name == "area_one"
+
+
+def test_world_build_writes_what_it_was_given(two_rooms_png, tmp_path):
+    """world.json of a build: the --name, the sample interval, the origin, the given access points
+    to 4 decimals, vertices at the grid's cell centres to 4 decimals (a 0.75 m grid: x.375), and a
+    field seed drawn from the build's generator (another seed: another field); the file ends in a
+    newline."""
+    aps = np.array([[1.23456, 2.5], [8.75, 3.125]])
+    params = BuildParams(spacing=0.75, clearance=0.3, sample_interval=0.25, n_pilot=5)
+    w = build_world(two_rooms_png, 0.05, tmp_path / "b", params, np.random.default_rng(0), origin=(0.0, 0.0),
+                    access_points=aps, name="mine")
+    text = (tmp_path / "b" / "world.json").read_text()
+    spec = json.loads(text)
+    assert text.endswith("}\n") and spec["name"] == w.name == "mine"
+    assert spec["sample_interval"] == w.sample_interval == 0.25
+    assert spec["access_points"] == [[1.2346, 2.5], [8.75, 3.125]]
+    k = (np.array(spec["vertices"]) - 0.375) / 0.75
+    assert np.abs(k - np.round(k)).max() < 1e-9 and (np.array(spec["vertices"]) % 1 == 0.375).any()
+    seeds = {json.loads((build_world(two_rooms_png, 0.05, tmp_path / f"s{s}", params, np.random.default_rng(s))
+                         .root / "world.json").read_text())["field"]["seed"] for s in (1, 2, 3)}
+    assert len(seeds) == 3
+
+
+def test_a_world_of_one_edge_has_its_sample_interval_checked(tmp_path):
+    """The samples-per-edge bound holds for a world of a single edge too: a 2 m edge at d = 1 mm
+    is 2000 samples (the most is 1000)."""
+    spec = small_spec(vertices=[[1.0, 1.0], [3.0, 1.0]], edges=[[0, 1]])
+    assert load_world(write_world(tmp_path / "ok", spec)).n_vertices == 2
+    with pytest.raises(UserError, match="'sample_interval' 0.001 m is 2e\\+03 samples along its longest edge"):
+        load_world(write_world(tmp_path / "w", {**spec, "sample_interval": 0.001}))
+
+
+def test_a_rebuilt_world_keeps_its_files_modes(two_rooms_png, tmp_path):
+    """A world built again into its folder (--force) keeps the modes its two files had."""
+    import os
+    import stat
+
+    out = tmp_path / "w"
+    build_world(two_rooms_png, 0.05, out, BuildParams(spacing=1.0), np.random.default_rng(0))
+    os.chmod(out / "world.json", 0o600)
+    os.chmod(out / "floorplan.png", 0o640)
+    build_world(two_rooms_png, 0.05, out, BuildParams(spacing=1.5), np.random.default_rng(0))
+    assert [stat.S_IMODE(os.stat(out / f).st_mode) for f in ("world.json", "floorplan.png")] == [0o600, 0o640]
+    assert json.loads((out / "world.json").read_text())["vertices"][0] == [0.75, 0.75]
+
+
+def test_world_build_may_place_a_pilot_on_every_free_pixel(tmp_path):
+    """On a plan of few free pixels with the clearance, as many pilot locations as there are such
+    pixels are placed, one on each (one more is refused)."""
+    lab = np.full((30, 50), HEAVY, dtype=np.uint8)
+    lab[4:-4, 4:-4] = FREE  # 1.5 x 2.5 m, walls 0.2 m thick
+    png = tmp_path / "small.png"
+    save_floorplan(png, lab)
+    plan = load_floorplan(png, 0.05)
+    n = int(((plan.clearance() > 0.3) & (plan.labels == FREE)).sum())
+    assert 10 < n < 2000
+    w = build_world(png, 0.05, tmp_path / "w", BuildParams(spacing=0.5, clearance=0.3, n_aps=1, n_pilot=n),
+                    np.random.default_rng(0))
+    assert len({tuple(p) for p in w.pilot.tolist()}) == n
+    with pytest.raises(UserError, match=f"--n-pilot {n + 1}: the floor plan has only {n} free pixels"):
+        build_world(png, 0.05, tmp_path / "w2", BuildParams(spacing=0.5, clearance=0.3, n_aps=1, n_pilot=n + 1),
+                    np.random.default_rng(0))
