@@ -381,12 +381,11 @@ def _no_bar(quiet: bool) -> bool:
     return quiet or sys.stderr is None
 
 
-def _progress_bar(quiet: bool, planner: str):
+def _progress_bar(quiet: bool, unit: str):
+    """A bar counting ``unit`` ("ep": episodes, "walk": walks) and its progress callback."""
     if _no_bar(quiet):
         return None, None
-    from robot_ipp.planners import get_planner
-
-    bar = _LazyBar("ep" if get_planner(planner).trains else "walk")
+    bar = _LazyBar(unit)
     return bar, bar
 
 
@@ -441,7 +440,7 @@ def cmd_plan(args, loaded=None) -> None:
     with _StopFlag(signals=("SIGINT", "SIGTERM"), graceful=stops_when_asked(args.planner)) as stop:
         # --polish alone climbs on top of the episodes
         opts = make_options(args.planner, **climb_on_top(given), stop=stop)
-        bar, progress = _progress_bar(args.quiet, args.planner)
+        bar, progress = _progress_bar(args.quiet, "ep" if trains else "walk")
         t0 = time.perf_counter()
         try:
             res = run_planner(args.planner, problem, np.random.default_rng(args.seed), opts, progress)
@@ -895,7 +894,7 @@ def cmd_policy_train(args) -> None:
     evals_png = _writable(out.with_name(out.stem + ".evals.png"), kind="a PNG figure") if beside else None
     with _StopFlag(signals=("SIGINT", "SIGTERM")) as stop:
         opts = RLOptions(episodes=args.episodes, device=args.device or "cpu", stop=stop)
-        bar, progress = _progress_bar(args.quiet, "rl")
+        bar, progress = _progress_bar(args.quiet, "ep")
         try:
             res = train_policy(model, space, opts, np.random.default_rng(args.seed), str(out), progress, args.eval_every)
         finally:

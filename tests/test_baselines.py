@@ -1021,7 +1021,7 @@ def test_steiner_route_above_exact_max_is_the_shorter_of_networkx_annealings(tmp
         assert walk[0] == 0 and walk[-1] == end and set(inner) <= set(walk) and end not in walk[1:-1]
         assert router.solves == 1 and cost == pytest.approx(min(lengths), rel=1e-12), (end, seed, lengths, cost)
         differ += not np.isclose(*lengths)
-    assert differ == 5
+    assert differ >= 1  # the two moves' tours differ somewhere (in 5 of these 6 with networkx 3.6.1), or min() is untested
 
 
 # ------------------------------------------------------------------------------ recursive greedy, deeper and at its limits

@@ -550,15 +550,18 @@ def test_seeds_saved_reads_the_seed_after_the_last_dash_s(tmp_path):
     assert "-stop0.5-s3" in cell_id(cell) and seeds_saved(tmp_path) == 4
 
 
-def test_sweep_clock_adds_to_the_time_and_invocations_kept_before(tmp_path):
-    """sweep.json's wall time and invocations are sums over every invocation on the folder."""
-    from robot_ipp.bench.paper import sweep_clock
+def test_sweep_clock_adds_to_the_time_and_invocations_kept_before(tmp_path, monkeypatch):
+    """sweep.json's wall time and invocations are sums over every invocation on the folder (a
+    clock that reads 5 s and then 7.5 s: this invocation adds 2.5 s)."""
+    from robot_ipp.bench import paper as paper_mod
 
     (tmp_path / "sweep.json").write_text(json.dumps({"bench": "paper", "wall_s": 100.0, "invocations": 3}))
-    with sweep_clock(tmp_path, 1, "process", "paper") as meta:
+    monkeypatch.setattr(paper_mod.time, "perf_counter", iter([5.0, 7.5]).__next__)
+    with paper_mod.sweep_clock(tmp_path, 1, "process", "paper") as meta:
         assert (meta["wall_s"], meta["invocations"]) == (100.0, 3)
+    monkeypatch.undo()
     kept = json.loads((tmp_path / "sweep.json").read_text())
-    assert kept["invocations"] == 4 and kept["wall_s"] >= 100.0 and kept["bench"] == "paper"
+    assert kept["invocations"] == 4 and kept["wall_s"] == 102.5 and kept["bench"] == "paper"
 
 
 def test_plan_cells_takes_up_to_max_seeds():

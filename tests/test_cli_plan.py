@@ -47,6 +47,10 @@ def test_plan_brute_and_progress_bar(capsys):
     assert rc == 0
     plan = json.loads(text)
     assert plan["complete"] is True and plan["walks"] == 48
+    rc, text, err = run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "15",
+                        "--planner", "ga", "--generations", "3", "--population", "10", "--json")
+    assert rc == 0 and "3/3" in err
+    assert "walk/s" in err and "ep/s" not in err  # a baseline's bar counts walks, an RL plan's episodes
 
 
 def test_plan_checkpoint_and_resume(capsys, tmp_path):
@@ -197,15 +201,6 @@ def test_a_plan_without_a_curve_removes_an_earlier_plans_curve(capsys, tmp_path)
     assert (tmp_path / "p.curve.csv").is_file()
     assert run(capsys, *common, "--planner", "greedy")[0] == 0
     assert not (tmp_path / "p.curve.csv").exists() and json.loads(out.read_text())["planner"] == "greedy"
-
-
-def test_the_naive_ablation_writes_its_learning_curve_too(capsys, tmp_path):
-    """rl-naive trains in episodes as rl does: its plan has its learning curve beside it."""
-    out = tmp_path / "p.json"
-    assert run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet",
-               "--planner", "rl-naive", "--episodes", "100", "--out", str(out))[0] == 0
-    head = (tmp_path / "p.curve.csv").read_text().splitlines()[0]
-    assert head.startswith("epoch,episodes,avg_reward") and json.loads(out.read_text())["planner"] == "rl-naive"
 
 
 def test_a_plans_world_folder_is_absolute(capsys, tmp_path, monkeypatch):
@@ -365,7 +360,7 @@ def test_plan_json_fields_are_the_problem_the_walk_and_the_world(capsys, tmp_pat
     assert plan["kernel"] == {"preset": "paper", **world_kernel(area_one, "paper").to_json()}
     assert plan["n_samples"] == len(RewardModel.for_world(area_one, "paper").samples(plan["path"]))
     assert plan["n_samples"] == round(plan["cost"] / 0.5) + 1 and len(plan["path"]) < plan["n_samples"]
-    assert plan["evaluations"] > 0 and plan["effort"] == plan["evaluations"] != plan["episodes"]
+    assert plan["evaluations"] > 0 and plan["effort"] == plan["evaluations"] and plan["episodes"] is None
     assert plan["wall_s"] > 0
     path = ",".join(map(str, plan["path"]))
     assert re.fullmatch(rf"greedy on area_one <0, 26, 25 m>: f_D = {plan['mi']:.6f} nats, cost {plan['cost']:.2f} m, "
@@ -383,27 +378,34 @@ def test_plan_json_fields_are_the_problem_the_walk_and_the_world(capsys, tmp_pat
     assert json.loads(text)["kernel"]["preset"] == "fitted"
 
 
-def test_plan_records_each_planners_own_extras(capsys):
-    """rl-naive records its exploration, ga the walks it scored (its effort), brute whether it was
-    complete and its walks."""
+def test_plan_records_each_planners_own_extras(capsys, tmp_path):
+    """rl-naive records its exploration and, training in episodes as rl does, writes its learning
+    curve beside its plan; ga records the walks it scored (its effort), brute whether it was
+    complete and the complete walks it enumerated (its effort)."""
     common = ["plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "15", "--quiet", "--json"]
-    rc, text, err = run(capsys, *common, "--planner", "rl-naive", "--episodes", "20")
+    out = tmp_path / "p.json"
+    rc, text, err = run(capsys, *common, "--planner", "rl-naive", "--episodes", "100", "--out", str(out))
     assert rc == 0, err
-    assert json.loads(text)["exploration"] == "naive"
+    assert json.loads(out.read_text())["exploration"] == "naive"
+    assert (tmp_path / "p.curve.csv").read_text().startswith("epoch,episodes,avg_reward")
     rc, text, err = run(capsys, *common, "--planner", "ga", "--generations", "3", "--population", "10")
     assert rc == 0, err
     plan = json.loads(text)
     assert plan["walks_scored"] == plan["effort"] > 0
+    rc, text, err = run(capsys, *common, "--planner", "brute")
+    assert rc == 0, err
+    plan = json.loads(text)
+    assert plan["complete"] is True and plan["walks"] == plan["effort"] > 0
 
 
 def test_the_learning_curve_has_a_row_per_epoch_of_50_episodes(capsys, tmp_path):
-    """An RL plan of 300 episodes (180 trained, the default share of 0.4 climbing): 3 epochs of 50,
+    """An RL plan of 250 episodes (150 trained, the default share of 0.4 climbing): 3 epochs of 50,
     the CSV's episodes column counting them; best_mi never falls."""
     import csv
 
     out = tmp_path / "p.json"
-    assert run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "20", "--quiet",
-               "--episodes", "300", "--out", str(out))[0] == 0
+    assert run(capsys, "plan", "--world", "area_one", "--start", "0", "--end", "0", "--budget", "10", "--quiet",
+               "--episodes", "250", "--out", str(out))[0] == 0
     with open(tmp_path / "p.curve.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [int(r["epoch"]) for r in rows] == [1, 2, 3] and [int(r["episodes"]) for r in rows] == [50, 100, 150]

@@ -421,25 +421,6 @@ def _table_rows(text: str, strip: bool = True) -> dict[tuple[str, str, str], dic
     return rows
 
 
-def test_the_readme_table_is_the_kept_runs_where_all_are_kept():
-    """The README's comparison table equals the table of the kept runs (``rl_variants.py table``)
-    in every configuration whose five RL seeds are all kept (area_one's ten at least), for every
-    planner kept there."""
-    summary = rl_variants.kept_summary(BENCH / "runs")
-    readme = _table_rows((BENCH.parent / "README.md").read_text())
-    kept = _table_rows(rl_variants.kept_table(summary))
-    checked = 0
-    for (world, s, t, b), cells in summary.items():
-        if cells.get("rl", {}).get("n", 0) < paper.PROFILES["full"].seeds:
-            continue
-        key = (world, f"{s} → {t}", f"{b:g}")
-        for planner in ("rl", "ga", "greedy", "rg", "brute"):
-            if kept[key].get(planner, "—") != "—":  # brute force: kept where it ran (area_one to 40 m)
-                assert kept[key][planner] == readme[key][planner], (key, planner)
-        checked += 1
-    assert checked >= 10
-
-
 def test_the_readmes_comparison_is_the_kept_runs_table_bold_counts_and_losses_included():
     """The README's comparison, from its header row to its last "Where RL loses" line, is the kept
     runs' table line for line (bold, counts, legend, losses); and its bold cells, its count of RL

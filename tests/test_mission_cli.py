@@ -792,32 +792,39 @@ def test_inspect_of_a_failed_mission_says_why(mission, tmp_path, capsys):
     assert text.splitlines()[0] == f"{out}: failed ({reason})"
 
 
+def _random_walk(plan: dict, seed: int) -> list[int]:
+    """The random walk validate --seed SEED compares a plan with: the first draw of its stream
+    [SEED, 4] (tests/test_recorded_values.py checks the walk and the readings drawn after it)."""
+    from robot_ipp.planners import Problem
+    from robot_ipp.planners.walks import WalkSpace
+    from robot_ipp.reward import RewardModel
+    from robot_ipp.world import load_world
+
+    problem = Problem(RewardModel.for_world(load_world(plan["world"]), "paper"), plan["start"], plan["end"], plan["budget"])
+    return WalkSpace(problem).problem_walk(np.random.default_rng([seed, 4]))
+
+
 def test_validate_text_and_its_figure_beside_the_recording(mission, tmp_path, capsys):
-    """`validate REC` without --png writes REC's stem + .validation.png beside it and says so on
-    its last line after the summary; --seed reaches the validation (another seed: another random
-    walk to compare with)."""
+    """`validate REC --seed 2` without --png writes REC's stem + .validation.png beside it and says
+    so on its last line after the summary of seed 2's validation (its random walk to compare with
+    is not seed 0's: the seed reaches the validation)."""
     from robot_ipp.validate import summary_lines, validate_run
 
     rec = tmp_path / "tour.mcap"
     shutil.copy(mission[2], rec)
-    rc, out, err = run(capsys, "validate", rec)
+    rc, out, err = run(capsys, "validate", rec, "--seed", "2")
     assert rc == 0, err
     png = tmp_path / "tour.validation.png"
     assert png.read_bytes()[:4] == b"\x89PNG"
-    report = validate_run(read_run(rec), None, 0)
+    report = validate_run(read_run(rec), None, 2)
     assert out == "\n".join(summary_lines(report) + [f"wrote {png}"]) + "\n"
-    rc, out, err = run(capsys, "validate", rec, "--json", "--seed", "2")
-    assert rc == 0, err
-    random = json.loads(out)["comparisons"]["random"]
-    assert random["path"] != report["comparisons"]["random"]["path"] and random["cost"] <= 20.0 + 1e-9
+    assert report["comparisons"]["random"]["path"] == _random_walk(PLAN_20, 2) != _random_walk(PLAN_20, 0)
 
 
 def test_run_folder_holds_the_plan_recording_and_validation_of_its_seed(tmp_path, capsys):
     """`run --seed 7`: the recording's mission seed and the validation's random walk are those of
     seed 7; validation.json names the recording and the plan; the text ends with the files
     written, and the plan step's own line comes on stderr."""
-    from robot_ipp.validate import validate_run
-
     rc, out, err = run(capsys, "run", "--world", "area_one", "--start", 0, "--end", 0, "--budget", 10, "--planner",
                        "greedy", "--seed", 7, "--out-dir", tmp_path, "--name", "r", "--quiet")
     assert rc == 0, err
@@ -828,7 +835,7 @@ def test_run_folder_holds_the_plan_recording_and_validation_of_its_seed(tmp_path
     assert (v["recording"], v["plan"], v["png"]) == (str(rec), str(plan_path), str(folder / "validation.png"))
     r = read_run(rec)
     assert json.loads(r.metadata["mission"]["seed"]) == 7
-    assert v["comparisons"] == json.loads(json.dumps(validate_run(r, None, 7)["comparisons"]))
+    assert v["comparisons"]["random"]["path"] == _random_walk(json.loads(plan_path.read_text()), 7)
     lines = out.splitlines()
     assert lines[0] == f"robot-ipp run: {rec}" and lines[-1] == f"wrote {plan_path}, {folder / 'validation.json'}, {v['png']}"
     assert "\ngreedy on area_one <0, 0, 10 m>: f_D = " in err
