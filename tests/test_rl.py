@@ -1140,6 +1140,137 @@ def test_train_step_is_one_double_dqn_step_on_the_sampled_batch(model):
     assert st.updates == 2 and all(torch.equal(a, c) for a, c in zip(st.target.parameters(), st.qnet.parameters()))
 
 
+def test_train_step_steps_on_its_own_batchs_gradient_clipped_to_grad_clip(model):
+    """train_step's gradient is the clipped gradient of its own batch alone: with a grad_clip far
+    below the raw gradient's norm the gradient it steps on has norm exactly grad_clip, and a second
+    step leaves the same gradient as that step taken from a copy whose gradients were cleared (none
+    is carried over from the step before)."""
+    import copy
+
+    from robot_ipp.planners.rl import neighbour_mask, new_state, store_walk, train_step, walk_rewards
+
+    cpu = torch.device("cpu")
+    problem = Problem(model, 0, 26, 25.0)
+    opts = RLOptions(episodes=100, n_step=3, batch_size=16, grad_clip=1e-3)
+    rng = np.random.default_rng(4)
+    env = IPPEnv(model, 0, 26, 25.0)
+    st = new_state(problem, opts, rng, cpu, env.max_len)
+    for _ in range(6):
+        env.reset()
+        path = [0]
+        while not env.done:
+            a = int(rng.choice(env.valid_actions()))
+            env.step(a)
+            path.append(a)
+        store_walk(st.replay, path, walk_rewards(env, path), opts, 26, 25.0)
+    mask = torch.from_numpy(neighbour_mask(problem, opts))
+
+    def grad(s):
+        return torch.cat([p.grad.flatten() for p in s.qnet.parameters() if p.grad is not None])
+
+    raw = copy.deepcopy(st)  # the same step unclipped: its gradient is far above 10 grad_clip
+    train_step(raw, RLOptions(episodes=100, n_step=3, batch_size=16, grad_clip=1e9), copy.deepcopy(rng), mask, 0.5, cpu)
+    assert float(grad(raw).norm()) > 100 * opts.grad_clip
+    train_step(st, opts, rng, mask, 0.5, cpu)
+    assert float(grad(st).norm()) == pytest.approx(opts.grad_clip, rel=1e-4)
+    fresh, fresh_rng = copy.deepcopy(st), copy.deepcopy(rng)
+    for p in fresh.qnet.parameters():
+        p.grad = None
+    train_step(st, opts, rng, mask, 0.5, cpu)
+    train_step(fresh, opts, fresh_rng, mask, 0.5, cpu)
+    assert float((grad(st) - grad(fresh)).norm()) <= 1e-6 * float(grad(fresh).norm())
+
+
+def test_learn_stores_each_episodes_steps_as_its_n_step_windows(model, monkeypatch):
+    """Every transition learn puts into the replay is an n-step window of its episode's own steps,
+    one per step, in order: |s| the path's length before the step, its action, R = sum_j gamma^j
+    r_{t+j} over the window, done exactly when the window reaches the episode's end, s'' the path
+    after the window's last step (one environment, no self-imitation, no Go-Explore)."""
+    from robot_ipp.planners.replay import PrioritizedReplay
+
+    steps, adds = [], []
+    real_step, real_add = IPPEnv.step, PrioritizedReplay.add
+
+    def env_spy(self, a):
+        before = len(self.path)
+        out = real_step(self, a)
+        steps.append((before, int(a), out[1], out[2], list(self.path)))
+        return out
+
+    def add_spy(self, seq, s_len, action, reward, done, end=-1, budget=0.0):
+        adds.append((list(seq), int(s_len), int(action), float(reward), bool(done)))
+        return real_add(self, seq, s_len, action, reward, done, end, budget)
+
+    monkeypatch.setattr(IPPEnv, "step", env_spy)
+    monkeypatch.setattr(PrioritizedReplay, "add", add_spy)
+    o = v1_options(episodes=12, envs=1, n_step=3, gamma=0.9, learning_starts=10**6, greedy_every=10**6,
+                   imitate_every=0)
+    run_planner("rl", Problem(model, 0, 26, 22.5), np.random.default_rng(3), o)
+    want, episode = [], []
+    for st in steps:
+        episode.append(st)
+        if st[3]:  # the episode's end: its windows, in order
+            n = len(episode)
+            for t in range(n):
+                last = min(t + 3, n) - 1
+                ret = sum(0.9**j * episode[t + j][2] for j in range(last - t + 1))
+                want.append((episode[last][4], episode[t][0], episode[t][1], ret, t + 3 >= n))
+            episode = []
+    assert len(want) == len(steps) and sum(w[4] for w in want) >= 12 and any(not w[4] for w in want)
+    assert [(w[0], w[1], w[2], w[4]) for w in want] == [(a[0], a[1], a[2], a[4]) for a in adds]
+    assert [a[3] for a in adds] == pytest.approx([w[3] for w in want], rel=1e-12)
+
+
+def test_learn_explores_away_from_the_vertices_its_episode_visited(model, monkeypatch):
+    """Each exploring step of learn's episodes gets its own episode's visited set: exactly the
+    vertices of the walk so far (constrained exploration draws the unvisited of A' first)."""
+    from robot_ipp.planners import rl as rl_module
+
+    seen = []
+    real_explore = rl_module.explore
+
+    def spy(env, visited, naive, rng):
+        seen.append((set(visited), set(env.path)))
+        return real_explore(env, visited, naive, rng)
+
+    monkeypatch.setattr(rl_module, "explore", spy)
+    run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
+                v1_options(episodes=8, envs=4, learning_starts=10**6, greedy_every=10**6, imitate_every=0))
+    assert sum(len(p) > 1 for _, p in seen) > 20  # mid-walk exploring steps, not only first ones
+    assert all(v == p for v, p in seen)
+
+
+def test_each_valid_greedy_rollout_is_offered_as_an_answer(model, monkeypatch):
+    """Every ``greedy_every`` episodes the greedy rollout's walk is offered to the run's answers when
+    it is valid (at its f_D), and only then (every other rollout here is the constrained one, always
+    valid, so both cases occur)."""
+    from robot_ipp.planners import rl as rl_module
+
+    log, calls = [], []
+    real_rollout, real_offer = rl_module.greedy_rollout, rl_module.TrainState.offer
+
+    def rollout_spy(env, qnet, mask_np, device, constrained=False):
+        calls.append(constrained)
+        out = real_rollout(env, qnet, mask_np, device, constrained=len(calls) % 2 == 0 or constrained)
+        log.append(("rollout", out))
+        return out
+
+    def offer_spy(self, f, path):
+        log.append(("offer", (f, list(path))))
+        real_offer(self, f, path)
+
+    monkeypatch.setattr(rl_module, "greedy_rollout", rollout_spy)
+    monkeypatch.setattr(rl_module.TrainState, "offer", offer_spy)
+    run_planner("rl", Problem(model, 0, 26, 25.0), np.random.default_rng(0),
+                v1_options(episodes=40, envs=4, greedy_every=4, learning_starts=10**6, imitate_every=0))
+    rollouts = [i for i, e in enumerate(log) if e[0] == "rollout"]
+    assert len(rollouts) == 10 and any(log[i][1][0] for i in rollouts) and not all(log[i][1][0] for i in rollouts)
+    for i in rollouts:
+        valid, f, path = log[i][1]
+        offered = i + 1 < len(log) and log[i + 1] == ("offer", (f, path))
+        assert offered == valid
+
+
 def test_learn_keeps_its_books(model, monkeypatch):
     """Algorithm 2's loop, its bookkeeping checked on a short run (v1 options, no greedy rollouts,
     no self-imitation, so every environment step is an episode's): rounds of ``envs`` episodes;
