@@ -1083,6 +1083,25 @@ def test_polish_alone_climbs_on_top_of_the_episodes_in_the_cli_and_the_variants(
     assert make_options("rl", **climb_on_top({"polish": 300})).polish_share == 0.0 < make_options("rl").polish_share
 
 
+def _state_of_random_walks(model, opts, rng):
+    """A fresh training state of area_one <0, 26, 25 m> (on the CPU) whose replay holds six random
+    walks within A', stored as the episodes that took them would be, and the neighbour mask."""
+    from robot_ipp.planners.rl import neighbour_mask, new_state, store_walk, walk_rewards
+
+    problem = Problem(model, 0, 26, 25.0)
+    env = IPPEnv(model, 0, 26, 25.0)
+    st = new_state(problem, opts, rng, torch.device("cpu"), env.max_len)
+    for _ in range(6):
+        env.reset()
+        path = [0]
+        while not env.done:
+            a = int(rng.choice(env.valid_actions()))
+            env.step(a)
+            path.append(a)
+        store_walk(st.replay, path, walk_rewards(env, path), opts, 26, 25.0)
+    return st, torch.from_numpy(neighbour_mask(problem, opts))
+
+
 def test_train_step_is_one_double_dqn_step_on_the_sampled_batch(model):
     """train_step against the formulas, row by row on the batch it samples: y = R + gamma^(|s''| -
     |s|) (1 - done) Q_target(s'', argmax_a [Q(s'', a) + mask]) (the online network picks, the
@@ -1091,27 +1110,16 @@ def test_train_step_is_one_double_dqn_step_on_the_sampled_batch(model):
     ``target_every`` updates."""
     import copy
 
-    from robot_ipp.planners.rl import neighbour_mask, new_state, store_walk, train_step, walk_rewards
+    from robot_ipp.planners.rl import train_step
 
-    problem = Problem(model, 0, 26, 25.0)
     opts = RLOptions(episodes=100, gamma=0.9, n_step=3, batch_size=16, target_every=2)
     rng = np.random.default_rng(4)
-    env = IPPEnv(model, 0, 26, 25.0)
-    st = new_state(problem, opts, rng, torch.device("cpu"), env.max_len)
-    for _ in range(6):  # random walks within A', stored as the episodes that took them would be
-        env.reset()
-        path = [0]
-        while not env.done:
-            a = int(rng.choice(env.valid_actions()))
-            env.step(a)
-            path.append(a)
-        store_walk(st.replay, path, walk_rewards(env, path), opts, 26, 25.0)
+    st, mask = _state_of_random_walks(model, opts, rng)
     with torch.no_grad():  # a target network other than the online one, so the two roles differ
         for p in st.target.parameters():
             p.add_(0.05 * torch.randn_like(p))
     n = len(st.replay)  # unequal priorities, so the IS weights differ
     st.replay.update_priorities(np.arange(n), np.linspace(0.1, 3.0, n))
-    mask = torch.from_numpy(neighbour_mask(problem, opts))
     beta = 0.5
     b = st.replay.sample(opts.batch_size, beta, copy.deepcopy(rng))  # the batch train_step will draw
     seq = torch.from_numpy(b.seq)
@@ -1147,23 +1155,12 @@ def test_train_step_steps_on_its_own_batchs_gradient_clipped_to_grad_clip(model)
     is carried over from the step before)."""
     import copy
 
-    from robot_ipp.planners.rl import neighbour_mask, new_state, store_walk, train_step, walk_rewards
+    from robot_ipp.planners.rl import train_step
 
     cpu = torch.device("cpu")
-    problem = Problem(model, 0, 26, 25.0)
     opts = RLOptions(episodes=100, n_step=3, batch_size=16, grad_clip=1e-3)
     rng = np.random.default_rng(4)
-    env = IPPEnv(model, 0, 26, 25.0)
-    st = new_state(problem, opts, rng, cpu, env.max_len)
-    for _ in range(6):
-        env.reset()
-        path = [0]
-        while not env.done:
-            a = int(rng.choice(env.valid_actions()))
-            env.step(a)
-            path.append(a)
-        store_walk(st.replay, path, walk_rewards(env, path), opts, 26, 25.0)
-    mask = torch.from_numpy(neighbour_mask(problem, opts))
+    st, mask = _state_of_random_walks(model, opts, rng)
 
     def grad(s):
         return torch.cat([p.grad.flatten() for p in s.qnet.parameters() if p.grad is not None])
