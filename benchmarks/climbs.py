@@ -4,6 +4,10 @@
     python benchmarks/climbs.py --trials 2000 --climbs 1 2 4 --seeds 100 101 102
     python benchmarks/climbs.py --spread --seeds 100 101 102 103 104 105   # the climb's own luck
     python benchmarks/climbs.py --spread --seeds 100 101 --shifts 0 0.5       # the same, with and without shifts
+    python benchmarks/climbs.py --spread --seeds 200 --rules classic polish_anneal=0   # today's runs: two other rules
+    python benchmarks/climbs.py --spread --seeds 200 --rules classic polish_fresh=true,polish_distinct=true,polish_anneal=0.05 \
+        --pattern 'area_two-*-rl-episodes10000-polish_anneal0-polish_distinctFalse-polish_freshFalse-s*.json'
+                                                      # the v2 defaults' runs: their classic climb against today's
 
 ``RLOptions.polish_from="elites"`` shares ``polish``'s trials among the best walks of up to three
 basins, so each climb gets a third of them. That is only worth it if a climb of T/k trials keeps
@@ -27,7 +31,9 @@ MI differs by about 1e-14 relative, and where a near-tie falls the other way the
 elsewhere (2 of 100 kept climbs there). Then it climbs the same starts with the same trials
 with each ``--seeds`` generator instead: the training is held fixed and only the climb's draws
 change. ``--shifts`` climbs them with each of those ``polish_shift`` values (default: the run's
-own), the same generators for each, so the climbs differ only in their moves.
+own), the same generators for each, so the climbs differ only in their moves; ``--rules`` likewise
+with each rule (``classic``, the climb before 2026-12-24, or the run's own with some climb-only
+options changed), and counts the runs where each is above and below the first.
 """
 
 from __future__ import annotations
@@ -56,22 +62,25 @@ def kept_walks(folder: Path, pattern: str = PATTERN) -> list[dict]:
 
 
 def best_climb(model, row: dict, starts: list[list[int]], rng: np.random.Generator, trials: int,
-               shift: float = 0.0) -> float:
+               rule=None) -> float:
     """The MI of the best of the climbs from ``starts`` (``rl.climb_each``: ``trials`` shared, all from
-    ``rng``, ``shift`` of them shifts of budget) on ``row``'s configuration (``model``: area_two's
-    reward model, ``paper`` kernel)."""
+    ``rng``, each moving by ``rule``, a ``local_search.ClimbRule``; None: the classic climb) on
+    ``row``'s configuration (``model``: area_two's reward model, ``paper`` kernel)."""
     from robot_ipp.planners import Problem
+    from robot_ipp.planners.local_search import CLASSIC
     from robot_ipp.planners.rl import climb_each
 
     problem = Problem(model, row["start"], row["end"], row["budget"])
-    return max(c.mi for c in climb_each(problem, starts, rng, trials, shift=shift))
+    return max(c.mi for c in climb_each(problem, starts, rng, trials, rule=rule or CLASSIC))
 
 
-def own_shift(row: dict) -> float:
-    """The ``polish_shift`` the kept run climbed with (its options with today's defaults)."""
+def own_rule(row: dict, shift: float | None = None):
+    """The climb's rule the kept run climbed with (its options with today's defaults), with
+    ``polish_shift`` ``shift`` instead where given."""
     from robot_ipp.planners import make_options
 
-    return make_options("rl", **row["options"]).polish_shift
+    rule = make_options("rl", **row["options"]).climb_rule()
+    return rule if shift is None else rule._replace(shift=shift)
 
 
 def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -> tuple[list[float], float]:
@@ -84,23 +93,52 @@ def gains(model, rows: list[dict], trials: int, climbs: int, seeds: list[int]) -
     return out, time.perf_counter() - t0
 
 
-def replayed_climbs(model, row: dict, seeds: list[int], shift: float | None = None) -> tuple[float, list[float]]:
+def replayed_climbs(model, row: dict, seeds: list[int], shift: float | None = None,
+                    rule=None) -> tuple[float, list[float]]:
     """The best climb's MI of the run's own climb, replayed from its kept starts with its own generator
-    (and its own ``polish_shift``), and of the same starts and trials climbed with each of ``seeds``
-    instead (``other_climbs``)."""
+    (and its own rule), and of the same starts and trials climbed with each of ``seeds`` instead
+    (``other_climbs``, with ``shift`` or ``rule``)."""
     from robot_ipp.planners.rl import climb_generator
 
     starts, trials = row["polish"]["start_walks"], row["polish"]["trials"]
-    own = best_climb(model, row, starts, climb_generator(np.random.default_rng(row["seed"])), trials, own_shift(row))
-    return own, other_climbs(model, row, seeds, shift)
+    own = best_climb(model, row, starts, climb_generator(np.random.default_rng(row["seed"])), trials, own_rule(row))
+    return own, other_climbs(model, row, seeds, shift, rule)
 
 
-def other_climbs(model, row: dict, seeds: list[int], shift: float | None = None) -> list[float]:
+def other_climbs(model, row: dict, seeds: list[int], shift: float | None = None, rule=None) -> list[float]:
     """The best climb's MI from the run's kept starts with its trials, climbed with each of ``seeds``
-    instead of its own generator, with ``polish_shift`` ``shift`` (None: the run's own)."""
+    instead of its own generator, with ``polish_shift`` ``shift`` (None: the run's own), or with the
+    ``ClimbRule`` ``rule`` where given."""
     starts, trials = row["polish"]["start_walks"], row["polish"]["trials"]
-    shift = own_shift(row) if shift is None else shift
-    return [best_climb(model, row, starts, np.random.default_rng(s), trials, shift) for s in seeds]
+    rule = rule if rule is not None else own_rule(row, shift)
+    return [best_climb(model, row, starts, np.random.default_rng(s), trials, rule) for s in seeds]
+
+
+def parse_rule(text: str):
+    """A ``--rules`` arm: ``classic`` (``local_search.CLASSIC``) or ``key=value,...`` of the climb-only
+    options (``polish_fresh=false,polish_anneal=0``), each replacing the run's own value: a function
+    of the kept row to the ``ClimbRule`` it climbs with."""
+    from robot_ipp.errors import UserError
+    from robot_ipp.planners.local_search import CLASSIC, ClimbRule
+
+    if text == "classic":
+        return lambda row: CLASSIC
+    changes = {}
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        name = key.removeprefix("polish_")
+        if not sep or not key.startswith("polish_") or name not in ClimbRule._fields:
+            raise UserError(f"--rules takes 'classic' or key=value,... of {', '.join('polish_' + f for f in ClimbRule._fields)}"
+                            f", got '{item}'")
+        try:
+            changes[name] = type(getattr(CLASSIC, name))(json.loads(value))
+        except ValueError:
+            raise UserError(f"--rules: {key} takes a JSON value (0.05, true, false), got '{value}'") from None
+    from robot_ipp.planners import make_options
+    from robot_ipp.planners.rl import check_options
+
+    check_options(make_options("rl", episodes=10, **{f"polish_{k}": v for k, v in changes.items()}))  # bad values
+    return lambda row: own_rule(row)._replace(**changes)
 
 
 def replay_note(own: float, answer: float) -> str:
@@ -113,31 +151,40 @@ def replay_note(own: float, answer: float) -> str:
     return f"replay gives {own:.4f}, not the answer"
 
 
-def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None = None) -> None:
+def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None = None,
+           rules: list[str] | None = None) -> None:
     """Print each run's answer, its replay, and the range of the other climbs (for each of ``shifts``,
-    or with the run's own); then the mean range, and with ``shifts`` each one's mean over the runs."""
+    or each of ``rules``, or with the run's own); then the mean range, and with ``shifts`` or
+    ``rules`` each one's mean over the runs and the runs where it is above and below the first."""
     ranges: list[float] = []
-    means: dict[float | None, list[float]] = {}
-    shift_arms: list[float | None] = [*shifts] if shifts else [None]
+    arms: list[tuple[str, float | None, object]] = [(f"polish_shift={x:g}", x, None) for x in shifts or ()]
+    arms += [(text, None, parse_rule(text)) for text in rules or ()]
+    means: dict[str, list[float]] = {}
     for row in rows:
         own = None
-        for shift in shift_arms:
+        for label, shift, rule_of in arms or [("", None, None)]:
+            rule = rule_of(row) if callable(rule_of) else None
             if own is None:
-                own, others = replayed_climbs(model, row, seeds, shift)
+                own, others = replayed_climbs(model, row, seeds, shift, rule)
             else:
-                others = other_climbs(model, row, seeds, shift)
+                others = other_climbs(model, row, seeds, shift, rule)
             ranges.append(max(others) - min(others))
-            means.setdefault(shift, []).append(float(np.mean(others)))
+            means.setdefault(label, []).append(float(np.mean(others)))
             replay = replay_note(own, row["mi"])
-            which = "" if shift is None else f" with polish_shift={shift:g}"
+            which = f" with {label}" if label else ""
             print(f"<{row['start']},{row['end']},{row['budget']:g}> seed {row['seed']}: answer {row['mi']:.4f}, {replay}; "
                   f"{len(seeds)} other climbs{which} {min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})",
                   flush=True)
     print(f"{len(rows)} runs: the other climbs' range averages {np.mean(ranges):.4f} nats, "
           f"largest {max(ranges):.4f}", flush=True)
-    if shifts:
+    if arms:
         print("mean of the other climbs over the runs: " +
-              ", ".join(f"polish_shift={s:g} {np.mean(m):.4f}" for s, m in means.items()), flush=True)
+              ", ".join(f"{label} {np.mean(m):.4f}" for label, m in means.items()), flush=True)
+        first = np.array(next(iter(means.values())))
+        for label, m in list(means.items())[1:]:
+            d = np.array(m) - first
+            print(f"{label} against {arms[0][0]}: higher in {int((d > 1e-9).sum())} runs, lower in "
+                  f"{int((d < -1e-9).sum())}, {d.mean():+.4f} nats on average", flush=True)
 
 
 def main(argv=None) -> None:
@@ -153,6 +200,9 @@ def main(argv=None) -> None:
                     f"{PATTERN}, with --spread {SPREAD_PATTERN})")
     ap.add_argument("--shifts", type=float, nargs="+", default=None,
                     help="with --spread: climb with each of these polish_shift values (default: each run's own)")
+    ap.add_argument("--rules", nargs="+", default=None,
+                    help="with --spread: climb with each of these rules: 'classic' or key=value,... of the climb-only "
+                         "options, e.g. polish_anneal=0 (default: each run's own)")
     ap.add_argument("--spread", action="store_true",
                     help="replay each polish_from=elites run's climb, then climb its starts with each --seeds instead "
                          "(each run's own trials: --trials and --climbs do not apply)")
@@ -166,11 +216,16 @@ def main(argv=None) -> None:
 
         if args.shifts is not None and (not args.spread or any(not 0.0 <= s <= 1.0 for s in args.shifts)):
             raise UserError(f"--shifts goes with --spread, each in [0, 1] (a share of the trials), got {args.shifts}")
+        if args.rules is not None:
+            if not args.spread or args.shifts is not None:
+                raise UserError("--rules goes with --spread, and not with --shifts (give polish_shift=S as a rule)")
+            for text in args.rules:
+                parse_rule(text)  # bad rules: one line before any climb
         rows = kept_walks(Path(args.cells or (SPREAD_WALKS if args.spread else WALKS)),
                           args.pattern or (SPREAD_PATTERN if args.spread else PATTERN))
         model = RewardModel.for_world(load_world("area_two"), "paper")
         if args.spread:
-            spread(model, rows, args.seeds, args.shifts)
+            spread(model, rows, args.seeds, args.shifts, args.rules)
             return
         print(f"{len(rows)} kept walks, {args.trials} trials, climbing seeds {args.seeds}", flush=True)
         for k in args.climbs:

@@ -3,7 +3,9 @@
     python benchmarks/rl_variants.py run --world area_two --end 0 --budgets 120 130 --seeds 0 1 2 --set go_explore=0
     python benchmarks/rl_variants.py summary                     # every kept run, grouped by configuration and options
     python benchmarks/rl_variants.py summary --world area_two --json
-    python benchmarks/rl_variants.py reclimb --set polish_shift=0.5 --of   # the defaults' runs, another climb, same training
+    python benchmarks/rl_variants.py reclimb --set polish_fresh=true polish_distinct=true polish_anneal=0.05 \
+        --of polish_fresh=false polish_distinct=false polish_anneal=0   # the v2 defaults' runs, today's climb
+    python benchmarks/rl_variants.py reclimb --set polish_shift=0.5 --of   # the defaults' runs (not derived ones)
     python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
     python benchmarks/rl_variants.py compare --rerun benchmarks/runs/rerun_amd_epyc   # kept runs planned again
     python benchmarks/rl_variants.py versus --world area_two --runs benchmarks/runs/rerun_amd_epyc --set imitate_elites=1 \
@@ -39,6 +41,7 @@ import numpy as np
 from robot_ipp.bench import paper
 from robot_ipp.errors import UserError, one_line_exit
 from robot_ipp.planners import RUN_ONLY_OPTIONS, beyond_defaults, climb_on_top, make_options, options_fingerprint
+from robot_ipp.planners.local_search import ClimbRule
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "runs"
 CONFIG = ("world", "start", "end", "budget")
@@ -123,23 +126,30 @@ def variant_options(options: dict) -> dict:
 
 def options_label(options: dict) -> str:
     """The RL options beyond the defaults (episodes aside) as ``key=value`` words, or "(defaults)".
-    Where fewer words say them as changes to the v1 defaults (``RLOptions.V1``, the defaults the
-    earlier runs were planned with), they are: "(v1 defaults)", "v1 + imitate_elites=3"."""
+    Where fewer words say them as changes to earlier defaults, they are: to the v1 defaults
+    (``RLOptions.V1``, the defaults the earliest runs were planned with), "(v1 defaults)", "v1 +
+    imitate_elites=3"; to the v2 defaults (``RLOptions.V2``: the classic climb, 2026-12-18 to
+    2026-12-24), "(v2 defaults)", "v2 + polish_shift=0.5"."""
     from robot_ipp.planners.rl import RLOptions
 
     given = variant_options(options)
     current, inert = RLOptions(), make_options("rl", **options).inert()  # inert: a climb's option in a run without one
-    value = {k: given.get(k, getattr(current, k)) for k in RLOptions.V1 if k not in inert}  # what the v1 defaults name
-    others = {k: v for k, v in given.items() if k not in RLOptions.V1 and k not in inert}
-    beyond = {**others, **{k: v for k, v in value.items() if v != getattr(current, k)}}
-    beyond_v1 = {**others, **{k: v for k, v in value.items() if v != RLOptions.V1[k]}}
+
+    def beyond(ref: dict) -> dict:
+        value = {k: given.get(k, getattr(current, k)) for k in ref if k not in inert}  # what the reference names
+        others = {k: v for k, v in given.items() if k not in ref and k not in inert}
+        return {**others, **{k: v for k, v in value.items() if v != ref[k]}}
 
     def words(d: dict) -> str:
         return " ".join(f"{k}={json.dumps(v)}" for k, v in sorted(d.items()))
 
-    if len(beyond_v1) < len(beyond):
-        return f"v1 + {words(beyond_v1)}" if beyond_v1 else "(v1 defaults)"
-    return words(beyond) or "(defaults)"
+    today = beyond({})
+    labels = [(len(today), 0, words(today) or "(defaults)")]
+    for rank, (name, ref) in enumerate((("v1", RLOptions.V1), ("v2", RLOptions.V2)), start=1):
+        if any(k not in inert for k in ref):  # a reference whose options all are inert says nothing
+            changes = beyond(ref)
+            labels.append((len(changes), rank, f"{name} + {words(changes)}" if changes else f"({name} defaults)"))
+    return min(labels)[2]
 
 
 def label_width(entries: list[dict], least: int) -> int:
@@ -199,7 +209,7 @@ def polished(row: dict, trials: int, model) -> dict:
     t0 = time.perf_counter()
     climb = hill_climb(Problem(model, row["start"], row["end"], row["budget"]), row["path"],
                        np.random.default_rng(row["seed"]).spawn(1)[0], trials,
-                       shift=make_options("rl", **cell["options"]).polish_shift)
+                       rule=make_options("rl", **cell["options"]).climb_rule())
     return {**cell, "mi": climb.mi, "cost": model.world.check_path(climb.path),
             "wall_s": row["wall_s"] + time.perf_counter() - t0, "path": climb.path, "complete": True,
             "effort": row["effort"] + trials, "derived_from": paper.cell_id(row)}  # walks: its trials on top
@@ -233,9 +243,9 @@ class ReplayMismatch(UserError):
     """A kept run's climb, replayed here, does not end at its kept walk (another kind of processor)."""
 
 
-CLIMB_ONLY = ("polish_shift",)
-"""RL options that change only the climb once training has ended: not the training, nor the walks
-the climb starts from, nor its number of trials"""
+CLIMB_ONLY = tuple(sorted(f"polish_{name}" for name in ClimbRule._fields))
+"""RL options that change only the climb once training has ended (``rl.CLIMB_RULE_OPTIONS``, one per
+field of ``ClimbRule``): not the training, nor the walks the climb starts from, nor its number of trials"""
 
 
 def reclimbed_cell(row: dict, changes: dict) -> dict:
@@ -266,7 +276,7 @@ def reclimbed(row: dict, changes: dict, model) -> dict:
     def climb(options: dict) -> tuple[list, int, float]:
         t0 = time.perf_counter()
         climbs = climb_each(problem, kept["start_walks"], np.random.default_rng(row["seed"]).spawn(1)[0],
-                            kept["trials"], shift=make_options("rl", **options).polish_shift)
+                            kept["trials"], rule=make_options("rl", **options).climb_rule())
         return climbs, max(range(len(climbs)), key=lambda i: climbs[i].mi), time.perf_counter() - t0
 
     again, won, again_s = climb(row["options"])

@@ -752,7 +752,9 @@ def cmd_run(args) -> None:
     say(f"[1/3] planning with {args.planner} on {args.world} <{args.start}, {args.end}, {args.budget:g} m>")
     plan_args = argparse.Namespace(**{**vars(args), "out": str(plan_path), "json": False, "time_limit": None,
                                       "checkpoint": None, "resume": None, "polish": None, "polish_share": None,
-                                      "polish_from": None, "polish_shift": None, "imitate_elites": None, "go_explore": None})
+                                      "polish_from": None, "polish_shift": None, "polish_fresh": None,
+                                      "polish_distinct": None, "polish_anneal": None, "imitate_elites": None,
+                                      "go_explore": None})
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         cmd_plan(plan_args, (world, kernel))
@@ -1005,6 +1007,15 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--polish-shift", type=float, default=None,
                    help="rl: the share of the climb's trials that cut one part of the walk short and spend what it "
                    "saved on a detour elsewhere (default 0: the GA's mutation alone)")
+    q.add_argument("--polish-fresh", action=argparse.BooleanOptionalAction, default=None,
+                   help="rl: the climb's detours prefer vertices the rest of the walk does not visit (default; "
+                   "--no-polish-fresh: the GA's detour, which avoids only its own)")
+    q.add_argument("--polish-distinct", action=argparse.BooleanOptionalAction, default=None,
+                   help="rl: each climbing trial scores a walk the climb has not scored before (default; "
+                   "--no-polish-distinct: a trial that draws one is spent unscored)")
+    q.add_argument("--polish-anneal", type=float, default=None,
+                   help="rl: the climb's first annealing temperature T [nats], falling to 0 (a walk d nats worse is "
+                   "taken with probability exp(-d / T); default 0.05; 0: strict gains only)")
     q.add_argument("--imitate-elites", type=int, default=None,
                    help="rl: self-imitate the best walks of this many basins (default 3; 1: the best walk only)")
     q.add_argument("--go-explore", type=int, default=None,

@@ -45,6 +45,16 @@ def v1(**over) -> dict:
     return beyond_defaults("rl", {**RLOptions.V1, **over})
 
 
+def v2(**over) -> dict:
+    """The RL options of a run of the v2 defaults (the defaults from 2026-12-18 to 2026-12-24, whose
+    climb was the classic one: ``RLOptions.V2``) with ``over``, in today's terms, as a kept run's
+    cell names them."""
+    from robot_ipp.planners import beyond_defaults
+    from robot_ipp.planners.rl import RLOptions
+
+    return beyond_defaults("rl", {**RLOptions.V2, **over})
+
+
 def start_foreground_job(argv: list[str], **kw) -> subprocess.Popen:
     """Start ``argv`` as a terminal's foreground job would run: in its own process group (so
     ``ctrl_c`` reaches it and its workers together, as Ctrl-C does) and with SIGINT's default

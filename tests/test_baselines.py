@@ -6,6 +6,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from robot_ipp.env import BUDGET_EPS
 from robot_ipp.errors import UserError
 from robot_ipp.planners import REGISTRY, Problem, check_answer, make_options, run_planner
 from robot_ipp.planners.genetic import _GA, GAOptions
@@ -562,12 +563,12 @@ def test_shift_reaches_the_optimum_from_more_starts_than_the_mutation_alone(mode
     """On area_one <0, 26, 25 m> (brute-force optimum known), 60-trial climbs from 40 random
     full-budget walks: with half the trials shifts (``shift=0.5``) more of them end at the optimum
     than with the GA's mutation alone (measured: 11 against 7)."""
-    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
 
     problem, best = Problem(model, 0, 26, 25.0), optima[(26, 25.0)].mi
     space = WalkSpace(problem)
     starts = [space.random_walk(0, 26, 25.0, np.random.default_rng(100 + k)) for k in range(40)]
-    reached = {shift: sum(hill_climb(problem, w, np.random.default_rng(k), 60, shift=shift).mi >= best - 1e-9
+    reached = {shift: sum(hill_climb(problem, w, np.random.default_rng(k), 60, rule=ClimbRule(shift=shift)).mi >= best - 1e-9
                           for k, w in enumerate(starts)) for shift in (0.0, 0.5)}
     assert reached[0.5] >= reached[0.0] + 2 and reached[0.5] < 40, reached
 
@@ -575,24 +576,24 @@ def test_shift_reaches_the_optimum_from_more_starts_than_the_mutation_alone(mode
 @pytest.mark.parametrize("shift", [0.0, 0.5])
 @pytest.mark.parametrize("end,budget", [(0, 22.0), (26, 25.0)])
 def test_hill_climb_never_falls_stays_valid_and_stays_below_the_optimum(model, optima, end, budget, shift):
-    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
 
     problem = Problem(model, 0, end, budget)
     start = WalkSpace(problem).random_walk(0, end, 0.8 * budget, np.random.default_rng(1))  # slack left to use
-    climb = hill_climb(problem, start, np.random.default_rng(2), 400, shift=shift)
+    climb = hill_climb(problem, start, np.random.default_rng(2), 400, rule=ClimbRule(shift=shift))
     check_answer(problem, climb.path)
     assert climb.mi == pytest.approx(model.f_direct(climb.path), rel=1e-9)
     f = [model.f(start)] + [s[1] for s in climb.steps]
     assert all(b > a for a, b in zip(f, f[1:])) and climb.mi == f[-1] and len(climb.steps) >= 1
     assert climb.mi <= optima[(end, budget)].mi + 1e-9
-    assert hill_climb(problem, start, np.random.default_rng(2), 400, shift=shift) == climb  # seeded
-    assert hill_climb(problem, start, np.random.default_rng(2), 0, shift=shift) == (list(start), model.f(start), [])
+    assert hill_climb(problem, start, np.random.default_rng(2), 400, rule=ClimbRule(shift=shift)) == climb  # seeded
+    assert hill_climb(problem, start, np.random.default_rng(2), 0, rule=ClimbRule(shift=shift)) == (list(start), model.f(start), [])
     last, seen = climb.steps[-1][0], []  # a stop before the last step's trial: the climb of that many trials
     stopped = hill_climb(problem, start, np.random.default_rng(2), 400, lambda t, f: seen.append((t, f)) or t == last,
-                         shift=shift)
-    assert stopped == hill_climb(problem, start, np.random.default_rng(2), last, shift=shift) != climb
+                         rule=ClimbRule(shift=shift))
+    assert stopped == hill_climb(problem, start, np.random.default_rng(2), last, rule=ClimbRule(shift=shift)) != climb
     assert [t for t, _ in seen] == list(range(last + 1))  # asked before each trial, told the best so far
-    assert [f for _, f in seen] == [hill_climb(problem, start, np.random.default_rng(2), t, shift=shift).mi
+    assert [f for _, f in seen] == [hill_climb(problem, start, np.random.default_rng(2), t, rule=ClimbRule(shift=shift)).mi
                                     for t in range(last + 1)]
 
 
@@ -600,7 +601,7 @@ def test_hill_climb_without_shift_draws_as_the_mutation_alone(model):
     """shift=0 makes no draw of its own: the climb is trial after trial of ``WalkSpace.mutate``
     (written out here), so the climbs kept from before the shift existed replay as they ran; a
     shift of 1 makes every trial a shift."""
-    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
 
     problem = Problem(model, 0, 26, 25.0)
     space = WalkSpace(problem)
@@ -617,7 +618,130 @@ def test_hill_climb_without_shift_draws_as_the_mutation_alone(model):
                 seen.add(cand)
                 if model.f(list(cand)) > f_best:
                     best, f_best = cand, model.f(list(cand))
-        assert hill_climb(problem, list(start), np.random.default_rng(5), 150, shift=shift).path == list(best)
+        assert hill_climb(problem, list(start), np.random.default_rng(5), 150, rule=ClimbRule(shift=shift)).path == list(best)
+
+
+def _counting(model):
+    """The reward model, and the list of every walk its f_D is asked for (in order)."""
+    from types import SimpleNamespace
+
+    asked: list[tuple[int, ...]] = []
+    return SimpleNamespace(world=model.world, f=lambda walk: asked.append(tuple(walk)) or model.f(walk)), asked
+
+
+def test_a_fresh_detour_prefers_vertices_the_rest_of_the_walk_leaves_unvisited(model):
+    """``mutate(fresh=True)``: the same sub-walk as the GA's mutation (replayed draws), its detour the
+    random walk that counts the rest of the walk as visited; each step of that detour (checked by
+    hand, feasibility recomputed from the edge lengths) goes to a vertex neither the rest of the walk
+    nor the detour has visited whenever a feasible one exists. Over 200 draws on a full-budget walk,
+    the GA's detours pass 52 vertices of the rest of the walk and the fresh ones 4."""
+    problem = Problem(model, 0, 26, 25.0)
+    space, world = WalkSpace(problem), model.world
+    walk = tuple(space.random_walk(0, 26, 25.0, np.random.default_rng(0)))
+    revisits = {False: 0, True: 0}
+    for k in range(200):
+        for fresh in (False, True):
+            got = space.mutate(walk, 25.0, np.random.default_rng(k), fresh)
+            check_answer(problem, list(got))
+            replay = np.random.default_rng(k)
+            i, j = sorted(int(x) for x in replay.choice(len(walk), size=2, replace=False))
+            rest = {*walk[:i], *walk[j + 1:]}
+            left = 25.0 - (world.check_path(list(walk)) - world.check_path(list(walk[i:j + 1])))
+            detour = space.random_walk(walk[i], walk[j], left, replay, rest if fresh else ())
+            assert got == (walk if detour is None else walk[:i] + tuple(detour) + walk[j + 1:])
+            if detour is None:
+                continue
+            revisits[fresh] += sum(v in rest for v in detour[1:-1])
+            if fresh:  # the step rule, by hand
+                budget, seen = left + BUDGET_EPS, {*rest, detour[0]}
+                for u, a in zip(detour[:-1], detour[1:]):
+                    feasible = [b for b in world.neighbours[u] if b != walk[j] and b != 26 and
+                                world.edge_length[(u, b)] + space.dist[b, walk[j]] <= budget]
+                    if any(b not in seen for b in feasible):
+                        assert a not in seen, (u, a)
+                    budget -= world.edge_length[(u, a)]
+                    seen.add(a)
+    assert revisits == {False: 52, True: 4}
+
+
+def test_a_distinct_climb_scores_a_new_walk_every_trial(model):
+    """``ClimbRule(distinct=True)``: f_D is asked for the start and then once per trial, never twice
+    for a walk, until a trial's ``REDRAWS`` draws are all walks scored before (near a local optimum,
+    late in a long climb). The classic climb spends trials on mutants scored before: of 100 trials
+    it scores 42 walks, of 300 80 (distinct: 100 and 248)."""
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
+
+    counting, asked = _counting(model)
+    problem = Problem(counting, 0, 26, 25.0)
+    start = WalkSpace(problem).random_walk(0, 26, 25.0, np.random.default_rng(3))
+    scored = {}
+    for rule in (ClimbRule(), ClimbRule(distinct=True)):
+        for trials in (100, 300):
+            asked.clear()
+            climb = hill_climb(problem, start, np.random.default_rng(4), trials, rule=rule)
+            assert len(set(asked)) == len(asked) and asked[0] == tuple(start)
+            assert climb.mi == max(model.f(list(w)) for w in asked) and tuple(climb.path) in asked
+            scored[rule.distinct, trials] = len(asked) - 1
+    assert scored == {(False, 100): 42, (False, 300): 80, (True, 100): 100, (True, 300): 248}
+
+
+def test_a_distinct_climb_ends_when_its_neighbourhood_is_used_up(model):
+    """Where only a few walks fit (area_one <0, 1, 2.5 m>: the edge and its short detours), a distinct
+    climb scores each of them once and then spends each trial's ``REDRAWS`` draws unscored: it ends,
+    and scores no more walks than exist."""
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
+
+    counting, asked = _counting(model)
+    problem = Problem(counting, 0, 1, 2.5)
+    complete = run_planner("brute", Problem(model, 0, 1, 2.5), np.random.default_rng(0))
+    climb = hill_climb(problem, [0, 1], np.random.default_rng(0), 200, rule=ClimbRule(distinct=True))
+    assert len(asked) <= complete.extra["walks"] < 200
+    assert climb.mi == pytest.approx(complete.mi, rel=1e-12)
+
+
+def test_an_annealing_climb_takes_worse_walks_and_answers_the_best_it_scored(model):
+    """``ClimbRule(anneal=T)``, written out here: a mutant of the current walk that is worse by delta
+    is taken with probability exp(delta / T_t), T_t = T (1 - t / trials), one draw made for it; the
+    answer and the steps are of the best walk scored. The current walk does fall below the best."""
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
+
+    problem = Problem(model, 0, 26, 25.0)
+    space = WalkSpace(problem)
+    start = tuple(space.random_walk(0, 26, 25.0, np.random.default_rng(3)))
+    rule, trials = ClimbRule(anneal=0.2), 200
+    rng, cur, best, seen = np.random.default_rng(6), start, start, {start: model.f(list(start))}
+    steps, fell = [], 0
+    for t in range(trials):
+        cand = space.mutate(cur, 25.0, rng)
+        if cand in seen:
+            continue
+        f = seen[cand] = model.f(list(cand))
+        if f > seen[cur] or rng.random() < np.exp((f - seen[cur]) / (0.2 * (1 - t / trials))):
+            cur = cand
+        fell += seen[cur] < seen[best]
+        if f > seen[best]:
+            best = cand
+            steps.append((t, f))
+    climb = hill_climb(problem, list(start), np.random.default_rng(6), trials, rule=rule)
+    assert (climb.path, climb.mi, climb.steps) == (list(best), seen[best], steps)
+    assert fell > 10 and climb.mi >= seen[start]
+
+
+def test_the_climbs_rule_reaches_the_optimum_from_more_starts(model, optima):
+    """On area_one <0, 26, 25 m> (brute-force optimum known), 60-trial climbs from 40 random
+    full-budget walks, the same generators: the RL defaults' rule (fresh detours, distinct trials,
+    annealing from 0.05 nats) ends at the optimum from 23, fresh detours alone 10, distinct trials
+    alone 15, the classic climb 7 (measured)."""
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
+
+    problem, best = Problem(model, 0, 26, 25.0), optima[(26, 25.0)].mi
+    space = WalkSpace(problem)
+    starts = [space.random_walk(0, 26, 25.0, np.random.default_rng(100 + k)) for k in range(40)]
+    reached = {rule: sum(hill_climb(problem, w, np.random.default_rng(k), 60, rule=rule).mi >= best - 1e-9
+                         for k, w in enumerate(starts))
+               for rule in (ClimbRule(), ClimbRule(fresh=True), ClimbRule(distinct=True),
+                            ClimbRule(fresh=True, distinct=True, anneal=0.05))}
+    assert list(reached.values()) == [7, 10, 15, 23]
 
 
 CUT_WORLDS = {  # v_t cuts the graph: every walk from one side to the other would pass it
@@ -822,7 +946,7 @@ def test_hill_climb_keeps_strict_gains_only():
     records no step, however many distinct walks it tries."""
     from types import SimpleNamespace
 
-    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
     from robot_ipp.world import load_world as load
 
     world = load("area_one")
@@ -830,17 +954,17 @@ def test_hill_climb_keeps_strict_gains_only():
     problem = Problem(flat, 0, 26, 30.0)
     start = WalkSpace(problem).random_walk(0, 26, 30.0, np.random.default_rng(0))
     assert hill_climb(problem, start, np.random.default_rng(1), 100) == (start, 1.0, [])
-    assert hill_climb(problem, start, np.random.default_rng(1), 100, shift=0.5) == (start, 1.0, [])
+    assert hill_climb(problem, start, np.random.default_rng(1), 100, rule=ClimbRule(shift=0.5)) == (start, 1.0, [])
 
 
 def test_hill_climb_of_a_walk_of_one_vertex_returns_it(model):
     """A tour's walk [v_s] (v_s = v_t) has no sub-walk to mutate: the climb returns it unchanged,
     whatever the trials, rather than drawing two positions of one."""
-    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.planners.local_search import ClimbRule, hill_climb
 
     problem = Problem(model, 0, 0, 10.0)
     assert hill_climb(problem, [0], np.random.default_rng(0), 50) == ([0], model.f([0]), [])
-    assert hill_climb(problem, [0], np.random.default_rng(0), 50, shift=1.0) == ([0], model.f([0]), [])
+    assert hill_climb(problem, [0], np.random.default_rng(0), 50, rule=ClimbRule(shift=1.0)) == ([0], model.f([0]), [])
 
 
 # ------------------------------------------------------------------------------ brute force, against a plain search

@@ -112,7 +112,9 @@ def test_an_option_at_its_neutral_value_leaves_the_fingerprint_as_it_was(monkeyp
     assert rl.RLOptions.NEUTRAL == {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                    "archive_cells": 10, "go_explore_end": 1.0, "go_explore_learn_return": True,
                                    "go_explore_start": 0.0, "go_explore_from": "archive", "go_explore_min_steps": 0.0,
-                                   "polish": 0, "polish_share": 0.0, "polish_from": "best", "polish_shift": 0.0, "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0,
+                                   "polish": 0, "polish_share": 0.0, "polish_from": "best", "polish_shift": 0.0,
+                                   "polish_fresh": False, "polish_distinct": False, "polish_anneal": 0.0,
+                                   "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0,
                                    "coverage_input": False}
     base = options_fingerprint("rl", episodes=5000, eps_spread=1.0)
     assert options_fingerprint("rl", episodes=5000, eps_spread=4.0) != base

@@ -2,6 +2,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -101,6 +102,24 @@ def test_plan_rl_polish_records_the_climb(capsys, area_one):
     assert rc == 0, err
     shifted = json.loads(text)["polish"]
     assert shifted["mi_before"] == plain["mi"] and shifted["steps"] != plan["polish"]["steps"]  # the option reached the climb
+    # the climb's rule: today's by default, the classic climb with the three flags (each the hill climb of
+    # the trained answer with the run's spawned generator, recomputed here)
+    from robot_ipp.planners import Problem
+    from robot_ipp.planners.local_search import CLASSIC, hill_climb
+    from robot_ipp.planners.rl import RLOptions
+
+    problem = Problem(RewardModel.for_world(area_one, "paper"), 0, 26, 30.0)
+    best = [*common, "--polish", "300", "--polish-from", "best"]  # one climb, from the trained answer
+    rc, text, err = run(capsys, *best)
+    assert rc == 0, err
+    today = json.loads(text)
+    rc, text, err = run(capsys, *best, "--no-polish-fresh", "--no-polish-distinct", "--polish-anneal", "0")
+    assert rc == 0, err
+    classic = json.loads(text)
+    for got, rule in ((today, RLOptions().climb_rule()), (classic, CLASSIC)):
+        again = hill_climb(problem, plain["path"], np.random.default_rng(4).spawn(1)[0], 300, rule=rule)
+        assert (got["path"], got["polish"]["steps"]) == (again.path, [list(t) for t in again.steps])
+    assert classic["polish"]["steps"] != today["polish"]["steps"]
     rc, text, err = run(capsys, *common, "--polish", "300", "--imitate-elites", "3", "--polish-from", "elites")
     assert rc == 0, err
     basins = json.loads(text)["polish"]  # the best walk's climb first, then the runner-up basins'
@@ -139,6 +158,10 @@ def test_plan_rl_imitate_elites_and_go_explore_reach_the_planner(capsys, tmp_pat
         (["--start", "0", "--end", "0", "--budget", "20", "--go-explore", "-1"], "go_explore (--go-explore) must be an integer >= 0"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish-from", "all"], "--polish-from: invalid choice: 'all'"),
         (["--start", "0", "--end", "0", "--budget", "20", "--polish-shift", "2"], "polish_shift (--polish-shift) must be in [0, 1]"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish-anneal", "-1"],
+         "polish_anneal (--polish-anneal) must be >= 0 and finite"),
+        (["--start", "0", "--end", "0", "--budget", "20", "--polish-anneal", "inf"],
+         "polish_anneal (--polish-anneal) must be >= 0 and finite"),
     ],
 )
 def test_plan_bad_input(capsys, argv, message):
@@ -156,9 +179,13 @@ FOREIGN_OPTIONS = [
     (["--planner", "policy", "--episodes", "10"], "--episodes (rl, rl-naive) is not an option of the policy planner"),
     (["--planner", "greedy", "--device", "cpu"], "--device (rl, rl-naive, policy) is not an option of the greedy planner"),
 ]
+PLAN_ONLY_FOREIGN = [  # the climb's rule is a flag of plan's alone (run plans with the defaults' climb)
+    (["--planner", "ga", "--no-polish-fresh"], "--polish-fresh (rl, rl-naive) is not an option of the ga planner"),
+    (["--planner", "policy", "--polish-anneal", "0.1"], "--polish-anneal (rl, rl-naive) is not an option of the policy planner"),
+]
 
 
-@pytest.mark.parametrize("command, argv, message", [("plan", *c) for c in FOREIGN_OPTIONS]
+@pytest.mark.parametrize("command, argv, message", [("plan", *c) for c in FOREIGN_OPTIONS + PLAN_ONLY_FOREIGN]
                          + [("run", *c) for c in FOREIGN_OPTIONS if "--time-limit" not in c[0]])  # run has no --time-limit
 def test_an_option_of_another_planner_is_refused_not_ignored(capsys, tmp_path, command, argv, message):
     """Options the chosen planner has not are one line and exit 2 before any work, in `plan` and

@@ -86,12 +86,12 @@ def test_spread_with_shifts_climbs_the_same_starts_with_each_shift(tmp_path, cap
     0.5 differs); the last line gives each shift's mean over the runs; --shifts without --spread,
     or out of [0, 1], is one line."""
     row = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)[1]  # the 100 m tour's seed 1
-    assert climbs.own_shift(row) == 0.0 and (row["end"], row["budget"], row["seed"]) == (0, 100.0, 1)
-    row["polish"]["trials"] = 90  # where shift 0.5 climbs higher than 0 with these two generators
+    assert climbs.own_rule(row).shift == 0.0 and (row["end"], row["budget"], row["seed"]) == (0, 100.0, 1)
+    row["polish"]["trials"] = 90  # where shift 0.5 climbs elsewhere than 0 with these two generators
     (tmp_path / "area_two-0-0-B100-rl-episodes10000-s0.json").write_text(json.dumps(row))
     climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2", "--shifts", "0", "0.5"])
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 4 and " other climbs with polish_shift=0 " in out[0] and " with polish_shift=0.5 " in out[1]
+    assert len(out) == 5 and " other climbs with polish_shift=0 " in out[0] and " with polish_shift=0.5 " in out[1]
     model = RewardModel.for_world(area_two, "paper")
     for line, shift in zip(out[:2], (0.0, 0.5)):
         others = climbs.other_climbs(model, row, [1, 2], shift)
@@ -99,7 +99,47 @@ def test_spread_with_shifts_climbs_the_same_starts_with_each_shift(tmp_path, cap
     assert climbs.other_climbs(model, row, [1, 2], 0.0) == climbs.other_climbs(model, row, [1, 2])  # the run's own
     assert climbs.other_climbs(model, row, [1, 2], 0.5) != climbs.other_climbs(model, row, [1, 2], 0.0)
     assert out[3].startswith("mean of the other climbs over the runs: polish_shift=0 ")
+    gap = np.mean(climbs.other_climbs(model, row, [1, 2], 0.5)) - np.mean(climbs.other_climbs(model, row, [1, 2], 0.0))
+    assert out[4] == (f"polish_shift=0.5 against polish_shift=0: higher in {int(gap > 1e-9)} runs, lower in "
+                      f"{int(gap < -1e-9)}, {gap:+.4f} nats on average")
     for bad in (["--shifts", "0.5"], ["--spread", "--shifts", "1.5"]):
         with pytest.raises(SystemExit) as e:
             climbs.main([*bad, "--cells", str(tmp_path)])
         assert e.value.code == 2 and "--shifts goes with --spread" in capsys.readouterr().err
+
+
+def test_spread_with_rules_climbs_the_same_starts_with_each_rule(tmp_path, capsys, area_two):
+    """``--spread --rules classic polish_anneal=0``: the other climbs once per rule with the same
+    generators, each what ``other_climbs`` gives with that ``ClimbRule`` (``classic`` the climb before
+    2026-12-24; ``polish_anneal=0`` the run's own rule without annealing); the summary gives each
+    rule's mean and the runs where the second is above and below the first. Bad rules are one line."""
+    from robot_ipp.planners.local_search import CLASSIC
+
+    row = climbs.kept_walks(climbs.SPREAD_WALKS, climbs.SPREAD_PATTERN)[1]
+    row["polish"]["trials"] = 90
+    (tmp_path / "area_two-0-0-B100-rl-episodes10000-s0.json").write_text(json.dumps(row))
+    climbs.main(["--spread", "--cells", str(tmp_path), "--seeds", "1", "2", "--rules", "classic", "polish_anneal=0"])
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 5 and " other climbs with classic " in out[0] and " with polish_anneal=0 " in out[1]
+    model = RewardModel.for_world(area_two, "paper")
+    own = climbs.own_rule(row)
+    assert own.fresh and own.distinct and own.anneal > 0  # the defaults' own rule
+    rules = (CLASSIC, own._replace(anneal=0.0))
+    means = []
+    for line, rule in zip(out[:2], rules):
+        others = climbs.other_climbs(model, row, [1, 2], rule=rule)
+        means.append(np.mean(others))
+        assert f"{min(others):.4f}-{max(others):.4f} (mean {np.mean(others):.4f})" in line
+    assert out[3] == f"mean of the other climbs over the runs: classic {means[0]:.4f}, polish_anneal=0 {means[1]:.4f}"
+    up = int(means[1] - means[0] > 1e-9)
+    assert out[4] == (f"polish_anneal=0 against classic: higher in {up} runs, lower in {int(means[1] - means[0] < -1e-9)}, "
+                      f"{means[1] - means[0]:+.4f} nats on average")
+    for bad, message in ((["--rules", "classic"], "--rules goes with --spread"),
+                         (["--spread", "--rules", "classic", "--shifts", "0"], "--rules goes with --spread"),
+                         (["--spread", "--rules", "anneal=1"], "--rules takes 'classic' or key=value"),
+                         (["--spread", "--rules", "polish_anneal=hot"], "polish_anneal takes a JSON value"),
+                         (["--spread", "--rules", "polish_anneal=-1"], "polish_anneal (--polish-anneal) must be >= 0")):
+        with pytest.raises(SystemExit) as e:
+            climbs.main([*bad, "--cells", str(tmp_path)])
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and message in err and len(err.strip().splitlines()) == 1, err

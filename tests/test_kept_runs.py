@@ -4,6 +4,7 @@ of the paper's comparison) and the script that keeps them."""
 import gzip
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,10 +14,10 @@ from scipy import stats
 from robot_ipp.bench import paper
 from robot_ipp.bench.paper import cpu_model
 from robot_ipp.errors import UserError
-from robot_ipp.planners import Problem, beyond_defaults, check_answer
+from robot_ipp.planners import Problem, beyond_defaults, check_answer, make_options
 from robot_ipp.planners.rl import torch_cpu
 from robot_ipp.reward import RewardModel
-from tests.conftest import BENCH, load_benchmark, v1
+from tests.conftest import BENCH, load_benchmark, v1, v2
 
 rl_variants = load_benchmark("rl_variants")
 
@@ -290,19 +291,23 @@ def reclimbed_rows() -> list[tuple[Path, dict, dict]]:
     return out
 
 
-def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models):
-    """Every cell derived by ``reclimb`` (``polish_shift=0.5`` of the comparison table's RL rows and
-    of the seeds beyond the paper's five) shares its kept run's training, the walks its climb starts
+@pytest.mark.parametrize("group,moved_on_area_one", [("v2 + polish_shift=0.5", 1), ("(defaults)", 1)])
+def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models, group, moved_on_area_one):
+    """Every cell derived by ``reclimb`` shares its kept run's training, the walks its climb starts
     from and the climb's trials, differs from it only in climb-only options, never ends below the
-    trained answer; two of them (area_one: the one whose answer the shift moved, and one it did not)
-    are derived again here and give the kept cell's walk and winning start, and each start's MI
-    before and after its climb (MIs to 1e-12 relative: on another processor, e.g. one with AVX-512,
-    numpy rounds the last bits differently). A tour and the same tour driven the other way take
-    the same samples, so their MIs differ in the last bits only, and which of them a climb ends
-    at, and so which start wins, is then that processor's rounding: the 30 m tour's seed 0 ends at
-    its kept walk reversed, won by another start, on a Zen 5 AVX-512 machine (2026-12-24)."""
-    rows = reclimbed_rows()
-    assert len(rows) >= 115  # the table's 100 RL rows and 15 more seeds
+    trained answer. Two groups, each of the comparison table's 100 RL rows of the v2 defaults and the
+    15 seeds beyond the paper's five: ``polish_shift=0.5`` on them, and today's defaults (the climb's
+    rule of 2026-12-24 on them: the table's RL rows). Of each group, two area_one cells (one whose answer
+    the change moved, and one it did not) are derived again here and give the kept cell's walk and
+    winning start, and each start's MI before and after its climb (MIs to 1e-12 relative: on another
+    processor, e.g. one with AVX-512, numpy rounds the last bits differently). A tour and the same
+    tour driven the other way take the same samples, so their MIs differ in the last bits only, and
+    which of them a climb ends at, and so which start wins, is then that processor's rounding: the
+    30 m tour's seed 0 ends at its kept walk reversed, won by another start, on a Zen 5 AVX-512
+    machine (2026-12-24)."""
+    rows = [(p, row, src) for p, row, src in reclimbed_rows() if rl_variants.options_label(row["options"]) == group]
+    assert len(rows) == 115  # the table's 100 RL rows and 15 more seeds
+    assert all(rl_variants.options_label(src["options"]) == "(v2 defaults)" for _, _, src in rows)
     only = set(rl_variants.CLIMB_ONLY)
     for _, row, src in rows:
         assert {k: v for k, v in row["options"].items() if k not in only} == \
@@ -313,9 +318,10 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
         assert row["mi"] >= row["polish"]["mi_before"]
     area_one = [(row, src) for _, row, src in rows if row["world"] == "area_one"]
     moved = [(row, src) for row, src in area_one if row["path"] != src["path"]]
-    assert len(moved) == 1  # the 40 m non-tour's seed 0; and one that stayed
-    for row, src in moved + [area_one[0]]:
-        again = rl_variants.reclimbed(src, {k: v for k, v in row["options"].items() if k in only}, models[row["world"]])
+    assert len(moved) == moved_on_area_one
+    for row, src in moved[:1] + [area_one[0]]:
+        changes = {k: getattr(make_options("rl", **row["options"]), k) for k in only}
+        again = rl_variants.reclimbed(src, changes, models[row["world"]])
         same_kind = (cpu_model(), torch_cpu()) == (row["cpu"], row["torch_cpu"])  # the kind of machine that derived it
         if again["path"] == row["path"] or same_kind:
             assert (again["path"], again["polish"]["won"]) == (row["path"], row["polish"]["won"])
@@ -330,18 +336,19 @@ def test_each_reclimbed_cell_is_its_kept_runs_training_with_another_climb(models
 def test_reclimb_command_derives_each_cell_once_and_only_from_climb_only_changes(models, tmp_path, capsys):
     import shutil
 
-    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000} and "B30" in p.stem)
+    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000, **v2()} and "B30" in p.stem)
     (tmp_path / "cells").mkdir()
     shutil.copy(src, tmp_path / "cells" / src.name)
     baseline = BENCH / "runs" / "cells" / "area_one-0-26-B30-rg-s0.json"  # not an RL run: left alone
     shutil.copy(baseline, tmp_path / "cells" / baseline.name)
     rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--out", str(tmp_path)])  # of the defaults' runs
-    derived = tmp_path / "cells" / src.name.replace("-s", "-polish_shift0.5-s")
+    derived = tmp_path / "cells" / src.name.replace("-s0", "-polish_shift0.5-s0")
     assert derived.exists() and capsys.readouterr().out.count("->") == 1
     row = json.loads(src.read_text())
     assert json.loads(derived.read_text())["path"] == rl_variants.reclimbed(row, {"polish_shift": 0.5}, models["area_one"])["path"]
     stamp = derived.stat().st_mtime_ns
-    rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--of", "--out", str(tmp_path)])
+    rl_variants.main(["reclimb", "--set", "polish_shift=0.5", "--of", *(f"{k}={json.dumps(v)}" for k, v in v2().items()),
+                      "--out", str(tmp_path)])
     rl_variants.main(["reclimb", "--set", "polish_shift=0", "--out", str(tmp_path)])  # no change: nothing derived
     assert capsys.readouterr().out == "" and derived.stat().st_mtime_ns == stamp  # read back, not climbed again
     for bad in (["--set", "imitate_elites=2"], [], ["--set", "polish_shift=2"]):
@@ -354,7 +361,7 @@ def test_reclimb_command_derives_each_cell_once_and_only_from_climb_only_changes
 def test_reclimb_refuses_a_run_whose_climb_does_not_replay_to_its_walk(models):
     """A kept run whose climb, replayed here, ends elsewhere (here: its tour stored the other way round,
     as if a near-tie had fallen otherwise on this processor) is one line naming where it was planned."""
-    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000} and "0-0-B30" in p.stem)
+    src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000, **v2()} and "0-0-B30" in p.stem)
     row = json.loads(src.read_text())
     row["path"] = row["path"][::-1]
     with pytest.raises(rl_variants.ReplayMismatch, match=r"not at its kept walk .* planned on .*near-tie"):
@@ -366,7 +373,7 @@ def test_reclimb_command_derives_the_others_and_exits_2_naming_the_refused(tmp_p
     derived, the refused one is said on stdout and named in the one error line, exit 2."""
     (tmp_path / "cells").mkdir()
     for stem in ("0-0-B30", "0-26-B30"):
-        src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000} and stem in p.stem)
+        src = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000, **v2()} and stem in p.stem)
         row = json.loads(src.read_text())
         if stem == "0-0-B30":
             row["path"] = row["path"][::-1]
@@ -378,7 +385,7 @@ def test_reclimb_command_derives_the_others_and_exits_2_naming_the_refused(tmp_p
     assert e.value.code == 2 and len(err.strip().splitlines()) == 1 and "1 run(s) not derived" in err and bad in err
     assert out.count("->") == 1 and out.count("skipped ") == 1
     assert [p.name for p in (tmp_path / "cells").glob("*polish_shift0.5*")] == \
-        ["area_one-0-26-B30-rl-episodes5000-polish_shift0.5-s0.json"]
+        ["area_one-0-26-B30-rl-episodes5000-polish_anneal0-polish_distinctFalse-polish_freshFalse-polish_shift0.5-s0.json"]
 
 
 def test_compare_pairs_kept_runs_with_their_reruns(tmp_path, capsys):
@@ -457,10 +464,10 @@ def test_the_readmes_comparison_is_the_kept_runs_table_bold_counts_and_losses_in
         if complete.get(key):
             optimum += sum(abs(v - by["brute"][0]) <= 1e-9 * by["brute"][0] for v in by["rl"])
             runs += len(by["rl"])
-    assert len(mi) == 20 and best == 17 and (optimum, runs, sum(complete.values())) == (29, 30, 6)
+    assert len(mi) == 20 and best == 20 and (optimum, runs, sum(complete.values())) == (30, 30, 6)
     assert f"**RL is best (or tied) in {best} of 20 configurations.**" in readme
     assert f"RL equals the brute-force optimum in {optimum} of {runs} runs on the 6 configurations" in readme
-    assert len(losses) == 3 and "seed-to-seed noise):\n" + "\n".join(losses) + "\n\n" in readme
+    assert losses == [] and "Where RL loses" not in table
 
 
 def test_table_of_an_empty_folder_is_one_line_and_exit_2(capsys, tmp_path):
@@ -479,9 +486,10 @@ RETURNS_TWO = {**RETURNS, "go_explore_min_steps": 25}
 
 
 def amd_epyc_runs() -> list[dict]:
-    """The RL runs planned on the AMD EPYC machine: ``rerun_amd_epyc``'s, and the defaults' kept
-    beside the baselines (the comparison table's RL rows)."""
-    defaults = [r for r in rl_variants.kept_runs(BENCH / "runs") if rl_variants.options_label(r["options"]) == "(defaults)"]
+    """The RL runs planned on the AMD EPYC machine: ``rerun_amd_epyc``'s, and the v2 defaults' kept
+    beside the baselines (the comparison table's RL rows until 2026-12-24, whose training today's
+    rows share)."""
+    defaults = [r for r in rl_variants.kept_runs(BENCH / "runs") if rl_variants.options_label(r["options"]) == "(v2 defaults)"]
     assert len(defaults) == 100 and {r["cpu"] for r in defaults} == {"AMD EPYC"}
     return rl_variants.kept_runs(BENCH / "runs" / "rerun_amd_epyc") + defaults
 
@@ -551,7 +559,7 @@ def test_polish_from_elites_is_the_readmes_finding():
     lower; how often a runner-up basin's climb won; and at or above the best baseline's mean."""
     returns = {**RETURNS_TWO, "polish_share": 0.4}
     alone, elites = (rl_variants.options_label(v1(**o)) for o in (returns, {**returns, "polish_from": "elites"}))
-    assert elites == "(defaults)"
+    assert elites == "(v2 defaults)"
     runs = {(r["end"], r["budget"], r["seed"], rl_variants.options_label(r["options"])): r
             for r in amd_epyc_runs() if r["world"] == "area_two"}
     summary = rl_variants.kept_summary(BENCH / "runs")
@@ -607,7 +615,7 @@ def test_the_readmes_candidate_tables_are_versus_of_the_kept_runs():
     rows = amd_epyc_runs()
     for world in ("area_one", "area_two"):
         options = v1(**CANDIDATE, go_explore_min_steps=25)
-        assert options == {}  # the defaults
+        assert options == v2()  # the v2 defaults (the v1 defaults' climb was the classic one)
         table = rl_variants.versus_table(rl_variants.versus(summary, rows, world, options))
         assert table in section, world
 
@@ -631,7 +639,9 @@ def more_seeds_lines(label: str = "(defaults)") -> list[str]:
     lines = []
     for world, end, budget in LOSSES:
         rl, g = of(rows, (world, end, budget)), of(ga, (world, end, budget))
-        welch = stats.ttest_ind(rl, g, equal_var=False)
+        with warnings.catch_warnings():  # ten RL seeds at one optimum: scipy warns of their zero variance
+            warnings.filterwarnings("ignore", "Precision loss occurred in moment calculation", RuntimeWarning)
+            welch = stats.ttest_ind(rl, g, equal_var=False)
         kind = "tour" if end == 0 else "non-tour"
         lines.append(f"{world} {budget:g} m {kind}: RL {rl.mean():.4f} ± {rl.std(ddof=1):.4f} ({len(rl)} seeds), "
                      f"GA {g.mean():.4f} ± {g.std(ddof=1):.4f} ({len(g)} seeds), {100 * (rl.mean() - g.mean()) / g.mean():+.2f} %, "
@@ -642,6 +652,6 @@ def more_seeds_lines(label: str = "(defaults)") -> list[str]:
 def test_seeds_beyond_the_papers_five_are_the_readmes():
     """README (The paper's comparison, "Seeds beyond the paper's five"): each line, from the kept runs."""
     readme = (BENCH.parent / "README.md").read_text()
-    for label in ("(defaults)", "polish_shift=0.5"):  # the defaults, and their climbs replayed with the shift
+    for label in ("(defaults)", "(v2 defaults)", "v2 + polish_shift=0.5"):  # today's, the v2 defaults, and theirs shifted
         for line in more_seeds_lines(label):
             assert line in readme, line

@@ -1,3 +1,5 @@
+import itertools
+
 import numpy as np
 import pytest
 import torch
@@ -5,6 +7,7 @@ import torch
 from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError
 from robot_ipp.planners import Problem, make_options, run_planner
+from robot_ipp.planners.local_search import ClimbRule
 from robot_ipp.planners.rl import (
     BudgetContext,
     QNet,
@@ -870,7 +873,7 @@ def test_polish_from_elites_climbs_from_each_basin_with_a_share_of_the_trials(mo
     elites = [p for _, p in load_checkpoint(ck)["elites"]]
     assert len(elites) >= 2 and elites[0] == load_checkpoint(ck)["best"]["path"]  # basins, the best first
     rng, shares = np.random.default_rng(4).spawn(1)[0], {3: (101, 100, 100), 2: (151, 150)}[len(elites)]
-    climbs = [hill_climb(problem, w, rng, n) for w, n in zip(elites, shares)]
+    climbs = [hill_climb(problem, w, rng, n) for w, n in zip(elites, shares)]  # the v1 defaults' classic climb
     won = int(np.argmax([c.mi for c in climbs]))
     assert (res.path, res.mi, res.extra["polish"]["won"]) == (climbs[won].path, climbs[won].mi, won)
     assert res.extra["polish"]["starts"] == [[pytest.approx(model.f(w), rel=1e-12), c.mi] for w, c in zip(elites, climbs)]
@@ -982,15 +985,16 @@ def test_elite_options_are_checked(model, bad, message):
 
 
 def test_the_search_defaults_and_the_v1_defaults():
-    """The six search defaults (README, "The paper's comparison"), and the v1 defaults they replaced:
-    each v1 value is its option's NEUTRAL one, so a kept run of the v1 defaults that names them
+    """The search defaults (six since 2026-12-18, the climb's three since 2026-12-24: README, "The
+    paper's comparison"), and the v1 defaults they replaced: each v1 value is its option's NEUTRAL one, so a kept run of the v1 defaults that names them
     keeps the fingerprint it was saved with; go_explore_min_steps is the int 25 that kept runs name
     (a fingerprint is the options' JSON, where 25 and 25.0 differ)."""
     from robot_ipp.planners import options_fingerprint
 
     d = RLOptions()
     assert {k: getattr(d, k) for k in RLOptions.V1} == {"imitate_elites": 3, "go_explore": 2, "go_explore_from": "elites",
-                                                        "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites"}
+                                                        "go_explore_min_steps": 25, "polish_share": 0.4, "polish_from": "elites",
+                                                        "polish_fresh": True, "polish_distinct": True, "polish_anneal": 0.05}
     assert d.polish_shift == 0.0  # measured, not a default (its NEUTRAL value: the kept runs keep their fingerprints)
     assert type(d.go_explore_min_steps) is int
     assert options_fingerprint("rl", go_explore_min_steps=25.0) == options_fingerprint("rl")  # a whole number: the int
@@ -1000,25 +1004,55 @@ def test_the_search_defaults_and_the_v1_defaults():
     assert options_fingerprint("rl", episodes=5000) != "009ff8271070"
 
 
-def test_polish_shift_is_checked_and_left_out_of_the_fingerprint_of_a_run_that_does_not_climb():
-    """polish_shift in [0, 1], else one line; a run that does not climb (no polish, no share, or a
-    share that rounds to no trial) has the same fingerprint whatever polish_shift is, so the kept
-    runs that only trained keep theirs; a run that climbs has a fingerprint per shift, 0 (the
-    default) that of the runs kept before the option existed (its NEUTRAL value)."""
+CLIMB_VALUES = {"polish_shift": (0.0, 0.5, 1.0), "polish_fresh": (False, True), "polish_distinct": (False, True),
+                "polish_anneal": (0.0, 0.05, 0.1)}
+"""values of each climb-only option (``rl.CLIMB_RULE_OPTIONS``), its NEUTRAL value first"""
+
+
+@pytest.mark.parametrize("name", sorted(CLIMB_VALUES))
+def test_a_climb_option_is_left_out_of_the_fingerprint_of_a_run_that_does_not_climb(name):
+    """A run that does not climb (no polish, no share, or a share that rounds to no trial) has the
+    same fingerprint whatever the climb's rule is, so the kept runs that only trained keep theirs; a
+    run that climbs has a fingerprint per value, its NEUTRAL one that of the runs kept before the
+    option existed."""
     from robot_ipp.planners import beyond_defaults, options_fingerprint
+    from robot_ipp.planners.rl import CLIMB_RULE_OPTIONS
+
+    assert set(CLIMB_VALUES) == CLIMB_RULE_OPTIONS and CLIMB_VALUES[name][0] == RLOptions.NEUTRAL[name]
+    values = CLIMB_VALUES[name]
+    for trains in ({"polish_share": 0.0}, {"polish_share": 0.01, "episodes": 10}, RLOptions.V1):
+        prints = {options_fingerprint("rl", **{**trains, name: v}) for v in values}
+        assert len(prints) == 1 and all(name not in beyond_defaults("rl", {**trains, name: v}) for v in values)
+    for climbs in ({}, {"polish_share": 0.0, "polish": 100}):
+        prints = [options_fingerprint("rl", **{**climbs, name: v}) for v in values]
+        assert len(set(prints)) == len(values)
+        today = getattr(RLOptions(), name)
+        assert prints[values.index(today)] == options_fingerprint("rl", **climbs)
+        assert name not in beyond_defaults("rl", {**climbs, name: today})
+        other = next(v for v in values if v != today)
+        assert beyond_defaults("rl", {**climbs, name: other})[name] == other
+
+
+def test_the_climbs_rule_is_checked_and_its_defaults_changed_on_2026_12_24():
+    """polish_shift in [0, 1] and polish_anneal >= 0 and finite, else one line; today's rule is fresh
+    detours, distinct trials and annealing from 0.05 nats; the v2 defaults (``RLOptions.V2``: the
+    classic climb) keep the fingerprint of their kept runs, today's defaults have another."""
+    from robot_ipp.planners import options_fingerprint
+    from robot_ipp.planners.local_search import CLASSIC
 
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(UserError, match=r"polish_shift \(--polish-shift\) must be in \[0, 1\]"):
             check_options(RLOptions(episodes=10, polish_shift=bad))
-    for trains in ({"polish_share": 0.0}, {"polish_share": 0.01, "episodes": 10}, RLOptions.V1):
-        prints = {options_fingerprint("rl", **{**trains, "polish_shift": s}) for s in (0.0, 0.5, 1.0)}
-        assert len(prints) == 1 and "polish_shift" not in beyond_defaults("rl", {**trains, "polish_shift": 0.0})
-    for climbs in ({}, {"polish_share": 0.0, "polish": 100}):
-        prints = [options_fingerprint("rl", **{**climbs, "polish_shift": s}) for s in (0.0, 0.5, 1.0)]
-        assert len(set(prints)) == 3 and prints[0] == options_fingerprint("rl", **climbs)
-        assert beyond_defaults("rl", {**climbs, "polish_shift": 0.5})["polish_shift"] == 0.5
-        assert "polish_shift" not in beyond_defaults("rl", {**climbs, "polish_shift": 0.0})
-    assert options_fingerprint("rl", episodes=5000) == "eac3667d0bcd"  # the defaults' kept runs
+    for bad in (-0.1, float("inf"), float("nan")):
+        with pytest.raises(UserError, match=r"polish_anneal \(--polish-anneal\) must be >= 0 and finite"):
+            check_options(RLOptions(episodes=10, polish_anneal=bad))
+    assert RLOptions().climb_rule() == ClimbRule(shift=0.0, fresh=True, distinct=True, anneal=0.05)
+    for name, other in (("shift", 0.5), ("fresh", False), ("distinct", False), ("anneal", 0.2)):  # each to its own field
+        assert RLOptions(**{f"polish_{name}": other}).climb_rule() == RLOptions().climb_rule()._replace(**{name: other})
+    assert RLOptions(**RLOptions.V2).climb_rule() == CLASSIC
+    assert all(RLOptions.NEUTRAL[k] == v for k, v in RLOptions.V2.items())
+    assert options_fingerprint("rl", episodes=5000, **RLOptions.V2) == "eac3667d0bcd"  # the v2 defaults' kept runs
+    assert options_fingerprint("rl", episodes=5000) != "eac3667d0bcd"
 
 
 def test_beyond_defaults_leaves_out_an_inert_option_given_at_another_value():
@@ -1033,10 +1067,12 @@ def test_beyond_defaults_leaves_out_an_inert_option_given_at_another_value():
 
 
 def test_a_run_with_another_climb_is_the_climb_of_the_kept_runs_start_walks(model):
-    """The climb-only polish_shift changes neither the training nor the walks it climbs from, so the
-    cell of a run with shift 0.5 (a full bench-paper cell, planned here) is what
-    ``rl_variants.reclimbed`` derives from the cell of shift 0 with the same seed: the same answer,
-    climb record and effort (two configurations, each climbing to another walk than shift 0 does)."""
+    """The climb-only options change neither the training nor the walks the climb starts from, so the
+    cell of a run with other ones (a full bench-paper cell, planned here: shift 0.5, or today's rule)
+    is what ``rl_variants.reclimbed`` derives from the cell of the v2 defaults (the classic climb) with
+    the same seed: the same answer, climb record and effort (two configurations, each climbing to
+    another walk than the classic climb does). This is why the comparison table's RL rows of today's
+    defaults can be derived from the v2 defaults' kept runs."""
     import importlib.util
     from pathlib import Path
 
@@ -1046,19 +1082,20 @@ def test_a_run_with_another_climb_is_the_climb_of_the_kept_runs_start_walks(mode
     spec = importlib.util.spec_from_file_location("rl_variants", Path(__file__).parent.parent / "benchmarks" / "rl_variants.py")
     rl_variants = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(rl_variants)
-    for end, budget, seed in ((26, 30.0, 4), (0, 35.0, 1)):
+    v2, today = {"episodes": 100, **RLOptions.V2}, {k: getattr(RLOptions(), k) for k in RLOptions.V2}
+    for (end, budget, seed), change in itertools.product(((26, 30.0, 4), (0, 35.0, 1)), ({"polish_shift": 0.5}, today)):
         cell = {"world": "area_one", "start": 0, "end": end, "budget": budget, "planner": "rl", "seed": seed}
-        kept = run_cell({**cell, "options": {"episodes": 100}, "defaults": options_fingerprint("rl", episodes=100)})
-        full = run_cell({**cell, "options": {"episodes": 100, "polish_shift": 0.5},
-                         "defaults": options_fingerprint("rl", episodes=100, polish_shift=0.5)})
-        derived = rl_variants.reclimbed(kept, {"polish_shift": 0.5}, model)
+        kept = run_cell({**cell, "options": v2, "defaults": options_fingerprint("rl", **v2)})
+        options = rl_variants.reclimbed_cell(kept, change)["options"]
+        full = run_cell({**cell, "options": options, "defaults": options_fingerprint("rl", **options)})
+        derived = rl_variants.reclimbed(kept, change, model)
         assert kept["path"] != full["path"] and kept["polish"]["start_walks"] == full["polish"]["start_walks"]
         assert (derived["path"], derived["mi"], derived["polish"], derived["effort"], derived["options"], derived["defaults"]) == \
             (full["path"], full["mi"], full["polish"], full["effort"], full["options"], full["defaults"])
         assert derived["best_at"] == kept["best_at"] == full["best_at"]
         moved = {**kept, "path": full["path"]}  # a kept walk its climb does not replay to
         with pytest.raises(UserError, match="its climb replayed here ends at .* not at its kept walk"):
-            rl_variants.reclimbed(moved, {"polish_shift": 0.5}, model)
+            rl_variants.reclimbed(moved, change, model)
 
 
 def test_the_defaults_plan_any_number_of_episodes(model):

@@ -187,7 +187,7 @@ def stops_when_asked(name: str) -> bool:
 #: flag's name without its dashes
 PLAN_OPTIONS = ("episodes", "device", "checkpoint", "resume", "init_from", "init_replay", "time_limit", "generations",
                 "population", "depth", "split_step", "polish", "polish_share", "polish_from", "polish_shift",
-                "imitate_elites", "go_explore")
+                "polish_fresh", "polish_distinct", "polish_anneal", "imitate_elites", "go_explore")
 
 
 def option_name(name: str) -> str:

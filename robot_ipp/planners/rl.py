@@ -31,8 +31,11 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
   Go-Explore returns to prefixes of the runner-up basins' walks on budgets worth 25 steps or
   more (``go_explore``, ``go_explore_from="elites"``, ``go_explore_min_steps``); and local search
   on the answer within the effort (``polish_share`` of the episodes, ``polish_from="elites"``:
-  hill climbing from each kept basin's best walk once training has ended, each trial the GA's
-  mutation; ``polish`` climbs on top of the episodes instead).
+  a climb from each kept basin's best walk once training has ended, each trial the GA's
+  mutation; ``polish`` climbs on top of the episodes instead). Since 2026-12-24 the climb's
+  detours prefer vertices the rest of the walk leaves unvisited (``polish_fresh``), each trial
+  scores a walk not scored before (``polish_distinct``), and the climb anneals from 0.05 nats
+  (``polish_anneal``); before, the classic climb (``local_search.CLASSIC``), strict gains only.
 - Options measured and left off (each documented where it is defined, numbers in the README):
   per-episode rates (``eps_spread``), per-episode value noise (``q_noise``, ``q_noise_decay``),
   Go-Explore's other forms (returns to archived cells, ``go_explore_from="archive"``, or to the
@@ -45,6 +48,7 @@ The only torch importer. Section IV of Wei & Zheng, with the choices the paper l
 from __future__ import annotations
 
 import hashlib
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
@@ -60,10 +64,14 @@ from robot_ipp.env import IPPEnv
 from robot_ipp.errors import UserError, is_int, no_file
 from robot_ipp.files import replacing
 from robot_ipp.planners import RUN_ONLY_OPTIONS, PlanResult, Problem, Progress, option_name
-from robot_ipp.planners.local_search import Climb, hill_climb
+from robot_ipp.planners.local_search import CLASSIC, Climb, ClimbRule, hill_climb
 from robot_ipp.planners.replay import PrioritizedReplay
 
 CHECKPOINT_FORMAT = "robot_ipp.rl/1"
+CLIMB_RULE_OPTIONS = frozenset(f"polish_{name}" for name in ClimbRule._fields)
+"""the options that change only how the climb moves, ``polish_`` and a field of ``ClimbRule``
+(``RLOptions.climb_rule``), not the training or the climb's trials and starts: a kept run's climb
+can be replayed with others of them (``benchmarks/rl_variants.py reclimb``)"""
 DEFAULT_EPISODES = 5000
 EPS_START = 0.9
 FINE_TUNE_EPS_START = 0.3
@@ -77,23 +85,31 @@ class RLOptions:
     The six search defaults (``imitate_elites`` 3, ``go_explore`` 2 from the runner-up basins on
     walks of 25 steps or more, a climb from each basin in 40 % of the effort) replaced the "v1
     defaults" (``V1``) on 2026-12-18: with them RL is at or above the best baseline's mean in 17
-    of the paper's 20 configurations (five seeds each), 14 of 20 with v1's (README, Benchmarks)."""
+    of the paper's 20 configurations (five seeds each), 14 of 20 with v1's (README, Benchmarks).
+    On 2026-12-24 the climb's rule changed (``V2``: the "v2 defaults" climbed classically)."""
 
     NEUTRAL: ClassVar[dict] = {"eps_spread": 1.0, "q_noise": 0.0, "q_noise_decay": False, "go_explore": 0,
                                "archive_cells": 10, "go_explore_end": 1.0,
                                "go_explore_learn_return": True, "go_explore_start": 0.0,
                                "go_explore_from": "archive", "go_explore_min_steps": 0.0, "polish": 0, "polish_share": 0.0,
-                               "polish_from": "best", "polish_shift": 0.0,
+                               "polish_from": "best", "polish_shift": 0.0, "polish_fresh": False,
+                               "polish_distinct": False, "polish_anneal": 0.0,
                                "imitate_elites": 1, "elite_distance": 0.25, "elite_until": 1.0,
                                "coverage_input": False}
     """options added after benchmark results were recorded, at the value that plans as before
     (``planners.options_fingerprint`` leaves them out there)."""
 
+    V2: ClassVar[dict] = {"polish_fresh": False, "polish_distinct": False, "polish_anneal": 0.0}
+    """the "v2 defaults" (2026-12-18 to 2026-12-24) as they differ from today's: the classic climb
+    (``local_search.CLASSIC``), the values of the three climb options whose defaults changed on
+    2026-12-24 (each its ``NEUTRAL`` value). A kept run of the v2 defaults that climbed names them."""
+
     V1: ClassVar[dict] = {"imitate_elites": 1, "go_explore": 0, "go_explore_from": "archive",
-                          "go_explore_min_steps": 0, "polish_share": 0.0, "polish_from": "best"}
-    """the "v1 defaults": the values of the six options whose defaults changed on 2026-12-18 (each
-    also its ``NEUTRAL`` value, so a run of them keeps its fingerprint). A kept run of them names
-    them in its options; ``--set`` them all to plan as v1 did."""
+                          "go_explore_min_steps": 0, "polish_share": 0.0, "polish_from": "best", **V2}
+    """the "v1 defaults" (before 2026-12-18): the values of the six options whose defaults changed on
+    2026-12-18, and the classic climb of ``V2`` (each its ``NEUTRAL`` value, so a run of them keeps
+    its fingerprint; the climb's three are inert in a run that does not climb, as v1's did not). A
+    kept run of them names them in its options; ``--set`` them all to plan as v1 did."""
 
     episodes: int | None = None
     """training episodes N (None: 5000, or the interrupted run's N when resuming). The epsilon
@@ -301,6 +317,22 @@ class RLOptions:
     the same starts with another generator for both values (``benchmarks/climbs.py --spread --seeds
     100 --shifts 0 0.5``) rose in 14 and fell in 28 (-0.0106 nats on average, the own draws' +0.0107):
     the flips were the climb's luck, so it stays off (README, "Shifting budget in the climb")."""
+    polish_fresh: bool = True
+    """the climb's detours prefer vertices the rest of the walk does not visit (``WalkSpace.mutate``'s
+    ``fresh``); False: the GA's own detour, which avoids only the vertices it has visited itself
+    (the defaults before 2026-12-24). Left out of the fingerprint of a run that does not climb."""
+    polish_distinct: bool = True
+    """each climbing trial scores a walk its climb has not scored before (``ClimbRule.distinct``: a
+    mutant already scored is drawn again, up to ``local_search.REDRAWS`` times); False: such a trial
+    is spent unscored, as the climb did before 2026-12-24 (55 % of area_one's trials at ⟨0, 26,
+    40⟩). The trials are the run's effort either way. Left out of the fingerprint of a run that
+    does not climb."""
+    polish_anneal: float = 0.05
+    """the climb's annealing temperature [nats] at its first trial, falling linearly to 0
+    (``ClimbRule.anneal``: a walk delta nats worse than the current one is taken with probability
+    exp(delta / T)); 0: strict gains only, no draw made for acceptance (the defaults before
+    2026-12-24). 0.05 was the better of 0.02 and 0.05 on area_two's kept starts. Left out of the
+    fingerprint of a run that does not climb."""
     epoch_episodes: int = 50
     """episodes per epoch (learning-curve resolution)."""
     envs: int = 10
@@ -359,9 +391,14 @@ class RLOptions:
     """polled between rounds; True checkpoints and returns early (Ctrl-C)."""
 
     def inert(self) -> frozenset[str]:
-        """options that cannot change this run, left out of its fingerprint: ``polish_shift`` when it
-        does not climb (so a run that only trains keeps the fingerprint it had before the option)."""
-        return frozenset() if climb_trials(self) else frozenset({"polish_shift"})
+        """options that cannot change this run, left out of its fingerprint: the climb's rule
+        (``CLIMB_RULE_OPTIONS``) when it does not climb, so a run that only trains keeps the
+        fingerprint it had before those options."""
+        return frozenset() if climb_trials(self) else CLIMB_RULE_OPTIONS
+
+    def climb_rule(self) -> ClimbRule:
+        """How this run's climb moves (``local_search.ClimbRule``)."""
+        return ClimbRule(**{name: getattr(self, f"polish_{name}") for name in ClimbRule._fields})
 
     @property
     def n_episodes(self) -> int:
@@ -1177,6 +1214,9 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
     if not 0.0 <= opts.polish_shift <= 1.0:
         raise UserError(f"{option_name('polish_shift')} must be in [0, 1] (the share of climbing trials that move budget), got {opts.polish_shift}")
+    if not 0.0 <= opts.polish_anneal < math.inf:
+        raise UserError(f"{option_name('polish_anneal')} must be >= 0 and finite (the climb's first temperature, nats), "
+                        f"got {opts.polish_anneal}")
     if opts.polish_from not in ("best", "elites"):
         raise UserError(f"{option_name('polish_from')} must be 'best' or 'elites', got {opts.polish_from!r}")
     if opts.go_explore_from not in ("archive", "best", "elites"):
@@ -1247,9 +1287,9 @@ def polish_starts(st: TrainState, opts: RLOptions) -> list[list[int]]:
 
 
 def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generator, trials: int,
-               ask: Callable[[int, float], bool] | None = None, shift: float = 0.0) -> list[Climb]:
+               ask: Callable[[int, float], bool] | None = None, rule: ClimbRule = CLASSIC) -> list[Climb]:
     """One hill climb from each walk of ``starts`` in turn, ``trials`` shared equally (the first takes
-    the remainder), all drawing from ``rng``, ``shift`` of their trials moving budget (``hill_climb``). ``ask(trials run so far in all, the best f_D so far)``,
+    the remainder), all drawing from ``rng``, each moving by ``rule`` (``hill_climb``). ``ask(trials run so far in all, the best f_D so far)``,
     when given, is asked before each trial; True ends the climbs there (the list then holds the
     climbs begun, the last one cut short)."""
     share, extra = divmod(trials, len(starts))
@@ -1265,7 +1305,7 @@ def climb_each(problem: Problem, starts: list[list[int]], rng: np.random.Generat
         if halted:
             break
         n = share + (extra if i == 0 else 0)
-        out.append(hill_climb(problem, w, rng, n, None if ask is None else step, shift))
+        out.append(hill_climb(problem, w, rng, n, None if ask is None else step, rule))
         ran, best = ran + n, max(best, out[-1].mi)
     return out
 
@@ -1372,7 +1412,7 @@ def plan_rl(problem: Problem, rng: np.random.Generator, opts: RLOptions, progres
             return stopped
 
         t_climb = time.perf_counter()
-        climbs = climb_each(problem, starts, polish_rng, opts.polish, ask, opts.polish_shift)
+        climbs = climb_each(problem, starts, polish_rng, opts.polish, ask, opts.climb_rule())
         if stopped:  # the trained answer stands; the checkpoint keeps the climb's generator as it began
             interrupted = True
         else:

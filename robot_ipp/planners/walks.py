@@ -12,6 +12,7 @@ meets v_t only at that end.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from functools import cached_property
 
 import networkx as nx
@@ -65,16 +66,19 @@ class WalkSpace:
             walk.extend(self.leg(a, b)[1:])
         return walk
 
-    def random_walk(self, src: int, dst: int, budget: float, rng: np.random.Generator) -> list[int] | None:
+    def random_walk(self, src: int, dst: int, budget: float, rng: np.random.Generator,
+                    seen: Collection[int] = ()) -> list[int] | None:
         """A random walk src -> dst within ``budget`` [m] that stops at its first arrival at dst.
 
         Each step picks uniformly among the feasible neighbours (those from which dst stays
         reachable in the walk space), preferring vertices the walk has not visited and putting
         off dst until nothing else fits: the constrained exploration of the RL planner, walked
-        to the end of the budget. None when no step fits and src != dst.
+        to the end of the budget. ``seen``: vertices counted as visited from the start (a detour
+        that should avoid the rest of its walk); they change which neighbours are preferred, not
+        how a step is drawn. None when no step fits and src != dst.
         """
         nbrs, el, dist = self.world.neighbours, self.world.edge_length, self.dist
-        walk, visited, left = [src], {src}, budget + BUDGET_EPS
+        walk, visited, left = [src], {src, *seen}, budget + BUDGET_EPS
         while True:
             u = walk[-1]
             valid = [a for a in nbrs[u] if (a != self.end or a == dst) and el[(u, a)] + dist[a, dst] <= left]
@@ -98,24 +102,33 @@ class WalkSpace:
             raise ValueError(f"no walk {p.start} -> {p.end} fits the budget {p.budget:g} m")
         return walk
 
-    def mutate(self, walk: tuple[int, ...], budget: float, rng: np.random.Generator) -> tuple[int, ...]:
+    def mutate(self, walk: tuple[int, ...], budget: float, rng: np.random.Generator,
+               fresh: bool = False) -> tuple[int, ...]:
         """The GA's mutation: a random sub-walk walk[i..j] (i < j drawn uniformly) replaced by a
         random walk walk[i] -> walk[j] (``random_walk``) within what the rest of the walk leaves
-        of ``budget``; the walk itself when no such detour exists. ``walk`` has 2 vertices or more."""
+        of ``budget``; the walk itself when no such detour exists. ``walk`` has 2 vertices or more.
+        ``fresh``: the detour prefers vertices the rest of the walk (walk[:i], walk[j + 1:]) does not
+        visit, as well as those it has not visited itself; the GA's own detour (``fresh`` False)
+        avoids only its own. A vertex sampled twice adds little MI, so a fresh detour is worth
+        more. The sub-walk is drawn as without it, and each step of the detour is one draw among
+        its preferred neighbours either way."""
         cost = self.world.check_path
         i, j = sorted(int(x) for x in rng.choice(len(walk), size=2, replace=False))
         left = budget - (cost(list(walk)) - cost(list(walk[i : j + 1])))
-        detour = self.random_walk(walk[i], walk[j], left, rng)
+        seen = {*walk[:i], *walk[j + 1 :]} if fresh else ()
+        detour = self.random_walk(walk[i], walk[j], left, rng, seen)
         return walk if detour is None else walk[:i] + tuple(detour) + walk[j + 1 :]
 
-    def shift(self, walk: tuple[int, ...], budget: float, rng: np.random.Generator) -> tuple[int, ...]:
+    def shift(self, walk: tuple[int, ...], budget: float, rng: np.random.Generator,
+              fresh: bool = False) -> tuple[int, ...]:
         """Budget moved from one part of the walk to another: a random sub-walk walk[i..j] (i < j
         drawn uniformly) cut to the shortest leg walk[i] -> walk[j] (``leg``; a loop, walk[i] ==
         walk[j], cut out), then ``mutate`` of the shorter walk, whose detour may spend what the cut
         freed. ``mutate`` alone replaces one sub-walk by a detour of at most its own length plus the
         slack, so a walk that spends its whole budget can only trade a part for one of the same
         length; this move saves in one place and spends in another. The walk itself when the cut
-        leaves fewer than 2 vertices (a whole tour) or no detour exists. ``walk`` has 2 vertices or more."""
+        leaves fewer than 2 vertices (a whole tour) or no detour exists. ``walk`` has 2 vertices or more.
+        ``fresh``: as ``mutate``'s."""
         i, j = sorted(int(x) for x in rng.choice(len(walk), size=2, replace=False))
         cut = walk[:i] + tuple(self.leg(walk[i], walk[j])) + walk[j + 1 :]
-        return walk if len(cut) < 2 else self.mutate(cut, budget, rng)
+        return walk if len(cut) < 2 else self.mutate(cut, budget, rng, fresh)
