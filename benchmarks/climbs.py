@@ -131,9 +131,14 @@ def parse_rule(text: str):
             raise UserError(f"--rules takes 'classic' or key=value,... of {', '.join('polish_' + f for f in ClimbRule._fields)}"
                             f", got '{item}'")
         try:
-            changes[name] = type(getattr(CLASSIC, name))(json.loads(value))
+            parsed = json.loads(value)
         except ValueError:
-            raise UserError(f"--rules: {key} takes a JSON value (0.05, true, false), got '{value}'") from None
+            parsed = None
+        want = type(getattr(CLASSIC, name))
+        if want is bool and not isinstance(parsed, bool) or \
+                want is float and (isinstance(parsed, bool) or not isinstance(parsed, (int, float))):
+            raise UserError(f"--rules: {key} takes {'true or false' if want is bool else 'a number'}, got '{value}'")
+        changes[name] = want(parsed)
     from robot_ipp.planners import make_options
     from robot_ipp.planners.rl import check_options
 

@@ -5,7 +5,7 @@
     python benchmarks/rl_variants.py summary --world area_two --json
     python benchmarks/rl_variants.py reclimb --set polish_fresh=true polish_distinct=true polish_anneal=0.05 \
         --of polish_fresh=false polish_distinct=false polish_anneal=0   # the v2 defaults' runs, today's climb
-    python benchmarks/rl_variants.py reclimb --set polish_shift=0.5 --of   # the defaults' runs (not derived ones)
+    python benchmarks/rl_variants.py reclimb --set polish_shift=0.5 --of   # the defaults' own runs (derived ones never)
     python benchmarks/rl_variants.py table                       # the paper's comparison table of the kept runs
     python benchmarks/rl_variants.py compare --rerun benchmarks/runs/rerun_amd_epyc   # kept runs planned again
     python benchmarks/rl_variants.py versus --world area_two --runs benchmarks/runs/rerun_amd_epyc --set imitate_elites=1 \

@@ -685,34 +685,47 @@ def test_a_distinct_climb_scores_a_new_walk_every_trial(model):
     assert scored == {(False, 100): 42, (False, 300): 80, (True, 100): 100, (True, 300): 248}
 
 
-def test_a_distinct_climb_ends_when_its_neighbourhood_is_used_up(model):
-    """Where only a few walks fit (area_one <0, 1, 2.5 m>: the edge and its short detours), a distinct
-    climb scores each of them once and then spends each trial's ``REDRAWS`` draws unscored: it ends,
-    and scores no more walks than exist."""
+def test_a_distinct_climb_stops_scoring_when_its_neighbourhood_is_used_up(model):
+    """Where few walks fit (area_one <0, 1, 12.5 m>: 12, brute force's count), a distinct climb
+    from the edge scores more of them in 20 trials than the classic climb (7 against 5), then has
+    scored every mutant its walk has: each further trial spends its ``REDRAWS`` draws unscored, so
+    200 trials score no more than 20 did, and the climb returns. Its answer is at most the optimum."""
     from robot_ipp.planners.local_search import ClimbRule, hill_climb
 
     counting, asked = _counting(model)
-    problem = Problem(counting, 0, 1, 2.5)
-    complete = run_planner("brute", Problem(model, 0, 1, 2.5), np.random.default_rng(0))
-    climb = hill_climb(problem, [0, 1], np.random.default_rng(0), 200, rule=ClimbRule(distinct=True))
-    assert len(asked) <= complete.extra["walks"] < 200
-    assert climb.mi == pytest.approx(complete.mi, rel=1e-12)
+    problem = Problem(counting, 0, 1, 12.5)
+    complete = run_planner("brute", Problem(model, 0, 1, 12.5), np.random.default_rng(0))
+    scored = {}
+    for rule in (ClimbRule(), ClimbRule(distinct=True)):
+        for trials in (20, 200):
+            asked.clear()
+            climb = hill_climb(problem, [0, 1], np.random.default_rng(0), trials, rule=rule)
+            scored[rule.distinct, trials] = len(asked)
+            assert len(set(asked)) == len(asked) and climb.mi <= complete.mi * (1 + 1e-12)
+    assert complete.extra["walks"] == 12
+    assert scored == {(False, 20): 5, (False, 200): 7, (True, 20): 7, (True, 200): 7}
 
 
-def test_an_annealing_climb_takes_worse_walks_and_answers_the_best_it_scored(model):
-    """``ClimbRule(anneal=T)``, written out here: a mutant of the current walk that is worse by delta
-    is taken with probability exp(delta / T_t), T_t = T (1 - t / trials), one draw made for it; the
-    answer and the steps are of the best walk scored. The current walk does fall below the best."""
-    from robot_ipp.planners.local_search import ClimbRule, hill_climb
+@pytest.mark.parametrize("fresh_distinct", [False, True])
+def test_an_annealing_climb_takes_worse_walks_and_answers_the_best_it_scored(model, fresh_distinct):
+    """``ClimbRule(anneal=T)``, written out here (alone, and with fresh detours and distinct trials
+    as the RL defaults climb): a mutant of the current walk that is worse by delta is taken with
+    probability exp(delta / T_t), T_t = T (1 - t / trials), one draw made for it; a distinct trial
+    first draws again, up to ``REDRAWS`` times, while its mutant was scored before; the answer and
+    the steps are of the best walk scored. The current walk does fall below the best."""
+    from robot_ipp.planners.local_search import REDRAWS, ClimbRule, hill_climb
 
     problem = Problem(model, 0, 26, 25.0)
     space = WalkSpace(problem)
     start = tuple(space.random_walk(0, 26, 25.0, np.random.default_rng(3)))
-    rule, trials = ClimbRule(anneal=0.2), 200
+    rule, trials = ClimbRule(fresh=fresh_distinct, distinct=fresh_distinct, anneal=0.2), 200
     rng, cur, best, seen = np.random.default_rng(6), start, start, {start: model.f(list(start))}
     steps, fell = [], 0
     for t in range(trials):
-        cand = space.mutate(cur, 25.0, rng)
+        for _ in range(REDRAWS if fresh_distinct else 1):
+            cand = space.mutate(cur, 25.0, rng, fresh_distinct)
+            if cand not in seen:
+                break
         if cand in seen:
             continue
         f = seen[cand] = model.f(list(cand))
@@ -725,6 +738,26 @@ def test_an_annealing_climb_takes_worse_walks_and_answers_the_best_it_scored(mod
     climb = hill_climb(problem, list(start), np.random.default_rng(6), trials, rule=rule)
     assert (climb.path, climb.mi, climb.steps) == (list(best), seen[best], steps)
     assert fell > 10 and climb.mi >= seen[start]
+
+
+@pytest.mark.parametrize("end,budget", [(0, 22.0), (26, 25.0)])
+def test_the_rl_defaults_climb_never_falls_stays_valid_and_stays_below_the_optimum(model, optima, end, budget):
+    """The RL defaults' rule (``RLOptions().climb_rule()``): a valid answer, its f_D the walk's,
+    never below the start, never above the brute-force optimum, its steps strictly rising, and the
+    same climb for the same generator. (A stopped annealing climb is not a shorter climb: T falls over
+    the trials, so the stop's check above is the classic rule's alone.)"""
+    from robot_ipp.planners.local_search import hill_climb
+    from robot_ipp.planners.rl import RLOptions
+
+    problem, rule = Problem(model, 0, end, budget), RLOptions().climb_rule()
+    start = WalkSpace(problem).random_walk(0, end, 0.8 * budget, np.random.default_rng(1))
+    climb = hill_climb(problem, start, np.random.default_rng(2), 400, rule=rule)
+    check_answer(problem, climb.path)
+    assert climb.mi == pytest.approx(model.f_direct(climb.path), rel=1e-9)
+    f = [model.f(start)] + [s[1] for s in climb.steps]
+    assert all(b > a for a, b in zip(f, f[1:])) and climb.mi == f[-1] and len(climb.steps) >= 1
+    assert climb.mi <= optima[(end, budget)].mi + 1e-9
+    assert hill_climb(problem, start, np.random.default_rng(2), 400, rule=rule) == climb
 
 
 def test_the_climbs_rule_reaches_the_optimum_from_more_starts(model, optima):

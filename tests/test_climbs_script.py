@@ -137,7 +137,11 @@ def test_spread_with_rules_climbs_the_same_starts_with_each_rule(tmp_path, capsy
     for bad, message in ((["--rules", "classic"], "--rules goes with --spread"),
                          (["--spread", "--rules", "classic", "--shifts", "0"], "--rules goes with --spread"),
                          (["--spread", "--rules", "anneal=1"], "--rules takes 'classic' or key=value"),
-                         (["--spread", "--rules", "polish_anneal=hot"], "polish_anneal takes a JSON value"),
+                         (["--spread", "--rules", "polish_anneal=hot"], "polish_anneal takes a number"),
+                         (["--spread", "--rules", "polish_anneal=null"], "polish_anneal takes a number"),
+                         (["--spread", "--rules", "polish_anneal=true"], "polish_anneal takes a number"),
+                         (["--spread", "--rules", "polish_fresh=no"], "polish_fresh takes true or false"),
+                         (["--spread", "--rules", "polish_fresh=1"], "polish_fresh takes true or false"),
                          (["--spread", "--rules", "polish_anneal=-1"], "polish_anneal (--polish-anneal) must be >= 0")):
         with pytest.raises(SystemExit) as e:
             climbs.main([*bad, "--cells", str(tmp_path)])

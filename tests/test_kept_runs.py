@@ -211,14 +211,23 @@ def test_versus_of_an_unknown_option_is_one_line_and_exit_2(capsys):
 
 
 def test_a_polished_cell_is_the_hill_climb_of_the_kept_walk(models):
-    from robot_ipp.planners.local_search import hill_climb
+    """``polished``: the hill climb of the kept walk with the generator spawned from the run's seed,
+    by today's rule (a run that did not climb names no climb options). Checked on a kept run whose
+    walk is set to the shortest one, so that the climb rises and the two rules differ."""
+    from robot_ipp.planners.local_search import CLASSIC, hill_climb
+    from robot_ipp.planners.rl import RLOptions
 
     path = next(p for p in KEPT_RL if json.loads(p.read_text())["options"] == {"episodes": 5000, **v1()})
     row = json.loads(path.read_text())
-    new = rl_variants.polished(row, 50, models[row["world"]])
-    problem = Problem(models[row["world"]], row["start"], row["end"], row["budget"])
-    climb = hill_climb(problem, row["path"], np.random.default_rng(row["seed"]).spawn(1)[0], 50)
-    assert (new["path"], new["mi"]) == (climb.path, climb.mi) and new["mi"] >= row["mi"] * (1 - 1e-12)  # kept MI: another machine's rounding
+    model = models[row["world"]]
+    row = {**row, "path": model.world.shortest_path(row["start"], 1) + [row["end"]]}  # 0 -> 1 -> 0: a short tour
+    row["mi"] = model.f(row["path"])
+    new = rl_variants.polished(row, 50, model)
+    problem = Problem(model, row["start"], row["end"], row["budget"])
+    climb = hill_climb(problem, row["path"], np.random.default_rng(row["seed"]).spawn(1)[0], 50, rule=RLOptions().climb_rule())
+    classic = hill_climb(problem, row["path"], np.random.default_rng(row["seed"]).spawn(1)[0], 50, rule=CLASSIC)
+    assert (new["path"], new["mi"]) == (climb.path, climb.mi) and climb.steps and climb.path != classic.path
+    assert new["mi"] > row["mi"]
     assert new["options"] == {**row["options"], "polish": 50} and new["derived_from"] == path.stem  # from the best walk
     assert rl_variants.polished_cell({**row, "options": {"episodes": 5000, "polish_share": 0.0}}, 50)["options"] == \
         {"episodes": 5000, "polish_share": 0.0, "polish": 50, "polish_from": "best"}  # not the default's basins

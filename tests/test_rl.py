@@ -1043,9 +1043,13 @@ def test_the_climbs_rule_is_checked_and_its_defaults_changed_on_2026_12_24():
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(UserError, match=r"polish_shift \(--polish-shift\) must be in \[0, 1\]"):
             check_options(RLOptions(episodes=10, polish_shift=bad))
-    for bad in (-0.1, float("inf"), float("nan")):
+    for bad in (-0.1, float("inf"), float("nan"), "0.1", True):
         with pytest.raises(UserError, match=r"polish_anneal \(--polish-anneal\) must be >= 0 and finite"):
             check_options(RLOptions(episodes=10, polish_anneal=bad))
+    for name in ("polish_fresh", "polish_distinct"):  # rl_variants --set keeps a word it cannot parse as JSON
+        for bad in ("no", 1, None):
+            with pytest.raises(UserError, match=rf"{name} \(--{name.replace('_', '-')}\) must be true or false"):
+                check_options(RLOptions(episodes=10, **{name: bad}))
     assert RLOptions().climb_rule() == ClimbRule(shift=0.0, fresh=True, distinct=True, anneal=0.05)
     for name, other in (("shift", 0.5), ("fresh", False), ("distinct", False), ("anneal", 0.2)):  # each to its own field
         assert RLOptions(**{f"polish_{name}": other}).climb_rule() == RLOptions().climb_rule()._replace(**{name: other})

@@ -67,9 +67,12 @@ def hill_climb(problem: Problem, walk: list[int], rng: np.random.Generator, tria
                stop: Callable[[int, float], bool] | None = None, rule: ClimbRule = CLASSIC) -> Climb:
     """``trials`` mutation trials from ``walk`` (a valid answer of ``problem``) under ``rule``.
     ``stop(trial, best f_D so far)``, when given, is asked before each trial; True ends the climb
-    there, as a climb of that many trials would have ended. The classic rule keeps strict gains
-    only; the draws it makes are the mutations' alone (no draw for a shift at ``shift`` 0, none for
-    acceptance at ``anneal`` 0)."""
+    there, as a climb of that many trials would have ended (without ``anneal``: the temperature
+    falls over ``trials``, so an annealing climb stopped early is not a shorter climb). The classic
+    rule keeps strict gains only; the draws it makes are the mutations' alone (no draw for a shift
+    at ``shift`` 0, none for acceptance at ``anneal`` 0). With ``distinct`` a walk scored before is
+    never taken again, the best one included: an annealing climb that has left a walk does not
+    step back to it (its score is kept, so the answer is still the best walk scored)."""
     space = WalkSpace(problem)
     cur = best = tuple(walk)
     f_cur = f_best = problem.model.f(list(walk))

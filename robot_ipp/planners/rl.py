@@ -1214,7 +1214,11 @@ def check_options(opts: RLOptions) -> None:
         raise UserError(f"go_explore_end must be in [0, 1] (a fraction of the run), got {opts.go_explore_end}")
     if not 0.0 <= opts.polish_shift <= 1.0:
         raise UserError(f"{option_name('polish_shift')} must be in [0, 1] (the share of climbing trials that move budget), got {opts.polish_shift}")
-    if not 0.0 <= opts.polish_anneal < math.inf:
+    for name in ("polish_fresh", "polish_distinct"):
+        if not isinstance(getattr(opts, name), bool):
+            raise UserError(f"{option_name(name)} must be true or false, got {getattr(opts, name)!r}")
+    if isinstance(opts.polish_anneal, bool) or not isinstance(opts.polish_anneal, (int, float)) or \
+            not 0.0 <= opts.polish_anneal < math.inf:
         raise UserError(f"{option_name('polish_anneal')} must be >= 0 and finite (the climb's first temperature, nats), "
                         f"got {opts.polish_anneal}")
     if opts.polish_from not in ("best", "elites"):
