@@ -41,6 +41,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -156,23 +157,20 @@ def replay_note(own: float, answer: float) -> str:
     return f"replay gives {own:.4f}, not the answer"
 
 
-def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None = None,
-           rules: list[str] | None = None) -> None:
-    """Print each run's answer, its replay, and the range of the other climbs (for each of ``shifts``,
-    or each of ``rules``, or with the run's own); then the mean range, and with ``shifts`` or
-    ``rules`` each one's mean over the runs and the runs where it is above and below the first."""
+def spread(model, rows: list[dict], seeds: list[int], arms: list[tuple[str, Callable]] | None = None) -> None:
+    """Print each run's answer, its replay, and the range of the other climbs, for each arm (a label
+    and a function of the kept row to the ``ClimbRule`` it climbs with: ``--shifts``' and ``--rules``'
+    arms, ``climb_arms``), or with the run's own rule; then the mean range, and with arms each one's
+    mean over the runs and the runs where it is above and below the first."""
     ranges: list[float] = []
-    arms: list[tuple[str, float | None, object]] = [(f"polish_shift={x:g}", x, None) for x in shifts or ()]
-    arms += [(text, None, parse_rule(text)) for text in rules or ()]
     means: dict[str, list[float]] = {}
     for row in rows:
         own = None
-        for label, shift, rule_of in arms or [("", None, None)]:
-            rule = rule_of(row) if callable(rule_of) else None
+        for label, rule_of in arms or [("", own_rule)]:
             if own is None:
-                own, others = replayed_climbs(model, row, seeds, shift, rule)
+                own, others = replayed_climbs(model, row, seeds, rule=rule_of(row))
             else:
-                others = other_climbs(model, row, seeds, shift, rule)
+                others = other_climbs(model, row, seeds, rule=rule_of(row))
             ranges.append(max(others) - min(others))
             means.setdefault(label, []).append(float(np.mean(others)))
             replay = replay_note(own, row["mi"])
@@ -190,6 +188,15 @@ def spread(model, rows: list[dict], seeds: list[int], shifts: list[float] | None
             d = np.array(m) - first
             print(f"{label} against {arms[0][0]}: higher in {int((d > 1e-9).sum())} runs, lower in "
                   f"{int((d < -1e-9).sum())}, {d.mean():+.4f} nats on average", flush=True)
+
+
+def climb_arms(shifts: list[float] | None, rules: list[str] | None) -> list[tuple[str, Callable]] | None:
+    """``spread``'s arms: one per ``--shifts`` value (the run's own rule with that ``polish_shift``)
+    and one per ``--rules`` text (``parse_rule``, so a bad rule is one line before any climb); None
+    without either (the run's own rule)."""
+    arms = [(f"polish_shift={x:g}", lambda row, x=x: own_rule(row, x)) for x in shifts or ()]
+    arms += [(text, parse_rule(text)) for text in rules or ()]
+    return arms or None
 
 
 def main(argv=None) -> None:
@@ -221,16 +228,14 @@ def main(argv=None) -> None:
 
         if args.shifts is not None and (not args.spread or any(not 0.0 <= s <= 1.0 for s in args.shifts)):
             raise UserError(f"--shifts goes with --spread, each in [0, 1] (a share of the trials), got {args.shifts}")
-        if args.rules is not None:
-            if not args.spread or args.shifts is not None:
-                raise UserError("--rules goes with --spread, and not with --shifts (give polish_shift=S as a rule)")
-            for text in args.rules:
-                parse_rule(text)  # bad rules: one line before any climb
+        if args.rules is not None and (not args.spread or args.shifts is not None):
+            raise UserError("--rules goes with --spread, and not with --shifts (give polish_shift=S as a rule)")
+        arms = climb_arms(args.shifts, args.rules)
         rows = kept_walks(Path(args.cells or (SPREAD_WALKS if args.spread else WALKS)),
                           args.pattern or (SPREAD_PATTERN if args.spread else PATTERN))
         model = RewardModel.for_world(load_world("area_two"), "paper")
         if args.spread:
-            spread(model, rows, args.seeds, args.shifts, args.rules)
+            spread(model, rows, args.seeds, arms)
             return
         print(f"{len(rows)} kept walks, {args.trials} trials, climbing seeds {args.seeds}", flush=True)
         for k in args.climbs:

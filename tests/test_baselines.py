@@ -621,7 +621,7 @@ def test_hill_climb_without_shift_draws_as_the_mutation_alone(model):
         assert hill_climb(problem, list(start), np.random.default_rng(5), 150, rule=ClimbRule(shift=shift)).path == list(best)
 
 
-def _counting(model):
+def _recording(model):
     """The reward model, and the list of every walk its f_D is asked for (in order)."""
     from types import SimpleNamespace
 
@@ -671,8 +671,8 @@ def test_a_distinct_climb_scores_a_new_walk_every_trial(model):
     it scores 42 walks, of 300 80 (distinct: 100 and 248)."""
     from robot_ipp.planners.local_search import ClimbRule, hill_climb
 
-    counting, asked = _counting(model)
-    problem = Problem(counting, 0, 26, 25.0)
+    recording, asked = _recording(model)
+    problem = Problem(recording, 0, 26, 25.0)
     start = WalkSpace(problem).random_walk(0, 26, 25.0, np.random.default_rng(3))
     scored = {}
     for rule in (ClimbRule(), ClimbRule(distinct=True)):
@@ -692,8 +692,8 @@ def test_a_distinct_climb_stops_scoring_when_its_neighbourhood_is_used_up(model)
     200 trials score no more than 20 did, and the climb returns. Its answer is at most the optimum."""
     from robot_ipp.planners.local_search import ClimbRule, hill_climb
 
-    counting, asked = _counting(model)
-    problem = Problem(counting, 0, 1, 12.5)
+    recording, asked = _recording(model)
+    problem = Problem(recording, 0, 1, 12.5)
     complete = run_planner("brute", Problem(model, 0, 1, 12.5), np.random.default_rng(0))
     scored = {}
     for rule in (ClimbRule(), ClimbRule(distinct=True)):
